@@ -1,0 +1,215 @@
+"""The built-in controllers: gains schemas, default gains files, packing, registration."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numba import njit
+from pydantic import Field, create_model, field_validator, model_validator
+
+from quadrobust.config import StrictModel, merge, read_toml, validate
+from quadrobust.control import chapter as ch
+from quadrobust.control.cascade import SWITCH_NAMES
+from quadrobust.control.contract import STEP_SIGNATURE, Controller, register_controller
+from quadrobust.errors import ConfigError
+from quadrobust.model import layout as L
+from quadrobust.scenario.config import Piece, _check_order, _pieces
+
+GAINS_DIR = Path(str(resources.files("quadrobust.control") / "gains"))
+
+
+class ControllerHeader(StrictModel):
+    name: str
+
+
+class Cascade(StrictModel):
+    command_filter: bool = True
+    omega_f: float = Field(50.0, gt=0.0)
+    zeta_f: float = Field(1.0, gt=0.0)
+    disturbance_feedforward: bool = False
+
+
+class BscChannel(StrictModel):
+    c1: float = Field(gt=0.0)
+    c2: float = Field(gt=0.0)
+
+
+class SmcChannel(StrictModel):
+    lam: float = Field(gt=0.0)
+    K: float = Field(gt=0.0)
+    k: float = Field(0.0, ge=0.0)
+    phi: float = Field(0.05, gt=0.0)
+
+
+class PidsmcChannel(StrictModel):
+    K_P: float = Field(gt=0.0)
+    K_I: float = Field(gt=0.0)
+    K_D: float = Field(gt=0.0)
+    eta: float = Field(gt=0.0)
+    zeta: float = Field(gt=0.0)
+
+
+def _per_channel(name: str, channel: type) -> type:
+    return create_model(name, __base__=StrictModel, **{c: (channel, ...) for c in L.CHANNELS})
+
+
+class SmcOptions(StrictModel):
+    reaching_law: Literal["constant_rate", "constant_plus_proportional"] = "constant_rate"
+    switching: Literal["sign", "sat", "tanh"] = "sign"
+
+
+class PidsmcOptions(StrictModel):
+    switching: Literal["sign", "sat", "tanh"] = "tanh"
+    antiwindup: bool = True
+
+
+class BscGains(StrictModel):
+    controller: ControllerHeader
+    gains: _per_channel("BscChannels", BscChannel)  # type: ignore[valid-type]
+    cascade: Cascade = Cascade()
+
+
+class SmcGains(StrictModel):
+    controller: ControllerHeader
+    options: SmcOptions = SmcOptions()
+    gains: _per_channel("SmcChannels", SmcChannel)  # type: ignore[valid-type]
+    cascade: Cascade = Cascade()
+
+    @model_validator(mode="after")
+    def _reaching(self) -> SmcGains:
+        if self.options.reaching_law == "constant_rate":
+            for c in L.CHANNELS:
+                if getattr(self.gains, c).k != 0.0:
+                    raise ValueError(f"gains.{c}.k must be 0 with reaching_law = 'constant_rate' "
+                                     "(Eq. 35); use 'constant_plus_proportional' (Eq. 36)")
+        return self
+
+
+class PidsmcGains(StrictModel):
+    controller: ControllerHeader
+    options: PidsmcOptions = PidsmcOptions()
+    gains: _per_channel("PidsmcChannels", PidsmcChannel)  # type: ignore[valid-type]
+    cascade: Cascade = Cascade()
+
+
+class OpenLoopInputs(StrictModel):
+    u_m: list[Piece]
+    u_phi: list[Piece]
+    u_theta: list[Piece]
+    u_psi: list[Piece]
+
+    _pre = field_validator("u_m", "u_phi", "u_theta", "u_psi", mode="before")(_pieces)
+    _order = field_validator("u_m", "u_phi", "u_theta", "u_psi")(lambda v: _check_order(v))
+
+
+class OpenLoopGains(StrictModel):
+    controller: ControllerHeader
+    inputs: OpenLoopInputs
+
+
+def gains_loader(name: str, model: type) -> Any:
+    """(path | None) -> validated gains: the defaults, with a user's file merged over them."""
+
+    def load(path: str | None = None) -> Any:
+        default_path = GAINS_DIR / f"{name}.toml"
+        data = read_toml(default_path)
+        source = str(default_path)
+        if path is not None:
+            user = read_toml(path)
+            source = str(path)
+            got = user.get("controller", {}).get("name") if isinstance(user.get("controller"),
+                                                                        dict) else None
+            if got is not None and got != name:
+                raise ConfigError(source, f"this gains file is for controller '{got}', not "
+                                  f"'{name}'", key="controller.name")
+            data = merge(data, user)
+        return validate(model, data, source)
+
+    return load
+
+
+def _pack_cascade(law: int, switch: str, cascade: Cascade, antiwindup: bool,
+                  channels: Any, names: tuple[str, ...]) -> np.ndarray:
+    g = np.zeros(ch.N_GAINS)
+    g[ch.G_LAW] = law
+    g[ch.G_SWITCH] = SWITCH_NAMES.index(switch)
+    g[ch.G_FILTER] = 1.0 if cascade.command_filter else 0.0
+    g[ch.G_OMEGA_F] = cascade.omega_f
+    g[ch.G_ZETA_F] = cascade.zeta_f
+    g[ch.G_FEEDFORWARD] = 1.0 if cascade.disturbance_feedforward else 0.0
+    g[ch.G_ANTIWINDUP] = 1.0 if antiwindup else 0.0
+    for j, c in enumerate(L.CHANNELS):
+        block = getattr(channels, c)
+        off = ch.G_CHANNELS + ch.GAINS_PER_CHANNEL * j
+        for i, n in enumerate(names):
+            g[off + i] = getattr(block, n)
+    return g
+
+
+def _cascade_memory(gains: Any, t: np.ndarray) -> np.ndarray:
+    return np.zeros(ch.N_MEMORY)
+
+
+@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def openloop_step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+    """Open loop: replays the input schedule stored in memory (memory[0] counts samples)."""
+    k = int(mem[0])
+    for i in range(4):
+        u[i] = mem[1 + 4 * k + i]
+    mem[0] += 1.0
+    cmd[0] = np.nan
+    cmd[1] = np.nan
+    return 0
+
+
+def _openloop_memory(gains: OpenLoopGains, t: np.ndarray) -> np.ndarray:
+    from quadrobust.scenario.compile import evaluate_pieces
+
+    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+    mem = np.zeros(1 + 4 * t.size)
+    sched = mem[1:].reshape(t.size, 4)
+    for i, name in enumerate(L.INPUT_NAMES):
+        sched[:, i] = evaluate_pieces(getattr(gains.inputs, name), t, t, dt)
+    if not np.all(np.isfinite(sched)):
+        raise ConfigError("openloop inputs", "an input expression is not finite on the grid")
+    return mem
+
+
+def _register() -> None:
+    from quadrobust.control import bsc, pidsmc, smc
+
+    specs = [
+        ("bsc", "Backstepping (spec §3.2)", BscGains, ch.LAW_BSC, bsc.GAIN_NAMES, ch.bsc_step,
+         lambda gm: ("sign", True)),
+        ("smc", "Classical sliding mode (spec §3.3)", SmcGains, ch.LAW_SMC, smc.GAIN_NAMES,
+         ch.smc_step,
+         lambda gm: (gm.options.switching, True)),
+        ("pidsmc", "PID sliding mode (spec §3.4)", PidsmcGains, ch.LAW_PIDSMC, pidsmc.GAIN_NAMES,
+         ch.pidsmc_step,
+         lambda gm: (gm.options.switching, gm.options.antiwindup)),
+    ]
+    for name, title, model, law, names, step, opts in specs:
+        load = gains_loader(name, model)
+
+        def pack(gm: Any, law: int = law, names: tuple[str, ...] = names, opts: Any = opts) -> np.ndarray:
+            switch, antiwindup = opts(gm)
+            return _pack_cascade(law, switch, gm.cascade, antiwindup, gm.gains, names)
+
+        register_controller(Controller(
+            name=name, title=title, step=step, gains_model=model,
+            default_gains=load(None), pack=pack, init_memory=_cascade_memory,
+            diagnostics=ch.DIAGNOSTICS, load_gains=load,
+            oracle=lambda gm: gm.cascade.disturbance_feedforward,
+        ))
+    load = gains_loader("openloop", OpenLoopGains)
+    register_controller(Controller(
+        name="openloop", title="Open loop: inputs as functions of time", step=openloop_step,
+        gains_model=OpenLoopGains, default_gains=load(None), pack=lambda gm: np.zeros(1),
+        init_memory=_openloop_memory, diagnostics=(), load_gains=load,
+    ))
+
+
+_register()

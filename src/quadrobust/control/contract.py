@@ -1,0 +1,92 @@
+"""The controller contract and registry.
+
+A controller is a compiled ``step`` kernel with the fixed signature :data:`STEP_SIGNATURE`, a
+function that builds its initial memory, and a gains schema. The engine receives ``step`` as a
+first-class function of that signature, so one cached engine kernel serves every controller,
+the built-in ones and a user's own alike.
+
+Rules a controller must follow:
+
+1. ``step(t, dt, state, ref, dist, omega_r_prev, memory, gains, nominal, u_out, cmd_out,
+   diag_out) -> flags`` is compiled with ``numba.njit(STEP_SIGNATURE)``.
+2. Inputs: ``t`` sample time (s); ``dt`` control period (s); ``state`` the 12-state in channel
+   order (model/layout.py); ``ref`` = r, dr, ddr of (x, y, z, psi) (12); ``dist`` the true
+   disturbance at t (6), which a controller may read only for an explicitly declared oracle
+   ablation; ``omega_r_prev`` varpi of the previous sample (rad/s); ``nominal`` the vehicle the
+   controller believes in (parameter vector, separate from the plant's).
+3. Outputs, written in place: ``u_out`` = [u_m, u_phi, u_theta, u_psi] (N, N m) held over the
+   period; ``cmd_out`` = raw attitude commands [phi_d, theta_d] (rad), NaN if the controller has
+   none; ``diag_out`` its diagnostics, named by ``diagnostics``. The return value is a bit set of
+   flags (:data:`FLAG_SATURATED`, :data:`FLAG_CLAMPED`).
+4. All controller state lives in ``memory`` (a float64 array made by ``init_memory``), updated
+   in place; no hidden state, no globals, no randomness.
+5. ``gains`` is the packed float64 vector made by ``pack`` from the validated gains model.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numba import float64, int64, types
+
+from quadrobust.errors import ConfigError
+
+_vec = float64[::1]
+STEP_SIGNATURE = int64(float64, float64, _vec, _vec, _vec, float64, _vec, _vec, _vec, _vec, _vec,
+                       _vec)
+STEP_TYPE = types.FunctionType(STEP_SIGNATURE)
+
+FLAG_SATURATED = 1  # the controller's nominal rotor limits were hit (anti-windup active)
+FLAG_CLAMPED = 2  # the v_z >= -0.9 g safeguard of spec §1.2 was active
+
+
+@dataclass(frozen=True)
+class Controller:
+    """A registered controller.
+
+    name: registry key; step: the compiled kernel; gains_model: pydantic model of its gains
+    file; default_gains: the validated defaults; pack: gains model -> float64 vector;
+    init_memory: (gains model, sample times t) -> initial memory; diagnostics: names of diag_out.
+    """
+
+    name: str
+    title: str
+    step: Any
+    gains_model: type
+    default_gains: Any
+    pack: Callable[[Any], np.ndarray]
+    init_memory: Callable[[Any, np.ndarray], np.ndarray]
+    diagnostics: tuple[str, ...] = ()
+    load_gains: Callable[[str | None], Any] | None = None
+    oracle: Callable[[Any], bool] = field(default=lambda g: False)
+
+
+_REGISTRY: dict[str, Controller] = {}
+
+
+def register_controller(controller: Controller, replace: bool = False) -> Controller:
+    """Add a controller to the registry under its name (a user's own registers the same way)."""
+    if controller.name in _REGISTRY and not replace:
+        raise ValueError(f"controller '{controller.name}' is already registered")
+    _REGISTRY[controller.name] = controller
+    return controller
+
+
+def get_controller(name: str) -> Controller:
+    _load_builtins()
+    if name not in _REGISTRY:
+        raise ConfigError("--controller", f"unknown controller '{name}'; registered: "
+                          f"{', '.join(controller_names())}")
+    return _REGISTRY[name]
+
+
+def controller_names() -> list[str]:
+    _load_builtins()
+    return sorted(_REGISTRY)
+
+
+def _load_builtins() -> None:
+    from quadrobust.control import builtin  # noqa: F401  (registers on import)

@@ -1,0 +1,29 @@
+"""PID sliding mode control (PIDSMC), spec §3.4: the chapter's Eqs. 38-51 with E18-E30 applied.
+
+Per channel, with e = q - r (Eq. 39, E18, E19), the integral I = int e dt (controller memory)
+and the PID surface sigma = K_P e + K_I I + K_D de (Eq. 40):
+    mu = g^-1 [ -f + ddr - (K_P de + K_I e + eta sw(sigma/zeta)) / K_D ]   Eqs. (44)-(45)
+with E22-E24 (drift sign), E25 (no d: an unknown disturbance cannot be cancelled), E26-E27
+(sw of sigma, not of d sigma / dt). V = sigma^2/2, dV <= -(eta - K_D D)|sigma| (E28).
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from quadrobust.control.cascade import switching
+
+GAIN_NAMES = ("K_P", "K_I", "K_D", "eta", "zeta")
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def feedback(gains, off, switch, e_tilde, de_tilde, integral):
+    """Returns (w, sigma, V) for one channel; w enters mu = g^-1 (-f + ddr + w)."""
+    kp = gains[off]
+    ki = gains[off + 1]
+    kd = gains[off + 2]
+    eta = gains[off + 3]
+    zeta = gains[off + 4]
+    sigma = kp * e_tilde + ki * integral + kd * de_tilde  # Eq. (40)
+    w = -(kp * de_tilde + ki * e_tilde + eta * switching(switch, sigma, zeta)) / kd  # Eq. (44)
+    return w, sigma, 0.5 * sigma * sigma

@@ -1,0 +1,27 @@
+"""Classical sliding mode control (SMC), spec §3.3: Section 3 of the chapter made explicit (E17).
+
+Per channel, with e = q - r and the surface s = de + lambda e (Eq. 26, r = 2, E13):
+    mu = g^-1 [ -f + ddr - lambda de - k s - K sw(s) ]     Eq. (33) with Eq. (35) (k = 0) or (36)
+    V  = s^2/2,  dV <= -k s^2 - (K - D)|s|                 Eqs. (27)-(31) with E14
+sw is sign (default, Eq. 30 with sign(0) = 0), sat(s/phi) or tanh(s/phi).
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from quadrobust.control.cascade import switching
+
+GAIN_NAMES = ("lam", "K", "k", "phi")
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def feedback(gains, off, switch, e_tilde, de_tilde, integral):
+    """Returns (w, s, V) for one channel; w enters mu = g^-1 (-f + ddr + w)."""
+    lam = gains[off]
+    big_k = gains[off + 1]
+    k = gains[off + 2]
+    width = gains[off + 3]
+    s = de_tilde + lam * e_tilde  # Eq. (26)
+    w = -lam * de_tilde - k * s - big_k * switching(switch, s, width)  # Eqs. (33), (35)/(36)
+    return w, s, 0.5 * s * s

@@ -1,0 +1,212 @@
+"""The sampled-data loop (spec §3.5) as Numba kernels, single run and batch.
+
+Per sample t_k: reference sample -> controller step (zero-order hold over the period) ->
+actuators (mixer, optional rotor limits, varpi) -> log and metric accumulation -> RK
+integration of the plant over `substeps` sub-steps with the disturbances at the stage times ->
+divergence checks. The batch kernel maps the single-run kernel over runs with `prange`: there is
+one copy of the physics.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import float64, int64, njit, prange, void
+
+from quadrobust.control.contract import STEP_TYPE
+from quadrobust.engine import layout as E
+from quadrobust.model import layout as L
+from quadrobust.model.mixer import actuate
+from quadrobust.model.plant import derivative
+
+_v = float64[::1]
+_m = float64[:, ::1]
+_t3 = float64[:, :, ::1]
+SINGLE_SIGNATURE = void(STEP_TYPE, _v, _v, _v, _v, _v, _m, _t3, _m, _v, float64, int64, _m, _v,
+                        _v, float64, float64, int64, _m, _v, _v, _v)
+BATCH_SIGNATURE = void(STEP_TYPE, _m, _m, _m, _m, _m, _m, _t3, _m, _m, float64, int64, _m, _v, _v,
+                       float64, float64, int64, _t3, _m, _m, _m)
+MAX_DIAG = 64  # diagnostics a controller may write
+MAX_STAGES = 8
+
+
+def work_size(n_stages: int) -> int:
+    """Length of the work array simulate_one needs (no allocation inside the kernel)."""
+    return 12 + 12 + 12 * n_stages + 4 * 6 + 2 + MAX_DIAG + 12
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _accumulate(acc, k, t, dt, state, ref, u, u_prev, omega_sq, omega, plant):
+    """Whole-run metric accumulators of one sample (spec §7 formulas, rectangle rule)."""
+    sumsq = 0.0
+    for c in range(4):
+        j = c if c < 3 else L.PSI
+        e = state[j] - ref[c]
+        if j == L.PSI:
+            e = e - 2.0 * math.pi * math.ceil((e - math.pi) / (2.0 * math.pi))
+        ae = abs(e)
+        acc[E.A_ISE + c] += e * e * dt
+        acc[E.A_IAE + c] += ae * dt
+        acc[E.A_ITAE + c] += t * ae * dt
+        if ae > acc[E.A_EMAX + c]:
+            acc[E.A_EMAX + c] = ae
+        if c < 3:
+            sumsq += e * e
+    acc[E.A_SUMSQ_POS] += sumsq
+    hover = plant[L.P_MASS] * plant[L.P_GRAVITY]
+    for i in range(4):
+        if k > 0:
+            acc[E.A_TV + i] += abs(u[i] - u_prev[i])
+        ui = u[i] - hover if i == 0 else u[i]
+        acc[E.A_ENERGY + i] += ui * ui * dt
+        if abs(u[i]) > acc[E.A_UMAX + i]:
+            acc[E.A_UMAX + i] = abs(u[i])
+    lo = plant[L.P_OMEGA_MIN]
+    hi = plant[L.P_OMEGA_MAX]
+    sat = False
+    neg = False
+    aero = 0.0
+    for i in range(4):
+        if omega_sq[i] < lo * lo or omega_sq[i] > hi * hi:
+            sat = True
+        if omega_sq[i] < 0.0:
+            neg = True
+        if omega[i] > acc[E.A_PEAK_OMEGA]:
+            acc[E.A_PEAK_OMEGA] = omega[i]
+        aero += plant[L.P_DRAG] * omega[i] ** 3
+    if sat:
+        acc[E.A_SAT] += 1.0
+    if neg:
+        acc[E.A_NEG] += 1.0
+    acc[E.A_AERO] += aero * dt
+    tilt = math.sqrt(state[3] * state[3] + state[4] * state[4])
+    if tilt > acc[E.A_MAX_TILT]:
+        acc[E.A_MAX_TILT] = tilt
+    acc[E.A_N] += 1.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _check(state, max_position, max_speed):
+    for i in range(12):
+        if not math.isfinite(state[i]):
+            return E.STATUS_NONFINITE
+    if abs(state[3]) >= 0.5 * math.pi or abs(state[4]) >= 0.5 * math.pi:
+        return E.STATUS_TILT
+    for i in range(3):
+        if abs(state[i]) > max_position:
+            return E.STATUS_POSITION
+    for i in range(6, 12):
+        if abs(state[i]) > max_speed:
+            return E.STATUS_SPEED
+    return E.STATUS_OK
+
+
+@njit(SINGLE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def simulate_one(step, x0, plant, nominal, gains, memory, ref, dstages, dsamples, dist_scale, dt,
+                 substeps, tab_a, tab_b, tab_c, max_position, max_speed, log_every, log, acc,
+                 status, work):
+    """One closed-loop run. Writes `log` rows (every `log_every` samples; none if log has no
+    rows), the accumulators `acc` and `status` = [code, k at stop, t at stop, rows logged].
+
+    `work` (length work_size(stages)) holds every buffer: the kernel allocates nothing and runs
+    without reference counting (_nrt=False), which halves the cost of a step.
+    """
+    n = ref.shape[0] - 1
+    n_stage = tab_b.size
+    h = dt / substeps
+    n_diag = log.shape[1] - E.N_LOG_BASE
+    state = work[0:12]
+    stage_state = work[12:24]
+    o = 24 + 12 * n_stage
+    u = work[o : o + 4]
+    u_applied = work[o + 4 : o + 8]
+    u_prev = work[o + 8 : o + 12]
+    omega_sq = work[o + 12 : o + 16]
+    omega = work[o + 16 : o + 20]
+    scratch = work[o + 20 : o + 24]
+    cmd = work[o + 24 : o + 26]
+    diag = work[o + 26 : o + 26 + MAX_DIAG]
+    d_now = work[o + 26 + MAX_DIAG : o + 32 + MAX_DIAG]
+    d_stage = work[o + 32 + MAX_DIAG : o + 38 + MAX_DIAG]
+    for i in range(work.size):
+        work[i] = 0.0
+    for i in range(12):
+        state[i] = x0[i]
+    omega_r = 0.0
+    rows = 0
+    code = E.STATUS_OK
+    k_stop = n
+    for i in range(acc.size):
+        acc[i] = 0.0
+    for k in range(n + 1):
+        t = k * dt
+        for j in range(6):
+            d_now[j] = dsamples[k, j] * dist_scale[j]
+        step(t, dt, state, ref[k], d_now, omega_r, memory, gains, nominal, u, cmd, diag)
+        for i in range(4):
+            if not math.isfinite(u[i]):
+                code = E.STATUS_CONTROL_NONFINITE
+        if code != E.STATUS_OK:
+            k_stop = k
+            break
+        omega_r_new, saturated = actuate(u, plant, omega_sq, omega, u_applied, scratch)
+        if log.shape[0] > 0 and k % log_every == 0:
+            row = log[rows]
+            row[E.C_T] = t
+            for i in range(12):
+                row[E.C_STATE + i] = state[i]
+            for i in range(4):
+                row[E.C_REF + i] = ref[k, i]
+                row[E.C_U + i] = u_applied[i]
+                row[E.C_ROTOR + i] = omega[i]
+            row[E.C_ATT_REF] = cmd[0]
+            row[E.C_ATT_REF + 1] = cmd[1]
+            row[E.C_OMEGA_R] = omega_r_new
+            for j in range(6):
+                row[E.C_DIST + j] = d_now[j]
+            for i in range(n_diag):
+                row[E.N_LOG_BASE + i] = diag[i]
+            rows += 1
+        if k == n:
+            break
+        _accumulate(acc, k, t, dt, state, ref[k], u_applied, u_prev, omega_sq, omega, plant)
+        for i in range(4):
+            u_prev[i] = u_applied[i]
+        omega_r = omega_r_new
+        for sub in range(substeps):  # explicit RK over the period, inputs held (ZOH)
+            for s in range(n_stage):
+                for i in range(12):
+                    acc_i = state[i]
+                    for r in range(s):
+                        acc_i += h * tab_a[s, r] * work[24 + 12 * r + i]
+                    stage_state[i] = acc_i
+                col = sub * n_stage + s
+                for j in range(6):
+                    d_stage[j] = dstages[k, col, j] * dist_scale[j]
+                derivative(stage_state, u_applied, d_stage, omega_r, plant,
+                           work[24 + 12 * s : 36 + 12 * s])
+            for i in range(12):
+                inc = 0.0
+                for s in range(n_stage):
+                    inc += tab_b[s] * work[24 + 12 * s + i]
+                state[i] += h * inc
+        code = _check(state, max_position, max_speed)
+        if code != E.STATUS_OK:
+            k_stop = k + 1
+            break
+    status[0] = code
+    status[1] = k_stop
+    status[2] = k_stop * dt
+    status[3] = rows
+
+
+@njit(BATCH_SIGNATURE, cache=True, error_model="numpy", parallel=True)
+def simulate_batch(step, x0, plant, nominal, gains, memory, ref, dstages, dsamples, dist_scale,
+                   dt, substeps, tab_a, tab_b, tab_c, max_position, max_speed, log_every, logs,
+                   acc, status, work):
+    """Runs i = 0..N-1 in parallel, each with its own plant, nominal, gains, memory, x0 and
+    disturbance scale; the scenario arrays are shared."""
+    for i in prange(x0.shape[0]):
+        simulate_one(step, x0[i], plant[i], nominal[i], gains[i], memory[i], ref, dstages,
+                     dsamples, dist_scale[i], dt, substeps, tab_a, tab_b, tab_c, max_position,
+                     max_speed, log_every, logs[i], acc[i], status[i], work[i])

@@ -1,0 +1,174 @@
+"""Python entry points: `simulate` (one run) and `simulate_batch` (N runs in one prange)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numba
+import numpy as np
+
+from quadrobust.control.contract import Controller, get_controller
+from quadrobust.engine import kernel
+from quadrobust.engine import layout as E
+from quadrobust.engine.result import BatchResult, Result, metrics_from_accumulators
+from quadrobust.errors import ConfigError
+from quadrobust.model.vehicle import Vehicle
+from quadrobust.scenario.compile import CompiledScenario, compile_scenario
+from quadrobust.scenario.config import LoadedScenario, load_scenario
+
+MAX_LOG_BYTES = 4 * 1024**3  # refuse to allocate more logs than this
+
+
+def _scenario(scenario: str | LoadedScenario, duration: float | None) -> LoadedScenario:
+    if isinstance(scenario, LoadedScenario):
+        if duration is not None:
+            raise ValueError("give duration when loading the scenario")
+        return scenario
+    return load_scenario(scenario, duration=duration)
+
+
+def _controller(controller: str | Controller) -> Controller:
+    return controller if isinstance(controller, Controller) else get_controller(controller)
+
+
+def _gains(ctrl: Controller, gains: Any) -> Any:
+    if gains is None:
+        return ctrl.default_gains
+    if isinstance(gains, ctrl.gains_model):
+        return gains
+    if ctrl.load_gains is None:
+        raise ConfigError("--gains", f"controller '{ctrl.name}' takes no gains file")
+    return ctrl.load_gains(str(gains))
+
+
+def _n_rows(n_steps: int, log_every: int) -> int:
+    return 0 if log_every <= 0 else n_steps // log_every + 1
+
+
+def _check_log_size(n_runs: int, rows: int, cols: int) -> None:
+    need = n_runs * rows * cols * 8
+    if need > MAX_LOG_BYTES:
+        raise ConfigError("--log-every", f"the logs would take {need / 1024**3:.1f} GiB "
+                          f"({n_runs} runs x {rows} rows x {cols} columns), more than "
+                          f"{MAX_LOG_BYTES / 1024**3:.0f} GiB; log less often or turn logs off")
+
+
+def _tableau(c: CompiledScenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    tab = c.tableau
+    return (np.ascontiguousarray(tab.a), np.ascontiguousarray(tab.b),
+            np.ascontiguousarray(tab.c))
+
+
+def simulate(scenario: str | LoadedScenario, controller: str | Controller = "bsc",
+             gains: Any = None, *, plant: Vehicle | None = None, nominal: Vehicle | None = None,
+             duration: float | None = None, log_every: int = 1,
+             x0: np.ndarray | None = None) -> Result:
+    """Fly `controller` through `scenario` once.
+
+    scenario: a built-in name, a path, or a LoadedScenario. gains: None (defaults), a path of a
+    gains TOML file, or a validated gains model. plant: the true vehicle (default: the
+    scenario's). nominal: the vehicle the controller believes in (default: the plant).
+    log_every: log one control sample in N (1 = every sample).
+    """
+    loaded = _scenario(scenario, duration)
+    ctrl = _controller(controller)
+    gm = _gains(ctrl, gains)
+    comp = compile_scenario(loaded)
+    plant_v = plant or loaded.vehicle
+    nominal_v = nominal or plant_v
+    columns = E.LOG_COLUMNS + tuple(ctrl.diagnostics)
+    rows = _n_rows(comp.n_steps, log_every)
+    _check_log_size(1, rows, len(columns))
+    log = np.zeros((rows, len(columns)))
+    acc = np.zeros(E.N_ACCUMULATORS)
+    status = np.zeros(E.N_STATUS)
+    memory = np.ascontiguousarray(ctrl.init_memory(gm, comp.t), dtype=np.float64)
+    a, b, c = _tableau(comp)
+    work = np.zeros(kernel.work_size(b.size))
+    kernel.simulate_one(
+        ctrl.step, comp.x0.copy() if x0 is None else np.ascontiguousarray(x0, dtype=np.float64),
+        plant_v.pack(), nominal_v.pack(), ctrl.pack(gm), memory, comp.reference,
+        comp.disturbance_stages, comp.disturbance_samples, np.ones(6), comp.control_period,
+        comp.substeps, a, b, c, comp.max_position, comp.max_speed, max(log_every, 1), log, acc,
+        status, work,
+    )
+    n_logged = int(status[3])
+    t_stop = float(status[2])
+    dur = t_stop if status[0] != E.STATUS_OK else loaded.config.simulation.duration
+    return Result(
+        scenario=loaded.name, controller=ctrl.name, columns=columns, data=log[:n_logged],
+        status_code=int(status[0]), t_stop=t_stop,
+        metrics=metrics_from_accumulators(acc, max(dur, comp.control_period)),
+        config={"gains": gm, "plant": plant_v, "nominal": nominal_v, "scenario": loaded,
+                "log_every": log_every},
+    )
+
+
+def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller = "bsc", *,
+                   plants: list[Vehicle] | np.ndarray | None = None,
+                   nominals: list[Vehicle] | np.ndarray | None = None,
+                   gains: list[Any] | np.ndarray | None = None,
+                   x0: np.ndarray | None = None, dist_scale: np.ndarray | None = None,
+                   n_runs: int | None = None, duration: float | None = None,
+                   log_every: int = 0, threads: int | None = None) -> BatchResult:
+    """N runs of one scenario in one parallel kernel call.
+
+    Per-run inputs (each optional, broadcast from the scenario's defaults): plants and nominals
+    as Vehicles or packed (N, N_PARAMS) arrays; gains as gains models or packed (N, G) arrays;
+    x0 (N, 12); dist_scale (N, 6) multiplies each disturbance channel. log_every = 0: no logs
+    (memory independent of the number of steps); N > 0: decimated logs.
+    """
+    loaded = _scenario(scenario, duration)
+    ctrl = _controller(controller)
+    comp = compile_scenario(loaded)
+    sizes = [len(v) for v in (plants, nominals, gains, x0, dist_scale) if v is not None]
+    n = n_runs if n_runs is not None else (max(sizes) if sizes else 1)
+    if n <= 0:
+        raise ConfigError("n_runs", "a batch needs at least one run")
+    if any(s != n for s in sizes):
+        raise ValueError(f"per-run inputs must all have {n} rows, got {sizes}")
+
+    def vehicles(v: Any, default: np.ndarray) -> np.ndarray:
+        if v is None:
+            return np.tile(default, (n, 1))
+        if isinstance(v, np.ndarray):
+            return np.ascontiguousarray(v, dtype=np.float64)
+        return np.stack([x.pack() for x in v])
+
+    plant_arr = vehicles(plants, loaded.vehicle.pack())
+    nominal_arr = plant_arr.copy() if nominals is None else vehicles(nominals, plant_arr[0])
+    gm0 = ctrl.default_gains
+    if gains is None:
+        gain_arr = np.tile(ctrl.pack(gm0), (n, 1))
+        gain_models = [gm0] * n
+    elif isinstance(gains, np.ndarray):
+        gain_arr = np.ascontiguousarray(gains, dtype=np.float64)
+        gain_models = [gm0] * n
+    else:
+        gain_models = [_gains(ctrl, g) for g in gains]
+        gain_arr = np.stack([ctrl.pack(g) for g in gain_models])
+    mem = np.stack([ctrl.init_memory(g, comp.t) for g in gain_models])
+    x0_arr = np.tile(comp.x0, (n, 1)) if x0 is None else np.ascontiguousarray(x0, dtype=np.float64)
+    ds = np.ones((n, 6)) if dist_scale is None else np.ascontiguousarray(dist_scale, dtype=np.float64)
+    columns = E.LOG_COLUMNS + tuple(ctrl.diagnostics)
+    rows = _n_rows(comp.n_steps, log_every)
+    _check_log_size(n, rows, len(columns))
+    logs = np.zeros((n, rows, len(columns)))
+    acc = np.zeros((n, E.N_ACCUMULATORS))
+    status = np.zeros((n, E.N_STATUS))
+    a, b, c = _tableau(comp)
+    old = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(threads)
+    try:
+        kernel.simulate_batch(
+            ctrl.step, x0_arr, plant_arr, nominal_arr, gain_arr, np.ascontiguousarray(mem),
+            comp.reference, comp.disturbance_stages, comp.disturbance_samples, ds,
+            comp.control_period, comp.substeps, a, b, c, comp.max_position, comp.max_speed,
+            max(log_every, 1), logs, acc, status, np.zeros((n, kernel.work_size(b.size))),
+        )
+    finally:
+        numba.set_num_threads(old)
+    return BatchResult(scenario=loaded.name, controller=ctrl.name, status=status,
+                       accumulators=acc, duration=loaded.config.simulation.duration,
+                       columns=columns, logs=logs if rows else None)

@@ -1,0 +1,38 @@
+"""Index layout of the arrays that cross into the Numba kernels.
+
+Channel order is j = 0..5 = (x, y, z, phi, theta, psi) everywhere: in the state, the
+disturbances, the gains and the logs. The spec's Eq. (38) order X1..X12 = (phi, dphi, theta,
+dtheta, psi, dpsi, x, dx, y, dy, z, dz) is only a relabelling of this one (docs/equations.md).
+"""
+
+CHANNELS = ("x", "y", "z", "phi", "theta", "psi")
+N_CHANNELS = 6
+# state = [q_0..q_5, dq_0..dq_5]
+STATE_NAMES = CHANNELS + tuple("d" + c for c in CHANNELS)
+N_STATE = 12
+X, Y, Z, PHI, THETA, PSI = range(6)
+
+# Vehicle parameter vector (plant or controller nominal); SI units.
+P_MASS = 0
+P_GRAVITY = 1
+P_ARM = 2
+P_IXX = 3
+P_IYY = 4
+P_IZZ = 5
+P_JR = 6
+P_THRUST = 7  # b, N s^2
+P_DRAG = 8  # d, N m s^2
+P_KDX = 9  # linear translational drag k_dx, k_dy, k_dz (N s/m): indices 9..11
+P_KDPHI = 12  # quadratic angular drag k_dphi, k_dtheta, k_dpsi: indices 12..14
+P_DRAG_PHYSICAL = 15  # 0: chapter's -k*w^2 (E4, default); 1: physical -k*w*|w|
+P_LIMITS_ON = 16  # 0/1 rotor-speed limits
+P_OMEGA_MIN = 17
+P_OMEGA_MAX = 18
+N_PARAMS = 19
+
+# Reference vector handed to a controller at each sample: r, dr, ddr of (x, y, z, psi).
+REF_CHANNELS = ("x", "y", "z", "psi")
+N_REF = 12
+
+INPUT_NAMES = ("u_m", "u_phi", "u_theta", "u_psi")
+ROTOR_NAMES = ("w1", "w2", "w3", "w4")

@@ -1,0 +1,92 @@
+"""Equations of motion of the chapter's quadrotor, corrected (spec §1.1).
+
+Every channel j has the form  q''_j = f_j(state, varpi) + (input term)_j + d_j  (spec §3.1), so
+the known drift f is one function shared by the plant (with the true parameters) and by the
+controllers (with their nominal parameters and the previous sample's varpi).
+
+Kernels are pure: parameters `p` (model/layout.py), state, inputs, disturbances and the rotor
+residual speed go in as arguments; results are written into the caller's `out` array.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from quadrobust.model import layout as L
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def angular_drag(p, rate, k):
+    """Quadratic angular drag term k*rate^2 as printed (E4), or k*rate*|rate| (physical)."""
+    if p[L.P_DRAG_PHYSICAL] != 0.0:
+        return k * rate * abs(rate)
+    return k * rate * rate
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def drift(state, omega_r, p, f):
+    """Known drift f_j of every channel (spec §3.1, Eq. 1a / Eq. 38 rho terms), into f[0:6].
+
+    x, y, z:  f = -(k_d/m) * velocity                                (Eq. 1a, rho_X X8, ...)
+    phi:      f = a1*dtheta*dpsi - a2*varpi*dtheta - a3*dphi^2      (Eq. 1a, E2, E4)
+    theta:    f = b1*dphi*dpsi + b2*varpi*dphi - b3*dtheta^2
+    psi:      f = c1*dphi*dtheta - c3*dpsi^2
+    """
+    m = p[L.P_MASS]
+    ixx = p[L.P_IXX]
+    iyy = p[L.P_IYY]
+    izz = p[L.P_IZZ]
+    jr = p[L.P_JR]
+    for j in range(3):
+        f[j] = -(p[L.P_KDX + j] / m) * state[6 + j]
+    dphi = state[9]
+    dtheta = state[10]
+    dpsi = state[11]
+    f[3] = ((iyy - izz) / ixx) * dtheta * dpsi - (jr / ixx) * omega_r * dtheta \
+        - angular_drag(p, dphi, p[L.P_KDPHI] / ixx)
+    f[4] = ((izz - ixx) / iyy) * dphi * dpsi + (jr / iyy) * omega_r * dphi \
+        - angular_drag(p, dtheta, p[L.P_KDPHI + 1] / iyy)
+    f[5] = ((ixx - iyy) / izz) * dphi * dtheta - angular_drag(p, dpsi, p[L.P_KDPHI + 2] / izz)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def input_gain(p, g):
+    """g_j of the channel template (spec §3.1): 1 for the virtual accelerations v_x, v_y, v_z;
+    1/Ixx, 1/Iyy, 1/Izz for the torques."""
+    g[0] = 1.0
+    g[1] = 1.0
+    g[2] = 1.0
+    g[3] = 1.0 / p[L.P_IXX]
+    g[4] = 1.0 / p[L.P_IYY]
+    g[5] = 1.0 / p[L.P_IZZ]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def derivative(state, u, d, omega_r, p, out):
+    """Time derivative of the 12-state (channel order x..psi, then rates) into out[0:12].
+
+    u = [u_m, u_phi, u_theta, u_psi] (N, N m); d = six disturbance accelerations entered as
+    accelerations (E1, m/s^2 and rad/s^2); omega_r = varpi = O1 - O2 + O3 - O4 (E2, rad/s).
+    """
+    for j in range(6):
+        out[j] = state[6 + j]
+    drift(state, omega_r, p, out[6:])
+    phi = state[3]
+    theta = state[4]
+    psi = state[5]
+    cphi = math.cos(phi)
+    sphi = math.sin(phi)
+    cth = math.cos(theta)
+    sth = math.sin(theta)
+    cpsi = math.cos(psi)
+    spsi = math.sin(psi)
+    a = u[0] / p[L.P_MASS]
+    # Eq. (1a)/(38) with E1: R e3 u_m/m + d (d is an acceleration, not divided by m)
+    out[6] += (cphi * sth * cpsi + sphi * spsi) * a + d[0]
+    out[7] += (cphi * sth * spsi - sphi * cpsi) * a + d[1]
+    out[8] += cphi * cth * a - p[L.P_GRAVITY] + d[2]
+    out[9] += u[1] / p[L.P_IXX] + d[3]
+    out[10] += u[2] / p[L.P_IYY] + d[4]
+    out[11] += u[3] / p[L.P_IZZ] + d[5]

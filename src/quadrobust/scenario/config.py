@@ -1,0 +1,259 @@
+"""Scenario files: strict pydantic models of the TOML format (see docs/scenarios.md).
+
+A scenario states the vehicle preset and overrides, the initial state, the duration, the control
+period, the RK sub-steps, the reference of x, y, z, psi and the disturbance of each of the six
+channels as ordered pieces ``{until = ..., expr = "..."}``, and every choice where the chapter is
+silent as an explicit key.
+"""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from quadrobust.config import StrictModel, merge, read_toml, validate
+from quadrobust.errors import ConfigError, ExpressionError
+from quadrobust.model.vehicle import Vehicle, load_vehicle
+from quadrobust.scenario import expr as ex
+
+MAX_SAMPLES = 50_000_000  # duration / control_period * substeps; far above any real scenario
+
+
+class Piece(StrictModel):
+    """One piece of a piecewise signal: `expr` holds on [previous until, until)."""
+
+    until: float | str | None = None
+    expr: str | float
+
+    @field_validator("expr")
+    @classmethod
+    def _check_expr(cls, v: str | float) -> str | float:
+        if isinstance(v, str):
+            try:
+                ex.parse(v)
+            except ExpressionError as exc:
+                raise ValueError(str(exc)) from None
+        elif not math.isfinite(v):
+            raise ValueError("must be finite")
+        return v
+
+    @field_validator("until")
+    @classmethod
+    def _check_until(cls, v: float | str | None) -> float | str | None:
+        if isinstance(v, str):
+            try:
+                ex.constant_value(v)
+            except ExpressionError as exc:
+                raise ValueError(str(exc)) from None
+        return v
+
+    @property
+    def until_value(self) -> float:
+        if self.until is None:
+            return math.inf
+        if isinstance(self.until, str):
+            return ex.constant_value(self.until)
+        return float(self.until)
+
+    @property
+    def node(self) -> ex.Node:
+        return ex.parse(self.expr) if isinstance(self.expr, str) else ("num", float(self.expr))
+
+
+def _pieces(v: Any) -> Any:
+    """A bare expression is shorthand for one piece."""
+    if isinstance(v, str | int | float) and not isinstance(v, bool):
+        return [{"expr": v}]
+    return v
+
+
+def _check_order(pieces: list[Piece]) -> list[Piece]:
+    if not pieces:
+        raise ValueError("needs at least one piece")
+    last = -math.inf
+    for i, p in enumerate(pieces):
+        u = p.until_value
+        if p.until is None and i != len(pieces) - 1:
+            raise ValueError(f"only the last piece may omit 'until' (piece {i} has none)")
+        if u <= last:
+            raise ValueError(f"'until' values must increase (piece {i}: {u} after {last})")
+        last = u
+    return pieces
+
+
+class Signal(StrictModel):
+    pieces: list[Piece]
+
+
+class Simulation(StrictModel):
+    duration: float = Field(gt=0.0)
+    control_period: float = Field(0.001, gt=0.0)
+    substeps: int = Field(1, ge=1, le=1000)
+    integrator: Literal["rk4", "euler", "midpoint", "heun", "rk3"] = "rk4"
+    max_position: float = Field(1.0e4, gt=0.0)  # m; beyond it the run stops as diverged
+    max_speed: float = Field(1.0e3, gt=0.0)  # m/s and rad/s
+
+    @model_validator(mode="after")
+    def _grid(self) -> Simulation:
+        n = self.duration / self.control_period
+        if abs(n - round(n)) > 1e-6 * max(1.0, n):
+            raise ValueError(
+                f"duration {self.duration} s is not a whole number of control periods "
+                f"({self.control_period} s)"
+            )
+        if round(n) * self.substeps > MAX_SAMPLES:
+            raise ValueError(
+                f"duration / control_period * substeps = {round(n) * self.substeps} integration "
+                f"steps, more than the {MAX_SAMPLES} allowed"
+            )
+        return self
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.control_period))
+
+
+class InitialState(StrictModel):
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    phi: float = 0.0
+    theta: float = 0.0
+    psi: float = 0.0
+    dx: float = 0.0
+    dy: float = 0.0
+    dz: float = 0.0
+    dphi: float = 0.0
+    dtheta: float = 0.0
+    dpsi: float = 0.0
+
+    @model_validator(mode="after")
+    def _tilt(self) -> InitialState:
+        if abs(self.phi) >= math.pi / 2 or abs(self.theta) >= math.pi / 2:
+            raise ValueError("|phi| and |theta| must be below pi/2 (Euler-angle singularity)")
+        return self
+
+
+def _piece_list_validator(v: Any) -> Any:
+    return _pieces(v)
+
+
+class Reference(StrictModel):
+    x: list[Piece]
+    y: list[Piece]
+    z: list[Piece]
+    psi: list[Piece]
+
+    _pre = field_validator("x", "y", "z", "psi", mode="before")(_piece_list_validator)
+    _order = field_validator("x", "y", "z", "psi")(lambda v: _check_order(v))
+
+
+class Disturbance(StrictModel):
+    """Disturbance accelerations of the six channels (E1: m/s^2 and rad/s^2)."""
+
+    x: list[Piece] = [Piece(expr="0")]
+    y: list[Piece] = [Piece(expr="0")]
+    z: list[Piece] = [Piece(expr="0")]
+    phi: list[Piece] = [Piece(expr="0")]
+    theta: list[Piece] = [Piece(expr="0")]
+    psi: list[Piece] = [Piece(expr="0")]
+    defined_until: float | None = Field(None, gt=0.0)
+    beyond: Literal["hold", "zero"] = "hold"
+
+    _pre = field_validator("x", "y", "z", "phi", "theta", "psi", mode="before")(
+        _piece_list_validator)
+    _order = field_validator("x", "y", "z", "phi", "theta", "psi")(lambda v: _check_order(v))
+
+
+class Header(StrictModel):
+    name: str = Field(min_length=1, max_length=100)
+    title: str = ""
+    description: str = ""
+    source: str = ""
+    vehicle: str = "A"
+
+
+class Scenario(StrictModel):
+    scenario: Header
+    vehicle_overrides: dict[str, Any] = {}
+    simulation: Simulation
+    initial_state: InitialState = InitialState()
+    reference: Reference
+    disturbance: Disturbance = Disturbance()
+
+    @model_validator(mode="after")
+    def _cover(self) -> Scenario:
+        for group in ("reference", "disturbance"):
+            sig = getattr(self, group)
+            for ch in type(sig).model_fields:
+                pieces = getattr(sig, ch)
+                if not isinstance(pieces, list):
+                    continue
+                end = pieces[-1].until_value
+                if end < self.simulation.duration:
+                    raise ValueError(
+                        f"{group}.{ch}: pieces end at t = {end} s, before the duration "
+                        f"{self.simulation.duration} s (omit 'until' on the last piece)"
+                    )
+        return self
+
+
+def builtin_dir() -> Path:
+    return Path(str(resources.files("quadrobust.scenario") / "builtin"))
+
+
+def builtin_scenarios() -> list[str]:
+    return sorted(p.stem for p in builtin_dir().glob("*.toml"))
+
+
+def scenario_path(name_or_path: str) -> Path:
+    if name_or_path in builtin_scenarios():
+        return builtin_dir() / f"{name_or_path}.toml"
+    path = Path(name_or_path)
+    if path.suffix != ".toml" and not path.exists():
+        raise ConfigError(
+            "SCENARIO",
+            f"unknown scenario '{name_or_path}'; built-in: {', '.join(builtin_scenarios())}, "
+            "or give the path of a scenario TOML file",
+        )
+    return path
+
+
+class LoadedScenario:
+    """A validated scenario together with its resolved vehicle and its source."""
+
+    def __init__(self, config: Scenario, vehicle: Vehicle, source: str):
+        self.config = config
+        self.vehicle = vehicle
+        self.source = source
+
+    @property
+    def name(self) -> str:
+        return self.config.scenario.name
+
+    def resolved(self) -> dict[str, Any]:
+        """The scenario with every default filled in (a valid scenario file itself)."""
+        return self.config.model_dump(mode="python")
+
+
+def load_scenario(name_or_path: str, duration: float | None = None,
+                  overrides: dict[str, Any] | None = None) -> LoadedScenario:
+    """Load a built-in scenario by name or a scenario file by path, validated.
+
+    `duration` replaces simulation.duration; `overrides` is merged into the raw table first
+    (e.g. ``{"disturbance": {"beyond": "zero"}}``).
+    """
+    path = scenario_path(name_or_path)
+    data = read_toml(path)
+    if overrides:
+        data = merge(data, overrides)
+    if duration is not None:
+        data = merge(data, {"simulation": {"duration": float(duration)}})
+    source = str(path) if name_or_path not in builtin_scenarios() else f"{name_or_path} ({path})"
+    cfg = validate(Scenario, data, source)
+    vehicle = load_vehicle(cfg.scenario.vehicle, dict(cfg.vehicle_overrides) or None, source)
+    return LoadedScenario(cfg, vehicle, source)
