@@ -20,9 +20,9 @@ import numpy as np
 
 from quadrobust.errors import ExpressionError
 
-MAX_EXPRESSION_CHARS = 1000
+MAX_EXPRESSION_CHARS = 2000
 MAX_NODES = 400
-MAX_DEPTH = 40
+MAX_DEPTH = 100
 
 FUNCTIONS = ("sin", "cos", "tan", "exp", "log", "sqrt", "tanh", "abs", "sign", "atan")
 CONSTANTS = {"pi": math.pi, "e": math.e}

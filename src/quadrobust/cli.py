@@ -1,0 +1,160 @@
+"""The command line: parse, call the library, print, exit codes (0 ok, 1 diverged, 2 bad input)."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from quadrobust.errors import ConfigError, OutputExistsError, QuadrobustError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Robust trajectory-tracking control of quadrotors: BsC, SMC, PIDSMC.")
+out = Console()
+err = Console(stderr=True)
+
+EXIT_DIVERGED = 1
+EXIT_BAD_INPUT = 2
+
+
+def _fail(exc: Exception) -> None:
+    err.print(f"[bold red]error:[/] {exc}", highlight=False, markup=True, soft_wrap=True)
+    raise typer.Exit(EXIT_BAD_INPUT)
+
+
+def _formats(text: str) -> tuple[str, ...]:
+    from quadrobust.io.writers import FORMATS
+
+    fmts = tuple(f.strip() for f in text.split(",") if f.strip())
+    bad = [f for f in fmts if f not in FORMATS]
+    if bad or not fmts:
+        raise ConfigError("--format", f"unknown format {bad or text!r}; choose from "
+                          f"{', '.join(FORMATS)} (comma-separated)")
+    return fmts
+
+
+def _metrics_table(rows: list[tuple[str, str, str, dict[str, float]]]) -> Table:
+    table = Table(title="Whole-run metrics")
+    for col in ("scenario", "controller", "status", "RMSE x [m]", "RMSE y [m]", "RMSE z [m]",
+                "RMSE psi [rad]", "RMSE 3D [m]", "TV u_m [N]", "peak Omega [rad/s]"):
+        table.add_column(col, justify="right" if "[" in col else "left")
+    for scen, ctrl, status, m in rows:
+        table.add_row(scen, ctrl, status, *(f"{m[k]:.4g}" for k in (
+            "rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rmse_pos", "tv_u_m", "peak_omega")))
+    return table
+
+
+@app.command()
+def run(
+    scenario: Annotated[str, typer.Argument(help="built-in scenario name or scenario TOML path")],
+    controller: Annotated[str, typer.Option("--controller", "-c", help="registered controller")],
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder (must not exist)")],
+    gains: Annotated[str | None, typer.Option(help="gains TOML file (overrides defaults)")] = None,
+    vehicle: Annotated[str | None, typer.Option(help="plant vehicle preset or file")] = None,
+    duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
+    log_every: Annotated[int, typer.Option(help="log one control sample in N")] = 1,
+    fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat (comma-separated)")] = "csv",
+    overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+) -> None:
+    """Fly one controller through one scenario and write its results folder."""
+    from quadrobust.engine.simulate import simulate
+    from quadrobust.io.folder import check_target
+    from quadrobust.io.run_folder import write_run
+    from quadrobust.model.vehicle import load_vehicle
+    from quadrobust.scenario.config import load_scenario
+
+    try:
+        if log_every < 1:
+            raise ConfigError("--log-every", f"must be a whole number >= 1, got {log_every}")
+        if duration is not None and not duration > 0:
+            raise ConfigError("--duration", f"must be positive, got {duration}")
+        formats = _formats(fmt)
+        check_target(out_dir, overwrite)
+        loaded = load_scenario(scenario, duration=duration)
+        plant = load_vehicle(vehicle, source="--vehicle") if vehicle else None
+        t0 = time.perf_counter()
+        result = simulate(loaded, controller, gains, plant=plant, log_every=log_every)
+        elapsed = time.perf_counter() - t0
+        command = "quadrobust " + shlex.join(sys.argv[1:])
+        write_run(result, out_dir, formats, overwrite, command)
+    except (QuadrobustError, OutputExistsError) as exc:
+        _fail(exc)
+        return
+    out.print(_metrics_table([(result.scenario, result.controller, result.status, result.metrics)]))
+    out.print(f"wrote {out_dir} ({elapsed:.2f} s simulation)")
+    if not result.ok:
+        err.print(f"[bold red]run diverged:[/] {result.status}")
+        raise typer.Exit(EXIT_DIVERGED)
+
+
+@app.command()
+def scenarios() -> None:
+    """List the built-in scenarios."""
+    from quadrobust.scenario.config import builtin_scenarios, load_scenario
+
+    table = Table(title="Built-in scenarios")
+    table.add_column("name")
+    table.add_column("duration [s]", justify="right")
+    table.add_column("title")
+    for name in builtin_scenarios():
+        s = load_scenario(name)
+        table.add_row(name, f"{s.config.simulation.duration:g}", s.config.scenario.title)
+    out.print(table)
+
+
+@app.command()
+def show(name: Annotated[str, typer.Argument(help="built-in scenario name or path")]) -> None:
+    """Print a scenario fully resolved (every default filled in), with its vehicle."""
+    from quadrobust.io import tomlw
+    from quadrobust.scenario.config import load_scenario
+
+    try:
+        s = load_scenario(name)
+    except QuadrobustError as exc:
+        _fail(exc)
+        return
+    typer.echo(tomlw.dumps(s.resolved()))
+    typer.echo("# resolved vehicle\n" + tomlw.dumps({"vehicle": s.vehicle.resolved()}))
+
+
+@app.command()
+def controllers() -> None:
+    """List the registered controllers."""
+    from quadrobust.control.contract import controller_names, get_controller
+
+    for name in controller_names():
+        out.print(f"{name:10s} {get_controller(name).title}")
+
+
+@app.command()
+def reproduce(
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
+        "quadrobust-reproduce"),
+    overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+    fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat")] = "csv",
+) -> None:
+    """Re-run the chapter: both scenarios x BsC, SMC, PIDSMC with default gains and vehicle."""
+    from quadrobust.experiments.reproduce import run_reproduce
+
+    try:
+        formats = _formats(fmt)
+        rows = run_reproduce(out_dir, overwrite, formats, progress=out)
+    except (QuadrobustError, OutputExistsError) as exc:
+        _fail(exc)
+        return
+    out.print(_metrics_table(rows))
+    out.print(f"wrote {out_dir}")
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

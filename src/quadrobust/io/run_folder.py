@@ -1,0 +1,71 @@
+"""Writing one run's results folder: time series, the complete resolved configuration, metrics."""
+
+from __future__ import annotations
+
+import platform
+from pathlib import Path
+from typing import Any
+
+import numba
+import numpy as np
+
+from quadrobust import __version__
+from quadrobust.engine.result import Result
+from quadrobust.io import tomlw
+from quadrobust.io.folder import atomic_folder, write_json
+from quadrobust.io.writers import write_timeseries
+
+
+def run_config(result: Result, command: str | None = None, seed: int = 0) -> dict[str, Any]:
+    """Everything needed to re-run: scenario, plant, nominal, gains, engine settings, versions."""
+    cfg = result.config
+    gains = cfg["gains"]
+    ctrl_oracle = bool(getattr(getattr(gains, "cascade", None), "disturbance_feedforward", False))
+    return {
+        "run": {
+            "quadrobust_version": __version__,
+            "numba_version": numba.__version__,
+            "numpy_version": np.__version__,
+            "python": platform.python_version(),
+            "command": command or "",
+            "seed": seed,
+            "controller": result.controller,
+            "scenario": result.scenario,
+            "log_every": int(cfg.get("log_every", 1)),
+            "status": result.status,
+            "status_code": result.status_code,
+            "t_stop": result.t_stop,
+            "disturbance_feedforward_oracle": ctrl_oracle,
+        },
+        "scenario": cfg["scenario"].resolved(),
+        "plant": cfg["plant"].resolved(),
+        "nominal": cfg["nominal"].resolved(),
+        "gains": gains.model_dump(),
+    }
+
+
+def write_run(result: Result, folder: Path, formats: tuple[str, ...] = ("csv",),
+              overwrite: bool = False, command: str | None = None) -> Path:
+    conf = run_config(result, command)
+    with atomic_folder(folder, overwrite) as tmp:
+        write_timeseries(result, tmp, formats, {"run": conf["run"]})
+        (tmp / "scenario.toml").write_text(
+            "# resolved scenario: every default filled in; a valid scenario file\n"
+            + tomlw.dumps(conf["scenario"]), encoding="utf-8")
+        (tmp / "vehicle.toml").write_text(
+            "# resolved plant vehicle (the true model)\n" + tomlw.dumps({"vehicle": conf["plant"]}),
+            encoding="utf-8")
+        (tmp / "nominal.toml").write_text(
+            "# resolved nominal vehicle (what the controller believes)\n"
+            + tomlw.dumps({"vehicle": conf["nominal"]}), encoding="utf-8")
+        (tmp / "gains.toml").write_text("# resolved gains\n" + tomlw.dumps(conf["gains"]),
+                                        encoding="utf-8")
+        banner = ""
+        if conf["run"]["disturbance_feedforward_oracle"]:
+            banner = ("# WARNING: disturbance_feedforward = true: the controller used the TRUE\n"
+                      "# disturbance (chapter-literal Eqs. 44-45, an oracle no real controller"
+                      " has)\n")
+        (tmp / "run.toml").write_text(banner + tomlw.dumps({"run": conf["run"]}),
+                                      encoding="utf-8")
+        write_json(tmp / "metrics.json", {"status": result.status, "metrics": result.metrics})
+    return folder

@@ -1,0 +1,47 @@
+"""Shared helpers: small scenario files written into tmp_path."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+
+def hover_scenario(tmp_path: Path, name: str = "hover", duration: float = 10.0,
+                   disturbance: str = "", reference: str = "", initial: str = "",
+                   simulation: str = "", header: str = "", vehicle_overrides: str = "") -> Path:
+    """A scenario holding position (1, 2, 3) m and yaw 0.3 rad, with optional extra tables."""
+    ref = reference or 'x = "1"\ny = "2"\nz = "3"\npsi = "0.3"'
+    init = initial or "x = 1.0\ny = 2.0\nz = 3.0\npsi = 0.3"
+    text = f"""
+[scenario]
+name = "{name}"
+{header}
+
+[simulation]
+duration = {duration}
+{simulation}
+
+[initial_state]
+{init}
+
+[reference]
+{ref}
+
+[disturbance]
+{disturbance}
+"""
+    if vehicle_overrides:
+        text += f"\n[vehicle_overrides]\n{vehicle_overrides}\n"
+    path = tmp_path / f"{name}.toml"
+    path.write_text(textwrap.dedent(text), encoding="utf-8")
+    return path
+
+
+@pytest.fixture
+def make_scenario(tmp_path: Path):
+    def make(**kw: str) -> Path:
+        return hover_scenario(tmp_path, **kw)
+
+    return make
