@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadrobust.model import layout as L
 from quadrobust.model.mixer import actuate, mix, residual_speed, unmix
 from quadrobust.model.plant import derivative
 from quadrobust.model.vehicle import load_vehicle

@@ -13,7 +13,12 @@ from __future__ import annotations
 from numba import njit
 
 from quadrobust.control import bsc, pidsmc, smc
-from quadrobust.control.cascade import attitude_from_virtual, filter_accel, filter_advance, wrap_angle
+from quadrobust.control.cascade import (
+    attitude_from_virtual,
+    filter_accel,
+    filter_advance,
+    wrap_angle,
+)
 from quadrobust.control.contract import FLAG_CLAMPED, FLAG_SATURATED, STEP_SIGNATURE
 from quadrobust.model import layout as L
 from quadrobust.model.mixer import unmix

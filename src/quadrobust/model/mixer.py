@@ -52,7 +52,8 @@ def actuate(u_cmd, p, omega_sq, omega, u_applied, scratch):
     Without limits the commanded inputs are applied unmodified and Omega_i = sqrt(max(Omega_i^2,
     0)) serves only to evaluate varpi (spec §1.3). With limits on (p[P_LIMITS_ON]), Omega_i is
     clipped to [omega_min, omega_max] and the applied inputs are the forward mix of the clipped
-    speeds (spec §3.5 step 6); `scratch` is a 4-array of work space. `omega_sq` keeps the commanded squares (feasibility metrics).
+    speeds (spec §3.5 step 6); `scratch` is a 4-array of work space. `omega_sq` keeps the
+    commanded squares (feasibility metrics).
     """
     unmix(u_cmd, p, omega_sq)
     limited = p[L.P_LIMITS_ON] != 0.0

@@ -14,7 +14,6 @@ from quadrobust.config import StrictModel, merge, read_toml, validate
 from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
 
-
 UNITS = {
     "mass": "kg", "gravity": "m/s^2", "arm_length": "m", "Ixx": "kg m^2", "Iyy": "kg m^2",
     "Izz": "kg m^2", "Jr": "kg m^2", "thrust_factor": "N s^2", "drag_factor": "N m s^2",
