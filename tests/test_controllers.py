@@ -173,3 +173,27 @@ def test_disturbance_feedforward_oracle_is_flagged(tmp_path):
     assert "WARNING" in text and "disturbance_feedforward_oracle = true" in text
     base = simulate("scenario2", "bsc", duration=2.0)
     assert r.metrics["rmse_z"] < base.metrics["rmse_z"]
+
+
+def test_pidsmc_antiwindup_freezes_integrals_while_saturated():
+    """Spec §3.5 step 6/8: I <- I + e Ts, except while the (nominal) rotor limits are hit."""
+    from quadrobust.control import chapter as ch
+    from quadrobust.control.contract import FLAG_SATURATED
+
+    ctrl = get_controller("pidsmc")
+    limited = load_vehicle("A", {"rotor_limits": {"enabled": True, "thrust_to_weight": 1.2}})
+    free = load_vehicle("A")
+    state, ref = np.zeros(12), np.zeros(12)
+    ref[2] = 2.0  # 2 m below the reference: full thrust asked
+    for vehicle, antiwindup, frozen in ((limited, True, True), (limited, False, False),
+                                        (free, True, False)):
+        gm = ctrl.default_gains.model_copy(
+            update={"options": ctrl.default_gains.options.model_copy(
+                update={"antiwindup": antiwindup})})
+        mem = np.zeros(ch.N_MEMORY)
+        u, cmd, diag = np.zeros(4), np.zeros(2), np.zeros(64)
+        flags = ctrl.step(0.0, 1e-3, state, ref, np.zeros(6), 0.0, mem, ctrl.pack(gm),
+                          vehicle.pack(), u, cmd, diag)
+        assert bool(flags & FLAG_SATURATED) == (vehicle is limited)
+        integral_z = mem[ch.M_INTEGRAL + 2]
+        assert integral_z == (0.0 if frozen else -2.0 * 1e-3)
