@@ -28,7 +28,15 @@ P_DRAG_PHYSICAL = 15  # 0: chapter's -k*w^2 (E4, default); 1: physical -k*w*|w|
 P_LIMITS_ON = 16  # 0/1 rotor-speed limits
 P_OMEGA_MIN = 17
 P_OMEGA_MAX = 18
-N_PARAMS = 19
+# derived coefficients, filled by model.vehicle.derive() from the entries above (never by hand):
+# the kernels multiply by them instead of dividing by parameters in every evaluation.
+P_INV_MASS = 19
+P_INV_IXX = 20  # 1/Ixx, 1/Iyy, 1/Izz: indices 20..22
+P_A1 = 23  # a1, b1, c1 = (Iyy-Izz)/Ixx, (Izz-Ixx)/Iyy, (Ixx-Iyy)/Izz: 23..25
+P_A2 = 26  # a2, b2 = Jr/Ixx, Jr/Iyy: 26..27
+P_A3 = 28  # a3, b3, c3 = k_dphi/Ixx, k_dtheta/Iyy, k_dpsi/Izz: 28..30
+P_KDX_M = 31  # k_dx/m, k_dy/m, k_dz/m: 31..33
+N_PARAMS = 34
 
 # Reference vector handed to a controller at each sample: r, dr, ddr of (x, y, z, psi).
 REF_CHANNELS = ("x", "y", "z", "psi")

@@ -19,10 +19,10 @@ from quadrobust.model import layout as L
 
 @njit(cache=True, error_model="numpy", inline="always")
 def angular_drag(p, rate, k):
-    """Quadratic angular drag term k*rate^2 as printed (E4), or k*rate*|rate| (physical)."""
-    if p[L.P_DRAG_PHYSICAL] != 0.0:
-        return k * rate * abs(rate)
-    return k * rate * rate
+    """Quadratic angular drag term k*rate^2 as printed (E4), or k*rate*|rate| (physical);
+    written without a branch (p[P_DRAG_PHYSICAL] is 0 or 1)."""
+    phys = p[L.P_DRAG_PHYSICAL]
+    return k * rate * (phys * abs(rate) + (1.0 - phys) * rate)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -33,22 +33,18 @@ def drift(state, omega_r, p, f):
     phi:      f = a1*dtheta*dpsi - a2*varpi*dtheta - a3*dphi^2      (Eq. 1a, E2, E4)
     theta:    f = b1*dphi*dpsi + b2*varpi*dphi - b3*dtheta^2
     psi:      f = c1*dphi*dtheta - c3*dpsi^2
+    The coefficients a1..c3 and k_d/m are the derived entries of p (model.vehicle.derive).
     """
-    m = p[L.P_MASS]
-    ixx = p[L.P_IXX]
-    iyy = p[L.P_IYY]
-    izz = p[L.P_IZZ]
-    jr = p[L.P_JR]
     for j in range(3):
-        f[j] = -(p[L.P_KDX + j] / m) * state[6 + j]
+        f[j] = -p[L.P_KDX_M + j] * state[6 + j]
     dphi = state[9]
     dtheta = state[10]
     dpsi = state[11]
-    f[3] = ((iyy - izz) / ixx) * dtheta * dpsi - (jr / ixx) * omega_r * dtheta \
-        - angular_drag(p, dphi, p[L.P_KDPHI] / ixx)
-    f[4] = ((izz - ixx) / iyy) * dphi * dpsi + (jr / iyy) * omega_r * dphi \
-        - angular_drag(p, dtheta, p[L.P_KDPHI + 1] / iyy)
-    f[5] = ((ixx - iyy) / izz) * dphi * dtheta - angular_drag(p, dpsi, p[L.P_KDPHI + 2] / izz)
+    f[3] = p[L.P_A1] * dtheta * dpsi - p[L.P_A2] * omega_r * dtheta \
+        - angular_drag(p, dphi, p[L.P_A3])
+    f[4] = p[L.P_A1 + 1] * dphi * dpsi + p[L.P_A2 + 1] * omega_r * dphi \
+        - angular_drag(p, dtheta, p[L.P_A3 + 1])
+    f[5] = p[L.P_A1 + 2] * dphi * dtheta - angular_drag(p, dpsi, p[L.P_A3 + 2])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -58,9 +54,9 @@ def input_gain(p, g):
     g[0] = 1.0
     g[1] = 1.0
     g[2] = 1.0
-    g[3] = 1.0 / p[L.P_IXX]
-    g[4] = 1.0 / p[L.P_IYY]
-    g[5] = 1.0 / p[L.P_IZZ]
+    g[3] = p[L.P_INV_IXX]
+    g[4] = p[L.P_INV_IXX + 1]
+    g[5] = p[L.P_INV_IXX + 2]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -82,11 +78,11 @@ def derivative(state, u, d, omega_r, p, out):
     sth = math.sin(theta)
     cpsi = math.cos(psi)
     spsi = math.sin(psi)
-    a = u[0] / p[L.P_MASS]
+    a = u[0] * p[L.P_INV_MASS]
     # Eq. (1a)/(38) with E1: R e3 u_m/m + d (d is an acceleration, not divided by m)
     out[6] += (cphi * sth * cpsi + sphi * spsi) * a + d[0]
     out[7] += (cphi * sth * spsi - sphi * cpsi) * a + d[1]
     out[8] += cphi * cth * a - p[L.P_GRAVITY] + d[2]
-    out[9] += u[1] / p[L.P_IXX] + d[3]
-    out[10] += u[2] / p[L.P_IYY] + d[4]
-    out[11] += u[3] / p[L.P_IZZ] + d[5]
+    out[9] += u[1] * p[L.P_INV_IXX] + d[3]
+    out[10] += u[2] * p[L.P_INV_IXX + 1] + d[4]
+    out[11] += u[3] * p[L.P_INV_IXX + 2] + d[5]

@@ -90,7 +90,28 @@ class Vehicle(StrictModel):
         p[L.P_OMEGA_MAX] = self.omega_max
         if p[L.P_OMEGA_MAX] <= p[L.P_OMEGA_MIN]:
             raise ConfigError(self.name, "rotor_limits: omega_max must exceed omega_min")
-        return p
+        return derive(p)
+
+
+def derive(p: np.ndarray) -> np.ndarray:
+    """Fill the derived coefficients of a parameter vector (or an (N, N_PARAMS) array) in place
+    from its primary entries (spec §1.1: a1..c3 and the reciprocals); returns it."""
+    ixx, iyy, izz = p[..., L.P_IXX], p[..., L.P_IYY], p[..., L.P_IZZ]
+    p[..., L.P_INV_MASS] = 1.0 / p[..., L.P_MASS]
+    p[..., L.P_INV_IXX] = 1.0 / ixx
+    p[..., L.P_INV_IXX + 1] = 1.0 / iyy
+    p[..., L.P_INV_IXX + 2] = 1.0 / izz
+    p[..., L.P_A1] = (iyy - izz) / ixx
+    p[..., L.P_A1 + 1] = (izz - ixx) / iyy
+    p[..., L.P_A1 + 2] = (ixx - iyy) / izz
+    p[..., L.P_A2] = p[..., L.P_JR] / ixx
+    p[..., L.P_A2 + 1] = p[..., L.P_JR] / iyy
+    p[..., L.P_A3] = p[..., L.P_KDPHI] / ixx
+    p[..., L.P_A3 + 1] = p[..., L.P_KDPHI + 1] / iyy
+    p[..., L.P_A3 + 2] = p[..., L.P_KDPHI + 2] / izz
+    for j in range(3):
+        p[..., L.P_KDX_M + j] = p[..., L.P_KDX + j] / p[..., L.P_MASS]
+    return p
 
 
 def vehicle_presets() -> list[str]:
