@@ -16,7 +16,7 @@ from quadrobust.errors import ConfigError, OutputExistsError, QuadrobustError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Robust trajectory-tracking control of quadrotors: BsC, SMC, PIDSMC.")
-out = Console()
+out = Console(width=None if sys.stdout.isatty() else 150)
 err = Console(stderr=True)
 
 EXIT_DIVERGED = 1
@@ -132,24 +132,106 @@ def controllers() -> None:
         out.print(f"{name:10s} {get_controller(name).title}")
 
 
+def _progress():
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                   TimeElapsedColumn(), console=err, transient=True)
+    task = bar.add_task("runs", total=1)
+
+    def update(done: int, total: int, what: str) -> None:
+        bar.update(task, completed=done, total=total, description=what)
+
+    return bar, update
+
+
+def _study_table(records) -> Table:
+    table = Table(title="Summary (whole run)")
+    for col in ("scenario", "variant", "controller", "status", "3-D RMSE [m]", "RMSE psi [rad]",
+                "TV u_m [N]", "CI u_phi [N m]", "peak Omega [rad/s]"):
+        table.add_column(col)
+    for r in records:
+        s = r.summary
+        table.add_row(s["scenario"], s["variant"], s["controller"], s["status"],
+                      *(f"{s[k]:.4g}" for k in ("rmse_pos", "rmse_psi", "tv_u_m", "ci_u_phi",
+                                                "peak_omega")))
+    return table
+
+
 @app.command()
 def reproduce(
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
         "quadrobust-reproduce"),
     overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
     fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat")] = "csv",
+    export_every: Annotated[int, typer.Option(
+        help="write every N-th 1 ms sample of each run's time series (metrics use all)")] = 10,
 ) -> None:
-    """Re-run the chapter: both scenarios x BsC, SMC, PIDSMC with default gains and vehicle."""
+    """Re-run the chapter: both scenarios x BsC, SMC, PIDSMC, the sensitivity variants, figures,
+    metrics tables and the report with the findings."""
     from quadrobust.experiments.reproduce import run_reproduce
+    from quadrobust.io.folder import check_target
 
     try:
         formats = _formats(fmt)
-        rows = run_reproduce(out_dir, overwrite, formats, progress=out)
+        if export_every < 1:
+            raise ConfigError("--export-every", f"must be a whole number >= 1, got {export_every}")
+        check_target(out_dir, overwrite)
+        bar, update = _progress()
+        t0 = time.perf_counter()
+        with bar:
+            records = run_reproduce(out_dir, overwrite, formats, progress=update,
+                                    export_every=export_every)
     except (QuadrobustError, OutputExistsError) as exc:
         _fail(exc)
         return
-    out.print(_metrics_table(rows))
-    out.print(f"wrote {out_dir}")
+    out.print(_study_table(records))
+    out.print(f"wrote {out_dir} (report: {out_dir / 'report.html'}) in "
+              f"{time.perf_counter() - t0:.1f} s")
+
+
+@app.command()
+def compare(
+    scenario: Annotated[str, typer.Argument(help="built-in scenario name or scenario TOML path")],
+    controllers: Annotated[str, typer.Option(help="comma-separated controllers")] = "bsc,smc,pidsmc",
+    gains: Annotated[list[str] | None, typer.Option(
+        help="CONTROLLER=FILE gains override (repeatable)")] = None,
+    vehicle: Annotated[str | None, typer.Option(help="plant vehicle preset or file")] = None,
+    duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
+        "quadrobust-compare"),
+    overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+    fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat")] = "csv",
+    export_every: Annotated[int, typer.Option(
+        help="write every N-th 1 ms sample of each run's time series (metrics use all)")] = 1,
+) -> None:
+    """Compare controllers on one scenario: runs, figures, metrics and report."""
+    from quadrobust.experiments.reproduce import run_compare
+    from quadrobust.experiments.study import parse_controllers, parse_gains
+    from quadrobust.io.folder import check_target
+    from quadrobust.model.vehicle import load_vehicle
+    from quadrobust.scenario.config import load_scenario
+
+    try:
+        formats = _formats(fmt)
+        if export_every < 1:
+            raise ConfigError("--export-every", f"must be a whole number >= 1, got {export_every}")
+        if duration is not None and not duration > 0:
+            raise ConfigError("--duration", f"must be positive, got {duration}")
+        names = parse_controllers(controllers)
+        gain_models = parse_gains(gains, names)
+        plant = load_vehicle(vehicle, source="--vehicle") if vehicle else None
+        load_scenario(scenario, duration=duration)
+        check_target(out_dir, overwrite)
+        bar, update = _progress()
+        with bar:
+            records = run_compare(scenario, names, out_dir, gain_models, plant, duration,
+                                  overwrite, formats, update, export_every)
+    except (QuadrobustError, OutputExistsError) as exc:
+        _fail(exc)
+        return
+    out.print(_study_table(records))
+    out.print(f"wrote {out_dir} (report: {out_dir / 'report.html'})")
 
 
 def main() -> None:

@@ -1,43 +1,73 @@
-"""`quadrobust reproduce`: both chapter scenarios x the three controllers, default gains."""
+"""`quadrobust reproduce` and `quadrobust compare`: runs, tables, figures and the report."""
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Any
 
-from quadrobust.engine.simulate import simulate
-from quadrobust.io.folder import atomic_folder, write_json
-from quadrobust.io.run_folder import write_run
+from quadrobust.analysis.runs import RunRecord
+from quadrobust.experiments.study import Case, run_cases, write_runs, write_tables
+from quadrobust.io.folder import atomic_folder
+from quadrobust.model.vehicle import Vehicle
 
-SCENARIOS = ("scenario1", "scenario2")
-CONTROLLERS = ("bsc", "smc", "pidsmc")
+CONTROLLERS = ["bsc", "smc", "pidsmc"]
+
+CHAPTER_CASES = [
+    Case("baseline", "scenario1", "chapter scenario 1 as printed, disturbances held after 40 s",
+         "§4"),
+    Case("baseline", "scenario2", "chapter scenario 2, 20 s", "§4"),
+    Case("zero_after_40", "scenario1", "disturbances set to zero after 40 s", "E38, §4, §8.2",
+         overrides={"disturbance": {"beyond": "zero"}}),
+    Case("continuous", "scenario1_continuous", "continuity-corrected references", "E34-E36"),
+    Case("30s", "scenario2", "scenario 2 over 30 s", "§8.1", duration=30.0),
+    Case("raw_commands", "scenario1", "raw phi_d, theta_d, zero derivatives (no filter)",
+         "§3.5, §8.3", cascade={"command_filter": False}),
+    Case("raw_commands", "scenario2", "raw phi_d, theta_d, zero derivatives (no filter)",
+         "§3.5, §8.3", cascade={"command_filter": False}),
+]
+
+
+def write_study(records: list[RunRecord], cases: list[Case], tmp: Path, formats: tuple[str, ...],
+                title: str, export_every: int = 1) -> None:
+    from quadrobust.plots.figures import scenario_figures
+    from quadrobust.report.chapter_report import report_blocks
+    from quadrobust.report.render import write_report
+
+    write_runs(records, tmp / "runs", formats, export_every)
+    write_tables(records, tmp)
+    figs = tmp / "figures"
+    figs.mkdir()
+    figures: dict[str, list[Path]] = {}
+    baseline: dict[str, list[RunRecord]] = {}
+    for r in records:
+        if r.variant == "baseline":
+            baseline.setdefault(r.scenario, []).append(r)
+    for name, recs in baseline.items():
+        figures[name] = scenario_figures(recs, [r.summary for r in recs], figs,
+                                         recs[0].loaded.config.scenario.title or name)
+    write_report(report_blocks(title, records, cases, figures), tmp, title)
 
 
 def run_reproduce(out_dir: Path, overwrite: bool = False, formats: tuple[str, ...] = ("csv",),
-                  progress: Any = None, scenarios: tuple[str, ...] = SCENARIOS,
-                  controllers: tuple[str, ...] = CONTROLLERS,
-                  duration: float | None = None) -> list[tuple[str, str, str, dict[str, float]]]:
-    """Run every (scenario, controller) pair, write each run's folder under runs/, and the
-    whole-run metrics table as metrics.csv and metrics.json. Returns the table rows."""
-    rows: list[tuple[str, str, str, dict[str, float]]] = []
+                  progress: Any = None, cases: list[Case] | None = None,
+                  controllers: list[str] | None = None,
+                  export_every: int = 10) -> list[RunRecord]:
+    cases = cases or CHAPTER_CASES
+    controllers = controllers or CONTROLLERS
     with atomic_folder(out_dir, overwrite) as tmp:
-        runs = tmp / "runs"
-        runs.mkdir()
-        for scen in scenarios:
-            for ctrl in controllers:
-                if progress is not None:
-                    progress.print(f"running {scen} with {ctrl} ...")
-                result = simulate(scen, ctrl, duration=duration)
-                write_run(result, runs / f"{scen}_{ctrl}", formats,
-                          command=f"quadrobust run {scen} --controller {ctrl}")
-                rows.append((scen, ctrl, result.status, result.metrics))
-        keys = list(rows[0][3])
-        with open(tmp / "metrics.csv", "w", newline="", encoding="utf-8") as fh:
-            w = csv.writer(fh)
-            w.writerow(["scenario", "controller", "status", *keys])
-            for scen, ctrl, status, m in rows:
-                w.writerow([scen, ctrl, status, *(repr(m[k]) for k in keys)])
-        write_json(tmp / "metrics.json", [
-            {"scenario": s, "controller": c, "status": st, **m} for s, c, st, m in rows])
-    return rows
+        records = run_cases(cases, controllers, progress=progress)
+        write_study(records, cases, tmp, formats, "Reproduction of the chapter: BsC, SMC, PIDSMC",
+                    export_every)
+    return records
+
+
+def run_compare(scenario: str, controllers: list[str], out_dir: Path, gains: dict[str, Any],
+                plant: Vehicle | None, duration: float | None, overwrite: bool = False,
+                formats: tuple[str, ...] = ("csv",), progress: Any = None,
+                export_every: int = 1) -> list[RunRecord]:
+    cases = [Case("baseline", scenario, "as given", "", duration=duration)]
+    with atomic_folder(out_dir, overwrite) as tmp:
+        records = run_cases(cases, controllers, gains, plant, progress)
+        write_study(records, cases, tmp, formats, f"Comparison on {records[0].scenario}",
+                    export_every)
+    return records

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import platform
 from pathlib import Path
 from typing import Any
@@ -45,10 +46,17 @@ def run_config(result: Result, command: str | None = None, seed: int = 0) -> dic
 
 
 def write_run(result: Result, folder: Path, formats: tuple[str, ...] = ("csv",),
-              overwrite: bool = False, command: str | None = None) -> Path:
+              overwrite: bool = False, command: str | None = None,
+              export_every: int = 1) -> Path:
+    """Write a run's folder; `export_every` > 1 writes every N-th logged row of the time series
+    (the metrics are always those of the full-rate run)."""
     conf = run_config(result, command)
+    conf["run"]["export_every"] = export_every
+    exported = result
+    if export_every > 1:
+        exported = dataclasses.replace(result, data=result.data[::export_every])
     with atomic_folder(folder, overwrite) as tmp:
-        write_timeseries(result, tmp, formats, {"run": conf["run"]})
+        write_timeseries(exported, tmp, formats, {"run": conf["run"]})
         (tmp / "scenario.toml").write_text(
             "# resolved scenario: every default filled in; a valid scenario file\n"
             + tomlw.dumps(conf["scenario"]), encoding="utf-8")

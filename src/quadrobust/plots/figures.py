@@ -1,0 +1,209 @@
+"""Publication figures as matplotlib Figure objects (no pyplot, no global state, no display).
+
+Each function takes the runs of one scenario (list of RunRecord) and returns a Figure: the
+controllers overlaid, the reference dashed, disturbance onsets marked on the time axes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from matplotlib.figure import Figure
+
+from quadrobust.analysis.metrics import errors
+from quadrobust.analysis.runs import RunRecord
+
+COLORS = {"bsc": "#1f77b4", "smc": "#d62728", "pidsmc": "#2ca02c"}
+ZORDER = {"smc": 1}  # the chattering input underneath, so the smooth ones stay visible
+LABELS = {"bsc": "BsC", "smc": "SMC", "pidsmc": "PIDSMC"}
+MAX_POINTS = 6000
+STYLE = {"font.size": 8, "axes.grid": True, "grid.alpha": 0.3, "lines.linewidth": 1.0}
+
+
+def _color(name: str, i: int) -> str:
+    return COLORS.get(name, f"C{i + 3}")
+
+
+def _label(name: str) -> str:
+    return LABELS.get(name, name)
+
+
+def _decimate(n: int) -> slice:
+    return slice(None, None, max(1, n // MAX_POINTS))
+
+
+def _mark_events(ax, runs: list[RunRecord]) -> None:
+    for ev in runs[0].events:
+        if ev.kind == "disturbance":
+            ax.axvline(ev.time, color="0.5", lw=0.6, ls=":", zorder=0)
+
+
+def _figure(rows: int, cols: int, width: float = 7.0, height: float = 1.7,
+            sharex: bool | str = True) -> Figure:
+    import matplotlib as mpl
+
+    with mpl.rc_context(STYLE):
+        fig = Figure(figsize=(width, height * rows), layout="constrained")
+        fig.subplots(rows, cols, sharex=sharex, squeeze=False)
+    return fig
+
+
+def states(runs: list[RunRecord], title: str) -> Figure:
+    """Positions and attitude angles against their references (chapter Figs. 3 and 6)."""
+    fig = _figure(3, 2)
+    axes = fig.axes
+    names = [("x", "x_ref", "x [m]"), ("phi", "phi_ref", "phi [rad]"),
+             ("y", "y_ref", "y [m]"), ("theta", "theta_ref", "theta [rad]"),
+             ("z", "z_ref", "z [m]"), ("psi", "psi_ref", "psi [rad]")]
+    for ax, (q, ref, label) in zip(axes, names, strict=True):
+        for i, r in enumerate(runs):
+            sl = _decimate(r.result.t.size)
+            ax.plot(r.result.t[sl], r.result[q][sl], color=_color(r.controller, i),
+                    label=_label(r.controller))
+            if q in ("x", "y", "z", "psi") and i == 0:
+                ax.plot(r.result.t[sl], r.result[ref][sl], "k--", lw=0.8, label="reference")
+        ax.set_ylabel(label)
+        _mark_events(ax, runs)
+    for ax in axes[-2:]:
+        ax.set_xlabel("t [s]")
+    axes[0].legend(loc="best", fontsize=7)
+    fig.suptitle(f"{title}: time responses (phi, theta against their raw commands are in the "
+                 "error figure)", fontsize=8)
+    return fig
+
+
+def inputs(runs: list[RunRecord], title: str, zoom: tuple[float, float]) -> Figure:
+    """The four inputs (chapter Figs. 4 and 7), each with a zoom panel where chattering shows."""
+    fig = _figure(4, 2, width=8.0, sharex="col")
+    axes = fig.axes
+    for row, (name, unit) in enumerate((("u_m", "N"), ("u_phi", "N m"), ("u_theta", "N m"),
+                                        ("u_psi", "N m"))):
+        full, zoomed = axes[2 * row], axes[2 * row + 1]
+        for i, r in enumerate(runs):
+            t, u = r.result.t, r.result[name]
+            sl = _decimate(t.size)
+            z = ZORDER.get(r.controller, 3)
+            full.plot(t[sl], u[sl], color=_color(r.controller, i), label=_label(r.controller),
+                      lw=0.7, zorder=z)
+            m = (t >= zoom[0]) & (t <= zoom[1])
+            zoomed.plot(t[m], u[m], color=_color(r.controller, i), lw=0.7, zorder=z)
+        full.set_ylabel(f"{name} [{unit}]")
+        zoomed.set_title(f"zoom {zoom[0]:g}-{zoom[1]:g} s (every sample)", fontsize=7)
+        _mark_events(full, runs)
+    axes[0].legend(loc="best", fontsize=7)
+    axes[-2].set_xlabel("t [s]")
+    axes[-1].set_xlabel("t [s]")
+    axes[1].set_xlim(*zoom)
+    fig.suptitle(f"{title}: control inputs", fontsize=8)
+    return fig
+
+
+def trajectory_3d(runs: list[RunRecord], title: str) -> Figure:
+    """3-D trajectory against the reference (chapter Figs. 5 and 8)."""
+    fig = Figure(figsize=(5.5, 4.5), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    r0 = runs[0].result
+    sl = _decimate(r0.t.size)
+    ax.plot(r0["x_ref"][sl], r0["y_ref"][sl], r0["z_ref"][sl], "k--", lw=0.8, label="reference")
+    for i, r in enumerate(runs):
+        res = r.result
+        sl = _decimate(res.t.size)
+        ax.plot(res["x"][sl], res["y"][sl], res["z"][sl], color=_color(r.controller, i),
+                lw=0.9, label=_label(r.controller))
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.legend(fontsize=7)
+    ax.set_title(f"{title}: 3-D trajectory", fontsize=8)
+    return fig
+
+
+def tracking_errors(runs: list[RunRecord], title: str) -> Figure:
+    fig = _figure(3, 2)
+    axes = fig.axes
+    labels = [("x", "e_x [m]"), ("phi", "phi - phi_d [rad]"), ("y", "e_y [m]"),
+              ("theta", "theta - theta_d [rad]"), ("z", "e_z [m]"), ("psi", "e_psi [rad]")]
+    for ax, (q, label) in zip(axes, labels, strict=True):
+        for i, r in enumerate(runs):
+            res = r.result
+            sl = _decimate(res.t.size)
+            if q in ("phi", "theta"):
+                e = res[q] - res[f"{q}_ref"]
+            else:
+                e = errors({k: res[k] for k in ("x", "y", "z", "psi", "x_ref", "y_ref", "z_ref",
+                                                 "psi_ref")})[q]
+            ax.plot(res.t[sl], e[sl], color=_color(r.controller, i), label=_label(r.controller))
+        ax.set_ylabel(label)
+        _mark_events(ax, runs)
+    axes[0].legend(fontsize=7)
+    for ax in axes[-2:]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(f"{title}: tracking errors", fontsize=8)
+    return fig
+
+
+def sliding_variables(runs: list[RunRecord], title: str) -> Figure:
+    """s (SMC), sigma (PIDSMC) and BsC's e1 per channel."""
+    fig = _figure(3, 2)
+    axes = fig.axes
+    for ax, ch in zip(axes, ("x", "phi", "y", "theta", "z", "psi"), strict=True):
+        for i, r in enumerate(runs):
+            res = r.result
+            if f"s_{ch}" not in res.columns:
+                continue
+            sl = _decimate(res.t.size)
+            ax.plot(res.t[sl], res[f"s_{ch}"][sl], color=_color(r.controller, i),
+                    label=_label(r.controller), lw=0.7)
+        ax.set_ylabel(f"s_{ch}")
+        _mark_events(ax, runs)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"{title}: sliding variables (SMC s, PIDSMC sigma, BsC e1)", fontsize=8)
+    return fig
+
+
+BAR_METRICS = (("rmse_pos", "3-D RMSE [m]"), ("rmse_psi", "yaw RMSE [rad]"),
+               ("tv_u_m", "TV u_m [N]"), ("ci_u_phi", "CI u_phi [N m]"),
+               ("energy_u_phi", "energy u_phi [N^2 m^2 s]"), ("peak_omega", "peak Omega [rad/s]"))
+
+
+def metrics_bars(rows: list[dict], title: str) -> Figure:
+    """One bar chart of the key metrics (log scale: chattering spans orders of magnitude)."""
+    fig = _figure(2, 3, width=8.0, height=2.2, sharex=False)
+    ctrls = [r["controller"] for r in rows]
+    for ax, (key, label) in zip(fig.axes, BAR_METRICS, strict=True):
+        vals = [r[key] for r in rows]
+        ax.bar(range(len(rows)), vals, color=[_color(c, i) for i, c in enumerate(ctrls)])
+        ax.set_xticks(range(len(rows)), [_label(c) for c in ctrls])
+        ax.set_yscale("log")
+        ax.set_title(label, fontsize=7)
+    fig.suptitle(f"{title}: key metrics (whole run)", fontsize=8)
+    return fig
+
+
+def save(fig: Figure, stem: Path, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
+    out = []
+    for fmt in formats:
+        path = stem.with_suffix(f".{fmt}")
+        fig.savefig(path, dpi=130 if fmt == "png" else None)
+        out.append(path)
+    return out
+
+
+def zoom_window(runs: list[RunRecord]) -> tuple[float, float]:
+    """0.5 s after the first disturbance onset (or the first 0.5 s after 5 s)."""
+    onsets = [e.time for e in runs[0].events if e.kind == "disturbance"]
+    t0 = onsets[0] if onsets else min(5.0, float(runs[0].result.t[-1]) / 2)
+    return t0, t0 + 0.5
+
+
+def scenario_figures(runs: list[RunRecord], rows: list[dict], folder: Path,
+                     title: str) -> list[Path]:
+    paths: list[Path] = []
+    name = runs[0].scenario
+    paths += save(states(runs, title), folder / f"{name}_states")
+    paths += save(inputs(runs, title, zoom_window(runs)), folder / f"{name}_inputs")
+    paths += save(trajectory_3d(runs, title), folder / f"{name}_trajectory3d")
+    paths += save(tracking_errors(runs, title), folder / f"{name}_errors")
+    paths += save(sliding_variables(runs, title), folder / f"{name}_sliding")
+    paths += save(metrics_bars(rows, title), folder / f"{name}_metrics")
+    return paths

@@ -1,0 +1,150 @@
+"""The comparison report: set-up, figures, metrics tables, variant rankings and findings."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from quadrobust import __version__
+from quadrobust.analysis.runs import RunRecord
+from quadrobust.model.vehicle import UNITS
+from quadrobust.report.findings import findings, ranking
+from quadrobust.report.render import Block
+
+CHOICES = [
+    "Disturbances enter as accelerations (m/s^2, rad/s^2), not divided by m (E1).",
+    "Scenario 1: disturbances defined only on [0, 40] s; the default holds them at 1 to 80 s "
+    "(E38, spec §4 [C]); the variant zero_after_40 sets them to 0.",
+    "Scenario 1 uses the printed constants; scenario1_continuous the continuity-corrected ones "
+    "(E34-E36).",
+    "Scenario 2 runs 20 s (spec §8.1 [C]); the variant 30s checks 30 s.",
+    "phi_d, theta_d from the exact inversion with the measured yaw (spec §1.2, E5, E31); "
+    "v_z clamped at -0.9 g.",
+    "phi_d, theta_d pass a command filter (w_f = 50 rad/s, zeta_f = 1) that supplies their "
+    "derivatives (spec §3.5, E32); the variant raw_commands uses them unfiltered with zero "
+    "derivatives.",
+    "The yaw step of scenario 1 at 50 s has no Dirac term (spec §3.5, E37).",
+    "The controllers use varpi of the previous sample (spec §1.3 [C]).",
+    "Inputs are unconstrained (spec §8.4); rotor feasibility is reported on the commanded speeds "
+    "(saturation = commanded Omega^2 < 0 or above the T/W = 2 limit, spec §5).",
+    "SMC: constant-rate reaching law (Eq. 35) with sign and no boundary layer (spec §3.3, §8.5); "
+    "PIDSMC: tanh(sigma/zeta) (E26, E30) without the oracle disturbance term (E25).",
+    "Gains are spec §6 (equal nominal poles), not the chapter's (never published).",
+    "Controller sampled at Ts = 1 ms with zero-order hold; plant by RK4, one sub-step per period.",
+]
+
+SUMMARY_COLUMNS = [
+    ("controller", "controller"), ("status", "status"), ("rmse_x", "RMSE x"),
+    ("rmse_y", "RMSE y"), ("rmse_z", "RMSE z"), ("rmse_psi", "RMSE psi"),
+    ("rmse_pos", "3-D RMSE"), ("rmse_pos_transient", "3-D RMSE 0-5 s"),
+    ("rmse_pos_steady", "3-D RMSE 2nd half"), ("settling_time_start", "settle start [s]"),
+    ("recovery_time_disturbance", "recovery [s]"), ("peak_deviation_disturbance", "peak dev. [m]"),
+    ("mean_abs_ess_events", "mean |e_ss| [m]"), ("tv_u_m", "TV u_m [N]"),
+    ("ci_u_phi", "CI u_phi [N m]"), ("umax_u_phi", "max |u_phi|"),
+    ("energy_u_phi", "energy u_phi"), ("saturation_fraction", "infeasible frac."),
+    ("peak_omega", "peak Omega"),
+]
+
+
+def setup_blocks(records: list[RunRecord], cases: list[Any]) -> list[Block]:
+    rec = records[0]
+    plant = rec.result.config["plant"].resolved()
+    blocks: list[Block] = [("h", 2, "Set-up")]
+    rows = [(k, v, UNITS.get(k, "")) for k, v in plant.items() if not isinstance(v, dict)]
+    rows += [(f"rotor_limits.{k}", v, UNITS.get(k, "")) for k, v in plant["rotor_limits"].items()]
+    blocks.append(("p", f"Vehicle (plant = nominal): {plant['title'] or plant['name']}."))
+    blocks.append(("table", ["parameter", "value", "unit"], rows))
+    seen = set()
+    for r in records:
+        if r.controller in seen:
+            continue
+        seen.add(r.controller)
+        gm = r.result.config["gains"]
+        dump = gm.model_dump()
+        if "gains" in dump:
+            chans = dump["gains"]
+            names = list(next(iter(chans.values())))
+            blocks.append(("p", f"Gains of {r.controller} ({type(gm).__name__}); options: "
+                           f"{dump.get('options', {})}; cascade: {dump.get('cascade', {})}."))
+            blocks.append(("table", ["channel", *names],
+                           [(c, *(v[n] for n in names)) for c, v in chans.items()]))
+    blocks.append(("h", 3, "Choices where the chapter is silent"))
+    blocks.append(("list", CHOICES))
+    blocks.append(("h", 3, "Variants"))
+    blocks.append(("table", ["variant", "scenario", "what changes", "spec"],
+                   [(c.variant, c.scenario, c.description, c.reference) for c in cases]))
+    return blocks
+
+
+def metrics_blocks(records: list[RunRecord]) -> list[Block]:
+    blocks: list[Block] = [("h", 2, "Metrics (spec §7)")]
+    groups: dict[tuple[str, str], list[RunRecord]] = {}
+    for r in records:
+        groups.setdefault((r.scenario, r.variant), []).append(r)
+    for (scen, variant), recs in groups.items():
+        blocks.append(("h", 3, f"{scen}, variant {variant}"))
+        blocks.append(("table", [h for _, h in SUMMARY_COLUMNS],
+                       [[r.summary[k] for k, _ in SUMMARY_COLUMNS] for r in recs]))
+    blocks.append(("p", "Units: m and rad; RMSE over the whole run unless stated; settle start = "
+                   "mean over x, y, z of the settling time after t = 0 (band max(2 % of the "
+                   "initial error, 0.02 m)); recovery = mean time after each disturbance onset "
+                   "until the error stays within 0.02 m of its new steady value; 'not settled' "
+                   "where a band is never held. All event rows are in events.csv, all window "
+                   "metrics in windows.json."))
+    return blocks
+
+
+def ranking_blocks(records: list[RunRecord]) -> list[Block]:
+    rows = [r.summary for r in records]
+    blocks: list[Block] = [("h", 2, "Does a variant change the ranking?")]
+    table = []
+    for key, label in (("rmse_pos", "3-D RMSE"), ("ci_u_phi", "chattering u_phi"),
+                       ("tv_u_m", "TV u_m")):
+        rank = ranking(rows, key)
+        for (scen, variant), order in sorted(rank.items()):
+            base_scen = scen.replace("_continuous", "")
+            base = rank.get((base_scen, "baseline"))
+            changed = "-" if variant == "baseline" or base is None else (
+                "yes" if order != base else "no")
+            table.append((label, scen, variant, " < ".join(order), changed))
+    blocks.append(("table", ["metric", "scenario", "variant", "ranking (best first)",
+                             "changed vs baseline"], table))
+    return blocks
+
+
+def findings_blocks(records: list[RunRecord]) -> list[Block]:
+    blocks: list[Block] = [("h", 2, "Findings: the chapter's claims against our numbers")]
+    blocks.append(("p", "Each verdict is computed from the metrics tables below (supported: holds "
+                   "in every scenario and variant tested; contradicted: in none; otherwise it "
+                   "depends on the variant). Runs that diverged or used the disturbance oracle "
+                   "are left out."))
+    for f in findings([r.summary for r in records]):
+        blocks.append(("h", 3, f"{f.claim}: {f.verdict.upper()}"))
+        blocks.append(("p", f"Source: {f.source}. {f.sentence}"))
+        blocks.append(("list", f.details))
+    oracle = [r for r in records if r.summary.get("disturbance_feedforward_oracle")]
+    if oracle:
+        blocks.append(("p", "WARNING: some runs used disturbance_feedforward (the chapter-literal "
+                       "oracle of Eqs. 44-45, E25): " + ", ".join(
+                           f"{r.scenario}/{r.variant}/{r.controller}" for r in oracle)))
+    return blocks
+
+
+def figure_blocks(paths: list[Path], caption: str) -> list[Block]:
+    return [("img", p, f"{caption}: {p.stem.replace('_', ' ')}") for p in paths
+            if p.suffix == ".png"]
+
+
+def report_blocks(title: str, records: list[RunRecord], cases: list[Any],
+                  figures: dict[str, list[Path]]) -> list[Block]:
+    blocks: list[Block] = [("h", 1, title),
+                           ("p", f"quadrobust {__version__}. Model, laws and errata: "
+                            "shared/spec/model.md and docs/equations.md.")]
+    blocks += findings_blocks(records)
+    blocks += setup_blocks(records, cases)
+    blocks.append(("h", 2, "Figures"))
+    for name, paths in figures.items():
+        blocks += figure_blocks(paths, name)
+    blocks += metrics_blocks(records)
+    blocks += ranking_blocks(records)
+    return blocks
