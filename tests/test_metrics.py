@@ -94,3 +94,19 @@ def test_window_metrics_energy_and_feasibility():
     assert m["saturation_time"] == pytest.approx(5.0, abs=2 * DT)
     assert m["peak_omega"] == 300.0
     assert m["rmse_pos"] == 0.0
+
+
+@pytest.mark.parametrize("controller", ["bsc", "smc"])
+def test_in_kernel_metrics_equal_the_logged_signal_metrics(controller):
+    """The batch path accumulates metrics in the kernel; they must equal spec §7 on the logs."""
+    from quadrobust.analysis.runs import analyse
+    from quadrobust.engine.simulate import simulate
+    from quadrobust.scenario.config import load_scenario
+
+    s = load_scenario("scenario1", duration=12.0)
+    r = simulate(s, controller)
+    full = analyse(r, s).windows["all"]
+    for key in ("rmse_x", "rmse_psi", "iae_y", "itae_z", "emax_psi", "rmse_pos", "tv_u_m",
+                "energy_u_phi", "energy_u_m", "umax_u_theta", "peak_omega", "max_tilt"):
+        assert r.metrics[key] == pytest.approx(full[key], rel=1e-9), key
+    assert r.metrics["negative_omega_sq_time"] <= r.metrics["saturation_time"]

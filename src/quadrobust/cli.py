@@ -28,6 +28,11 @@ def _fail(exc: Exception) -> None:
     raise typer.Exit(EXIT_BAD_INPUT)
 
 
+def _at_least_one(option: str, value: int) -> None:
+    if value < 1:
+        raise ConfigError(option, f"must be a whole number >= 1, got {value}")
+
+
 def _formats(text: str) -> tuple[str, ...]:
     from quadrobust.io.writers import FORMATS
 
@@ -70,8 +75,7 @@ def run(
     from quadrobust.scenario.config import load_scenario
 
     try:
-        if log_every < 1:
-            raise ConfigError("--log-every", f"must be a whole number >= 1, got {log_every}")
+        _at_least_one("--log-every", log_every)
         if duration is not None and not duration > 0:
             raise ConfigError("--duration", f"must be positive, got {duration}")
         formats = _formats(fmt)
@@ -174,8 +178,7 @@ def reproduce(
 
     try:
         formats = _formats(fmt)
-        if export_every < 1:
-            raise ConfigError("--export-every", f"must be a whole number >= 1, got {export_every}")
+        _at_least_one("--export-every", export_every)
         check_target(out_dir, overwrite)
         bar, update = _progress()
         t0 = time.perf_counter()
@@ -214,8 +217,7 @@ def compare(
 
     try:
         formats = _formats(fmt)
-        if export_every < 1:
-            raise ConfigError("--export-every", f"must be a whole number >= 1, got {export_every}")
+        _at_least_one("--export-every", export_every)
         if duration is not None and not duration > 0:
             raise ConfigError("--duration", f"must be positive, got {duration}")
         names = parse_controllers(controllers)

@@ -37,51 +37,44 @@ def work_size(n_stages: int) -> int:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _accumulate(acc, k, t, dt, state, ref, u, u_prev, omega_sq, omega, plant):
-    """Whole-run metric accumulators of one sample (spec §7 formulas, rectangle rule)."""
+    """Whole-run metric accumulators of one sample (spec §7 formulas, rectangle rule).
+
+    Sums are kept without the factor dt (applied once, in engine/result.py); maxima by max();
+    counts by adding comparison results: no branches in the per-step path."""
     sumsq = 0.0
-    for c in range(4):
-        j = c if c < 3 else L.PSI
-        e = state[j] - ref[c]
-        if j == L.PSI:
-            e = e - 2.0 * math.pi * math.ceil((e - math.pi) / (2.0 * math.pi))
+    for c in range(3):
+        e = state[c] - ref[c]
         ae = abs(e)
-        acc[E.A_ISE + c] += e * e * dt
-        acc[E.A_IAE + c] += ae * dt
-        acc[E.A_ITAE + c] += t * ae * dt
-        if ae > acc[E.A_EMAX + c]:
-            acc[E.A_EMAX + c] = ae
-        if c < 3:
-            sumsq += e * e
+        acc[E.A_ISE + c] += e * e
+        acc[E.A_IAE + c] += ae
+        acc[E.A_ITAE + c] += t * ae
+        acc[E.A_EMAX + c] = max(acc[E.A_EMAX + c], ae)
+        sumsq += e * e
+    e = state[L.PSI] - ref[3]
+    e = e - 2.0 * math.pi * math.ceil((e - math.pi) / (2.0 * math.pi))  # wrap to (-pi, pi]
+    ae = abs(e)
+    acc[E.A_ISE + 3] += e * e
+    acc[E.A_IAE + 3] += ae
+    acc[E.A_ITAE + 3] += t * ae
+    acc[E.A_EMAX + 3] = max(acc[E.A_EMAX + 3], ae)
     acc[E.A_SUMSQ_POS] += sumsq
+    first = 1.0 if k == 0 else 0.0
     hover = plant[L.P_MASS] * plant[L.P_GRAVITY]
     for i in range(4):
-        if k > 0:
-            acc[E.A_TV + i] += abs(u[i] - u_prev[i])
-        ui = u[i] - hover if i == 0 else u[i]
-        acc[E.A_ENERGY + i] += ui * ui * dt
-        if abs(u[i]) > acc[E.A_UMAX + i]:
-            acc[E.A_UMAX + i] = abs(u[i])
-    lo = plant[L.P_OMEGA_MIN]
-    hi = plant[L.P_OMEGA_MAX]
-    sat = False
-    neg = False
-    aero = 0.0
-    for i in range(4):
-        if omega_sq[i] < lo * lo or omega_sq[i] > hi * hi:
-            sat = True
-        if omega_sq[i] < 0.0:
-            neg = True
-        if omega[i] > acc[E.A_PEAK_OMEGA]:
-            acc[E.A_PEAK_OMEGA] = omega[i]
-        aero += plant[L.P_DRAG] * omega[i] ** 3
-    if sat:
-        acc[E.A_SAT] += 1.0
-    if neg:
-        acc[E.A_NEG] += 1.0
-    acc[E.A_AERO] += aero * dt
-    tilt = math.sqrt(state[3] * state[3] + state[4] * state[4])
-    if tilt > acc[E.A_MAX_TILT]:
-        acc[E.A_MAX_TILT] = tilt
+        acc[E.A_TV + i] += (1.0 - first) * abs(u[i] - u_prev[i])
+        ui = u[i] - hover * (i == 0)
+        acc[E.A_ENERGY + i] += ui * ui
+        acc[E.A_UMAX + i] = max(acc[E.A_UMAX + i], abs(u[i]))
+    lo2 = plant[L.P_OMEGA_MIN] * plant[L.P_OMEGA_MIN]
+    hi2 = plant[L.P_OMEGA_MAX] * plant[L.P_OMEGA_MAX]
+    sq_min = min(min(omega_sq[0], omega_sq[1]), min(omega_sq[2], omega_sq[3]))
+    sq_max = max(max(omega_sq[0], omega_sq[1]), max(omega_sq[2], omega_sq[3]))
+    acc[E.A_SAT] += (sq_min < lo2) | (sq_max > hi2)
+    acc[E.A_NEG] += sq_min < 0.0
+    w0, w1, w2, w3 = omega[0], omega[1], omega[2], omega[3]
+    acc[E.A_PEAK_OMEGA] = max(acc[E.A_PEAK_OMEGA], max(max(w0, w1), max(w2, w3)))
+    acc[E.A_AERO] += plant[L.P_DRAG] * (w0 * w0 * w0 + w1 * w1 * w1 + w2 * w2 * w2 + w3 * w3 * w3)
+    acc[E.A_MAX_TILT] = max(acc[E.A_MAX_TILT], math.sqrt(state[3] * state[3] + state[4] * state[4]))
     acc[E.A_N] += 1.0
 
 

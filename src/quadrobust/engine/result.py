@@ -19,6 +19,11 @@ def metrics_from_accumulators(acc: np.ndarray, duration: float) -> dict[str, flo
     """Whole-run metrics of spec §7 from the in-kernel accumulators (one run)."""
     a = dict(zip(E.ACCUMULATORS, (float(v) for v in acc), strict=True))
     n = max(a["n_samples"], 1.0)
+    dt = duration / n
+    for key in ("ise", "iae", "itae", "energy", "aero_energy"):  # sums kept without dt
+        for name in a:
+            if name == key or name.startswith(key + "_"):
+                a[name] *= dt
     out: dict[str, float] = {}
     for c in E.TRACKED:
         out[f"rmse_{c}"] = float(np.sqrt(a[f"ise_{c}"] / duration))
@@ -28,7 +33,6 @@ def metrics_from_accumulators(acc: np.ndarray, duration: float) -> dict[str, flo
     for key in a:
         if key.startswith(("tv_", "energy_", "umax_")):
             out[key] = a[key]
-    dt = duration / n
     out["saturation_time"] = a["sat_samples"] * dt
     out["negative_omega_sq_time"] = a["negative_omega_sq_samples"] * dt
     out["peak_omega"] = a["peak_omega"]
