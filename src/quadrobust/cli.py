@@ -236,6 +236,92 @@ def compare(
     out.print(f"wrote {out_dir} (report: {out_dir / 'report.html'})")
 
 
+@app.command()
+def montecarlo(
+    scenario: Annotated[str, typer.Argument(help="built-in scenario name or scenario TOML path")],
+    controllers: Annotated[str, typer.Option(help="comma-separated controllers")] = "bsc,smc,pidsmc",
+    runs: Annotated[int, typer.Option(help="number of sampled plants")] = 100,
+    seed: Annotated[int, typer.Option(help="root seed; per-run seeds are spawned from it")] = 0,
+    study: Annotated[str | None, typer.Option(help="study TOML file (what varies and how)")] = None,
+    duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
+    threads: Annotated[int | None, typer.Option(help="Numba threads (default: all)")] = None,
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
+        "quadrobust-montecarlo"),
+    overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+) -> None:
+    """Monte Carlo robustness study: sampled plants, common random numbers, statistics."""
+    from quadrobust.analysis.study_config import check_physical, load_study
+    from quadrobust.experiments.montecarlo import run_montecarlo
+    from quadrobust.experiments.study import parse_controllers
+    from quadrobust.io.folder import check_target
+    from quadrobust.scenario.config import load_scenario
+
+    try:
+        names = parse_controllers(controllers)
+        _at_least_one("--runs", runs)
+        if threads is not None:
+            _at_least_one("--threads", threads)
+        loaded = load_scenario(scenario, duration=duration)
+        st = load_study(study)
+        check_physical(st, loaded.vehicle, study or "study")
+        check_target(out_dir, overwrite)
+        bar, update = _progress()
+        t0 = time.perf_counter()
+        with bar:
+            rows, summary = run_montecarlo(loaded, names, runs, seed, st, study or "study",
+                                           out_dir, overwrite, threads, progress=update,
+                                           command="quadrobust " + shlex.join(sys.argv[1:]))
+    except (QuadrobustError, OutputExistsError) as exc:
+        _fail(exc)
+        return
+    elapsed = time.perf_counter() - t0
+    table = Table(title=f"Monte Carlo: {runs} plants x {len(names)} controllers")
+    for col in ("controller", "metric", "mean", "median", "p95", "CVaR10", "failure rate"):
+        table.add_column(col)
+    for r in summary:
+        if r["metric"] in ("rmse_pos", "tv_u_m", "peak_omega"):
+            table.add_row(r["controller"], r["metric"], *(f"{r[k]:.4g}" for k in (
+                "mean", "median", "p95", "cvar10")), f"{r['failure_rate']:.1%}")
+    out.print(table)
+    diverged = sum(r["status"] != "ok" for r in rows)
+    out.print(f"wrote {out_dir} ({len(rows)} runs in {elapsed:.1f} s; {diverged} diverged)")
+
+
+@app.command()
+def sweep(
+    scenario: Annotated[str, typer.Argument(help="built-in scenario name or scenario TOML path")],
+    param: Annotated[list[str], typer.Option(help="NAME=START:STOP:N (one or two)")],
+    controllers: Annotated[str, typer.Option(help="comma-separated controllers")] = "bsc,smc,pidsmc",
+    metric: Annotated[str, typer.Option(help="metric mapped in the figures")] = "rmse_pos",
+    duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
+    threads: Annotated[int | None, typer.Option(help="Numba threads (default: all)")] = None,
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
+        "quadrobust-sweep"),
+    overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+) -> None:
+    """Grid over one or two parameters (vehicle, disturbance_scale, x0_<state>, gains.<name>)."""
+    from quadrobust.experiments.montecarlo import parse_axis, run_sweep, sweep_plan
+    from quadrobust.experiments.study import parse_controllers
+    from quadrobust.io.folder import check_target
+    from quadrobust.scenario.config import load_scenario
+
+    try:
+        names = parse_controllers(controllers)
+        axes = [parse_axis(p) for p in param]
+        loaded = load_scenario(scenario, duration=duration)
+        sweep_plan(loaded, names, axes)  # validate before anything is written
+        check_target(out_dir, overwrite)
+        bar, update = _progress()
+        with bar:
+            rows = run_sweep(loaded, names, axes, metric, out_dir, overwrite, threads, update,
+                             "quadrobust " + shlex.join(sys.argv[1:]))
+    except (QuadrobustError, OutputExistsError) as exc:
+        _fail(exc)
+        return
+    diverged = sum(r["status"] != "ok" for r in rows)
+    out.print(f"wrote {out_dir} ({len(rows)} points; {diverged} diverged)")
+
+
 def main() -> None:
     app()
 

@@ -1,0 +1,180 @@
+"""Monte Carlo study files (TOML, validated like scenarios) and the per-run sampling.
+
+Every run i draws from its own generator, spawned from the root seed as
+``np.random.SeedSequence(seed).spawn(n)[i]``, in a fixed order of the declared quantities, so
+run i's plant is the same whatever the number of threads, the chunking, or the controller
+(common random numbers: every controller flies the same sampled plants).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from quadrobust.config import StrictModel, read_toml, validate
+from quadrobust.errors import ConfigError
+from quadrobust.model import layout as L
+from quadrobust.model.vehicle import Vehicle, derive
+
+# vehicle parameters a study may vary: name -> index in the parameter vector
+VEHICLE_PARAMETERS = {
+    "mass": L.P_MASS, "Ixx": L.P_IXX, "Iyy": L.P_IYY, "Izz": L.P_IZZ, "Jr": L.P_JR,
+    "thrust_factor": L.P_THRUST, "drag_factor": L.P_DRAG, "k_dx": L.P_KDX, "k_dy": L.P_KDX + 1,
+    "k_dz": L.P_KDX + 2, "k_dphi": L.P_KDPHI, "k_dtheta": L.P_KDPHI + 1,
+    "k_dpsi": L.P_KDPHI + 2,
+}
+MUST_BE_POSITIVE = {"mass", "Ixx", "Iyy", "Izz", "thrust_factor", "drag_factor"}
+STATE_NAMES = L.STATE_NAMES
+
+
+class Spread(StrictModel):
+    """Uniform: nominal +- spread. Normal: sigma = spread, truncated at `truncate` sigmas."""
+
+    relative: float | None = Field(None, ge=0.0)
+    absolute: float | None = Field(None, ge=0.0)
+    distribution: Literal["uniform", "normal"] = "uniform"
+    truncate: float | None = Field(None, gt=0.0)
+
+    @model_validator(mode="after")
+    def _one(self) -> Spread:
+        if (self.relative is None) == (self.absolute is None):
+            raise ValueError("give exactly one of 'relative' or 'absolute'")
+        if self.distribution == "uniform" and self.truncate is not None:
+            raise ValueError("'truncate' applies to the normal distribution only")
+        return self
+
+    def half_width(self, nominal: float) -> float:
+        """Largest deviation from nominal the distribution can produce (inf if unbounded)."""
+        s = self.relative * abs(nominal) if self.relative is not None else self.absolute
+        if self.distribution == "uniform":
+            return s
+        return s * self.truncate if self.truncate is not None else math.inf
+
+    def sigma(self, nominal: float) -> float:
+        return self.relative * abs(nominal) if self.relative is not None else self.absolute
+
+
+class DisturbanceScale(StrictModel):
+    """Scaling of the disturbance amplitudes: one factor for all six channels, drawn per run."""
+
+    nominal: float = Field(1.0, ge=0.0)
+    spread: Spread | None = None
+
+
+class RotorLimitsOption(StrictModel):
+    enabled: bool = False
+    thrust_to_weight: float = Field(2.0, gt=1.0)
+
+
+class Failure(StrictModel):
+    """A run fails if it diverges or its whole-run 3-D position RMSE exceeds max_rmse_pos."""
+
+    max_rmse_pos: float = Field(0.5, gt=0.0)
+
+
+class StudyHeader(StrictModel):
+    name: str = Field("study", min_length=1, max_length=100)
+    description: str = ""
+
+
+class Study(StrictModel):
+    study: StudyHeader = StudyHeader()
+    vehicle: dict[str, Spread] = {}
+    initial_state: dict[str, Spread] = {}
+    disturbance: DisturbanceScale = DisturbanceScale()
+    rotor_limits: RotorLimitsOption = RotorLimitsOption()
+    failure: Failure = Failure()
+
+    @model_validator(mode="after")
+    def _names(self) -> Study:
+        for name in self.vehicle:
+            if name not in VEHICLE_PARAMETERS:
+                raise ValueError(f"vehicle.{name}: unknown parameter; allowed: "
+                                 f"{', '.join(VEHICLE_PARAMETERS)}")
+        for name in self.initial_state:
+            if name not in STATE_NAMES:
+                raise ValueError(f"initial_state.{name}: unknown state; allowed: "
+                                 f"{', '.join(STATE_NAMES)}")
+        return self
+
+
+def load_study(path: str | None) -> Study:
+    if path is None:
+        return Study()
+    return validate(Study, read_toml(Path(path)), str(path))
+
+
+def check_physical(study: Study, vehicle: Vehicle, source: str) -> None:
+    """Reject distributions that can produce a non-positive mass, inertia or factor, or a
+    negative drag, rotor inertia or disturbance scale."""
+    for name, spread in study.vehicle.items():
+        nominal = float(getattr(vehicle, name))
+        reach = spread.half_width(nominal)
+        floor_ok = nominal - reach > 0 if name in MUST_BE_POSITIVE else nominal - reach >= 0
+        if not floor_ok:
+            what = "non-positive" if name in MUST_BE_POSITIVE else "negative"
+            hint = ("state a truncation, e.g. truncate = 3, with truncate * spread < nominal"
+                    if math.isinf(reach) else "reduce the spread")
+            raise ConfigError(source, f"this distribution can produce a {what} {name} "
+                              f"(nominal {nominal:g}, reach {reach:g}); {hint}",
+                              key=f"vehicle.{name}")
+    ds = study.disturbance
+    if ds.spread is not None and ds.nominal - ds.spread.half_width(ds.nominal) < 0:
+        raise ConfigError(source, "this distribution can produce a negative disturbance scale; "
+                          "state a truncation or reduce the spread", key="disturbance.spread")
+    for name, spread in study.initial_state.items():
+        if name in ("phi", "theta") and spread.half_width(0.0) >= math.pi / 2:
+            raise ConfigError(source, f"the spread of {name} can reach pi/2 (Euler singularity); "
+                              "state a truncation or reduce it", key=f"initial_state.{name}")
+
+
+def _draw(rng: np.random.Generator, spread: Spread, nominal: float) -> float:
+    if spread.distribution == "uniform":
+        return nominal + spread.half_width(nominal) * (2.0 * rng.random() - 1.0)
+    sigma = spread.sigma(nominal)
+    while True:  # truncated normal by rejection (deterministic given the generator)
+        z = rng.standard_normal()
+        if spread.truncate is None or abs(z) <= spread.truncate:
+            return nominal + sigma * z
+
+
+def sample_runs(study: Study, vehicle: Vehicle, x0: np.ndarray, n: int, seed: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, float]], Vehicle]:
+    """Plants (n, N_PARAMS), initial states (n, 12), disturbance scales (n, 6) and the sampled
+    values of each run, all from per-run generators spawned from `seed`."""
+    if n <= 0:
+        raise ConfigError("--runs", f"a study needs at least one run, got {n}")
+    base = vehicle.model_copy(update={"rotor_limits": vehicle.rotor_limits.model_copy(update={
+        "enabled": study.rotor_limits.enabled,
+        "thrust_to_weight": study.rotor_limits.thrust_to_weight, "omega_max": None})})
+    p0 = base.pack()
+    plants = np.tile(p0, (n, 1))
+    x0s = np.tile(x0, (n, 1))
+    scales = np.full((n, 6), study.disturbance.nominal)
+    samples: list[dict[str, float]] = []
+    children = np.random.SeedSequence(seed).spawn(n)
+    vnames = sorted(study.vehicle)
+    snames = sorted(study.initial_state)
+    for i, child in enumerate(children):
+        rng = np.random.default_rng(child)
+        drawn: dict[str, float] = {}
+        for name in vnames:
+            v = _draw(rng, study.vehicle[name], float(getattr(vehicle, name)))
+            plants[i, VEHICLE_PARAMETERS[name]] = v
+            drawn[name] = v
+        for name in snames:
+            j = STATE_NAMES.index(name)
+            v = _draw(rng, study.initial_state[name], float(x0[j]))
+            x0s[i, j] = v
+            drawn[f"x0_{name}"] = v
+        if study.disturbance.spread is not None:
+            v = _draw(rng, study.disturbance.spread, study.disturbance.nominal)
+            scales[i, :] = v
+            drawn["disturbance_scale"] = v
+        samples.append(drawn)
+    derive(plants)
+    return plants, x0s, scales, samples, base
