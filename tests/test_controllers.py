@@ -197,3 +197,23 @@ def test_pidsmc_antiwindup_freezes_integrals_while_saturated():
         assert bool(flags & FLAG_SATURATED) == (vehicle is limited)
         integral_z = mem[ch.M_INTEGRAL + 2]
         assert integral_z == (0.0 if frozen else -2.0 * 1e-3)
+
+
+@pytest.mark.parametrize("omega_f, zeta_f", [(50.0, 1.0), (40.0, 0.7), (20.0, 2.0)])
+def test_command_filter_discretisation_is_exact(omega_f, zeta_f):
+    """Phi = expm(A dt), Gamma = int_0^dt expm(A s) ds B (spec §3.5 step 4 filter, ZOH)."""
+    from scipy.linalg import expm
+
+    from quadrobust.control.cascade import filter_discretise
+
+    dt = 1e-3
+    a = np.array([[0.0, 1.0], [-omega_f**2, -2 * zeta_f * omega_f]])
+    b = np.array([0.0, omega_f**2])
+    big = np.zeros((3, 3))
+    big[:2, :2] = a * dt
+    big[:2, 2] = b * dt
+    e = expm(big)
+    out = np.zeros(6)
+    filter_discretise(omega_f, zeta_f, dt, out)
+    np.testing.assert_allclose(out[:4], e[:2, :2].ravel(), rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(out[4:], e[:2, 2], rtol=1e-12, atol=1e-15)

@@ -66,17 +66,35 @@ def filter_accel(q_d, q_c, dq_c, omega_f, zeta_f):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def filter_advance(q_d, q_c, dq_c, omega_f, zeta_f, dt):
-    """Advance the command filter over one control period with q_d held (RK4; the filter is
-    linear, so this is accurate to O((w_f dt)^5), about 3e-7 for w_f dt = 0.05)."""
-    k1q = dq_c
-    k1v = filter_accel(q_d, q_c, dq_c, omega_f, zeta_f)
-    k2q = dq_c + 0.5 * dt * k1v
-    k2v = filter_accel(q_d, q_c + 0.5 * dt * k1q, k2q, omega_f, zeta_f)
-    k3q = dq_c + 0.5 * dt * k2v
-    k3v = filter_accel(q_d, q_c + 0.5 * dt * k2q, k3q, omega_f, zeta_f)
-    k4q = dq_c + dt * k3v
-    k4v = filter_accel(q_d, q_c + dt * k3q, k4q, omega_f, zeta_f)
-    q_new = q_c + dt / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
-    dq_new = dq_c + dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-    return q_new, dq_new
+def filter_discretise(omega_f, zeta_f, dt, out):
+    """Exact zero-order-hold discretisation of the command filter over one control period:
+    x+ = Phi x + Gamma q_d for x = (q_c, q_c'), A = [[0, 1], [-w^2, -2 zeta w]], B = [0, w^2].
+    Phi = exp(A dt) and Gamma = sum A^k dt^(k+1)/(k+1)! B by their series (24 terms: exact to
+    double precision for w dt up to about 2). out = [Phi00, Phi01, Phi10, Phi11, G0, G1]."""
+    a10 = -omega_f * omega_f
+    a11 = -2.0 * zeta_f * omega_f
+    # term = A^k dt^k / k!  (2x2), accumulate Phi = sum term, Psi = sum term dt/(k+1)
+    t00, t01, t10, t11 = 1.0, 0.0, 0.0, 1.0
+    p00, p01, p10, p11 = 1.0, 0.0, 0.0, 1.0
+    s00, s01, s10, s11 = dt, 0.0, 0.0, dt
+    for k in range(1, 25):
+        n00 = (t01 * a10) * dt / k
+        n01 = (t00 + t01 * a11) * dt / k
+        n10 = (t11 * a10) * dt / k
+        n11 = (t10 + t11 * a11) * dt / k
+        t00, t01, t10, t11 = n00, n01, n10, n11
+        p00 += t00
+        p01 += t01
+        p10 += t10
+        p11 += t11
+        s00 += t00 * dt / (k + 1)
+        s01 += t01 * dt / (k + 1)
+        s10 += t10 * dt / (k + 1)
+        s11 += t11 * dt / (k + 1)
+    w2 = omega_f * omega_f
+    out[0] = p00
+    out[1] = p01
+    out[2] = p10
+    out[3] = p11
+    out[4] = s01 * w2  # Gamma = Psi B, B = (0, w^2)
+    out[5] = s11 * w2

@@ -16,7 +16,7 @@ from quadrobust.control import bsc, pidsmc, smc
 from quadrobust.control.cascade import (
     attitude_from_virtual,
     filter_accel,
-    filter_advance,
+    filter_discretise,
     wrap_angle,
 )
 from quadrobust.control.contract import FLAG_CLAMPED, FLAG_SATURATED, STEP_SIGNATURE
@@ -51,7 +51,8 @@ M_F = M_R + 18
 M_G = M_R + 24
 M_E = M_R + 30
 M_W = M_R + 36
-N_MEMORY = M_W + 4
+M_FD = M_W + 4  # the filter's discrete-time coefficients (Phi, Gamma), set on the first call
+N_MEMORY = M_FD + 6
 
 DIAGNOSTICS = (
     tuple(f"s_{c}" for c in L.CHANNELS)
@@ -115,6 +116,7 @@ def cascade_step(law, t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal
         mem[M_FILTER + 1] = 0.0
         mem[M_FILTER + 2] = theta_d
         mem[M_FILTER + 3] = 0.0
+        filter_discretise(gains[G_OMEGA_F], gains[G_ZETA_F], dt, mem[M_FD : M_FD + 6])
         mem[M_STARTED] = 1.0
     omega_f = gains[G_OMEGA_F]
     zeta_f = gains[G_ZETA_F]
@@ -151,13 +153,14 @@ def cascade_step(law, t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal
     if law == LAW_PIDSMC and not (saturated and gains[G_ANTIWINDUP] != 0.0):
         for j in range(6):
             mem[M_INTEGRAL + j] += mem[M_E + j] * dt  # spec §3.5 step 8
-    if gains[G_FILTER] != 0.0:
+    if gains[G_FILTER] != 0.0:  # exact ZOH update of the filter over the period
         for i in range(2):
             q_d = phi_d if i == 0 else theta_d
-            q_new, dq_new = filter_advance(q_d, mem[M_FILTER + 2 * i], mem[M_FILTER + 2 * i + 1],
-                                           omega_f, zeta_f, dt)
-            mem[M_FILTER + 2 * i] = q_new
-            mem[M_FILTER + 2 * i + 1] = dq_new
+            q_c = mem[M_FILTER + 2 * i]
+            dq_c = mem[M_FILTER + 2 * i + 1]
+            mem[M_FILTER + 2 * i] = mem[M_FD] * q_c + mem[M_FD + 1] * dq_c + mem[M_FD + 4] * q_d
+            mem[M_FILTER + 2 * i + 1] = (mem[M_FD + 2] * q_c + mem[M_FD + 3] * dq_c
+                                         + mem[M_FD + 5] * q_d)
     return flags
 
 
