@@ -116,3 +116,16 @@ def test_figures_need_no_display_and_no_pyplot(tmp_path):
                          check=False)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "12"
+
+
+def test_reproduce_tuned_puts_both_comparisons_side_by_side(tmp_path):
+    out = tmp_path / "rt"
+    records = run_reproduce(out, cases=[Case("baseline", "scenario2", "short", duration=2.0)],
+                            tuned=True, export_every=50)
+    variants = {(r.scenario, r.variant) for r in records}
+    assert ("scenario1", "tuned") in variants and ("scenario2", "tuned") in variants
+    md = (out / "report.md").read_text()
+    assert "Default gains against tuned gains" in md
+    assert "ranking by 3-D RMSE at tuned gains" in md
+    tuned_pid = next(r for r in records if r.variant == "tuned" and r.controller == "pidsmc")
+    assert tuned_pid.result.config["gains"].gains.x.K_P != 4.0  # the tuned file, not defaults

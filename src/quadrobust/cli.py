@@ -170,6 +170,8 @@ def reproduce(
     fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat")] = "csv",
     export_every: Annotated[int, typer.Option(
         help="write every N-th 1 ms sample of each run's time series (metrics use all)")] = 10,
+    tuned: Annotated[bool, typer.Option(
+        help="also fly every controller at its shipped tuned gains and compare")] = False,
 ) -> None:
     """Re-run the chapter: both scenarios x BsC, SMC, PIDSMC, the sensitivity variants, figures,
     metrics tables and the report with the findings."""
@@ -184,7 +186,7 @@ def reproduce(
         t0 = time.perf_counter()
         with bar:
             records = run_reproduce(out_dir, overwrite, formats, progress=update,
-                                    export_every=export_every)
+                                    export_every=export_every, tuned=tuned)
     except (QuadrobustError, OutputExistsError) as exc:
         _fail(exc)
         return
@@ -320,6 +322,54 @@ def sweep(
         return
     diverged = sum(r["status"] != "ok" for r in rows)
     out.print(f"wrote {out_dir} ({len(rows)} points; {diverged} diverged)")
+
+
+@app.command()
+def tune(
+    controller: Annotated[str, typer.Argument(help="controller to tune (bsc, smc, pidsmc)")],
+    scenario: Annotated[list[str], typer.Option(help="scenario name or file (repeatable)")],
+    objective: Annotated[str | None, typer.Option(help="objective weights TOML file")] = None,
+    budget: Annotated[int, typer.Option(help="objective evaluations")] = 200,
+    seed: Annotated[int, typer.Option(help="seed of CMA-ES and of the plant sample")] = 0,
+    plants: Annotated[int, typer.Option(help="plants per scenario (robust tuning if > 1)")] = 1,
+    study: Annotated[str | None, typer.Option(help="study TOML for the plant sample")] = None,
+    popsize: Annotated[int | None, typer.Option(help="CMA-ES population (default 4+3 ln n)")] = None,
+    duration: Annotated[float | None, typer.Option(help="override the scenario duration")] = None,
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
+        "quadrobust-tune"),
+    overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+) -> None:
+    """Tune a controller's gains by CMA-ES on a weighted objective; writes a gains file."""
+    from quadrobust.analysis.study_config import load_study
+    from quadrobust.analysis.tuning import load_objective
+    from quadrobust.experiments.study import parse_controllers
+    from quadrobust.experiments.tune import run_tune
+    from quadrobust.io.folder import check_target
+    from quadrobust.scenario.config import load_scenario
+
+    try:
+        parse_controllers(controller)
+        _at_least_one("--budget", budget)
+        _at_least_one("--plants", plants)
+        if popsize is not None:
+            _at_least_one("--popsize", popsize)
+        loaded = [load_scenario(s, duration=duration) for s in scenario]
+        obj = load_objective(objective)
+        st = load_study(study) if study else load_study(None)
+        if plants == 1 and study:
+            raise ConfigError("--study", "a study needs --plants > 1 (robust tuning)")
+        check_target(out_dir, overwrite)
+        bar, update = _progress()
+        with bar:
+            summary = run_tune(controller, loaded, obj, budget, seed, st, plants, out_dir,
+                               overwrite, update, "quadrobust " + shlex.join(sys.argv[1:]),
+                               popsize)
+    except (QuadrobustError, OutputExistsError) as exc:
+        _fail(exc)
+        return
+    out.print(f"objective: default gains {summary['objective_default']:.4g} -> tuned "
+              f"{summary['objective_tuned']:.4g} ({summary['evaluations']} evaluations)")
+    out.print(f"wrote {out_dir / 'tuned_gains.toml'} (use it with --gains)")
 
 
 def main() -> None:

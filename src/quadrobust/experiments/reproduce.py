@@ -27,6 +27,15 @@ CHAPTER_CASES = [
 ]
 
 
+TUNED_DIR = Path(__file__).resolve().parents[1] / "control" / "gains" / "tuned"
+TUNED_CASES = [
+    Case("tuned", "scenario1", "each controller at its shipped tuned gains", "issue: fair tuning",
+         gains_dir=str(TUNED_DIR / "scenario1")),
+    Case("tuned", "scenario2", "each controller at its shipped tuned gains", "issue: fair tuning",
+         gains_dir=str(TUNED_DIR / "scenario2")),
+]
+
+
 def write_study(records: list[RunRecord], cases: list[Case], tmp: Path, formats: tuple[str, ...],
                 title: str, export_every: int = 1) -> None:
     from quadrobust.plots.figures import scenario_figures
@@ -51,8 +60,8 @@ def write_study(records: list[RunRecord], cases: list[Case], tmp: Path, formats:
 def run_reproduce(out_dir: Path, overwrite: bool = False, formats: tuple[str, ...] = ("csv",),
                   progress: Any = None, cases: list[Case] | None = None,
                   controllers: list[str] | None = None,
-                  export_every: int = 10) -> list[RunRecord]:
-    cases = cases or CHAPTER_CASES
+                  export_every: int = 10, tuned: bool = False) -> list[RunRecord]:
+    cases = list(cases or CHAPTER_CASES) + (TUNED_CASES if tuned else [])
     controllers = controllers or CONTROLLERS
     with atomic_folder(out_dir, overwrite) as tmp:
         records = run_cases(cases, controllers, progress=progress)

@@ -34,6 +34,7 @@ class Case:
     overrides: dict[str, Any] = field(default_factory=dict)
     duration: float | None = None
     cascade: dict[str, Any] = field(default_factory=dict)
+    gains_dir: str = ""  # a folder with CONTROLLER.toml gains files (e.g. the shipped tuned gains)
 
 
 def parse_controllers(text: str) -> list[str]:
@@ -70,6 +71,11 @@ def parse_gains(items: list[str] | None, controllers: list[str]) -> dict[str, An
 def _gains_for(name: str, case: Case, gains: dict[str, Any]) -> Any:
     ctrl = get_controller(name)
     gm = gains.get(name, ctrl.default_gains)
+    if case.gains_dir and ctrl.load_gains is not None:
+        path = Path(case.gains_dir) / f"{name}.toml"
+        if not path.is_file():
+            raise ConfigError(str(path), f"no gains file for '{name}' in {case.gains_dir}")
+        gm = ctrl.load_gains(str(path))
     if case.cascade and hasattr(gm, "cascade"):
         gm = gm.model_copy(update={"cascade": gm.cascade.model_copy(update=case.cascade)})
     return gm

@@ -130,6 +130,32 @@ def findings_blocks(records: list[RunRecord]) -> list[Block]:
     return blocks
 
 
+def tuned_blocks(records: list[RunRecord]) -> list[Block]:
+    """Default-gain and tuned comparisons side by side: does each verdict survive tuning?"""
+    rows = [r.summary for r in records]
+    tuned = [r for r in rows if r["variant"] == "tuned"]
+    if not tuned:
+        return []
+    default = [r for r in rows if r["variant"] != "tuned"]
+    same_scen = [r for r in default if r["variant"] == "baseline"]
+    fd = {f.claim: f for f in findings(same_scen)}
+    ft = {f.claim: f for f in findings(tuned)}
+    table = [(claim, fd[claim].verdict, ft[claim].verdict,
+              "yes" if fd[claim].verdict == ft[claim].verdict else "no") for claim in fd]
+    blocks: list[Block] = [("h", 2, "Default gains against tuned gains")]
+    blocks.append(("p", "Every controller at its shipped tuned gains (CMA-ES, same objective and "
+                   "budget for all; src/quadrobust/control/gains/tuned/) against the default "
+                   "gains, on the baseline scenarios. Each verdict is computed as above."))
+    blocks.append(("table", ["claim", "default gains (baseline)", "tuned gains", "same verdict"],
+                   table))
+    for (scen, variant), order in sorted(ranking(rows).items()):
+        if variant == "tuned":
+            base = ranking(rows).get((scen, "baseline"))
+            blocks.append(("p", f"{scen}: ranking by 3-D RMSE at tuned gains "
+                           f"{' < '.join(order)}; at default gains {' < '.join(base or [])}."))
+    return blocks
+
+
 def figure_blocks(paths: list[Path], caption: str) -> list[Block]:
     return [("img", p, f"{caption}: {p.stem.replace('_', ' ')}") for p in paths
             if p.suffix == ".png"]
@@ -141,6 +167,7 @@ def report_blocks(title: str, records: list[RunRecord], cases: list[Any],
                            ("p", f"quadrobust {__version__}. Model, laws and errata: "
                             "shared/spec/model.md and docs/equations.md.")]
     blocks += findings_blocks(records)
+    blocks += tuned_blocks(records)
     blocks += setup_blocks(records, cases)
     blocks.append(("h", 2, "Figures"))
     for name, paths in figures.items():

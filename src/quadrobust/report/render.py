@@ -38,7 +38,8 @@ def to_markdown(blocks: list[Block], folder: Path) -> str:
             headers, rows = b[1], b[2]
             out.append("| " + " | ".join(headers) + " |")
             out.append("|" + "---|" * len(headers))
-            out.extend("| " + " | ".join(fmt(c) for c in row) + " |" for row in rows)
+            out.extend("| " + " | ".join(fmt(c).replace("|", "\\|") for c in row) + " |"
+                       for row in rows)
         elif kind == "img":
             out.append(f"![{b[2]}]({Path(b[1]).relative_to(folder).as_posix()})")
             out.append(f"*{b[2]}*")

@@ -1,0 +1,156 @@
+"""`quadrobust tune`: CMA-ES over a controller's gains on the batch engine; outputs and report."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadrobust import __version__
+from quadrobust.analysis.study_config import Study, check_physical, sample_runs
+from quadrobust.analysis.tuning import (
+    Objective,
+    Space,
+    cmaes,
+    gains_at,
+    make_space,
+    score,
+    terms,
+)
+from quadrobust.control.contract import get_controller
+from quadrobust.engine.simulate import simulate_batch
+from quadrobust.io import tomlw
+from quadrobust.io.folder import atomic_folder, write_json
+from quadrobust.model import layout as L
+from quadrobust.scenario.compile import compile_scenario
+from quadrobust.scenario.config import LoadedScenario
+
+
+class Evaluator:
+    """J(gains) averaged over scenarios x sampled plants, one batch per scenario and call."""
+
+    def __init__(self, controller: str, scenarios: list[LoadedScenario], objective: Objective,
+                 study: Study, plants: int, seed: int):
+        self.ctrl = get_controller(controller)
+        self.default = self.ctrl.default_gains
+        self.objective = objective
+        self.cases = []
+        bound = dict.fromkeys(L.CHANNELS, 0.0)
+        for k, loaded in enumerate(scenarios):
+            check_physical(study, loaded.vehicle, "study")
+            comp = compile_scenario(loaded)
+            p, x0, scales, _, base = sample_runs(study, loaded.vehicle, comp.x0, plants, seed + k)
+            self.cases.append((loaded, p, x0, scales, base.pack()))
+            dmax = np.max(np.abs(comp.disturbance_stages), axis=(0, 1)) * float(scales.max())
+            for j, c in enumerate(L.CHANNELS):
+                bound[c] = max(bound[c], float(dmax[j]))
+        self.disturbance_bound = bound
+        self.space: Space = make_space(controller, self.default, bound)
+        self.refs = [self._mean_terms(self._run(case, [self.default])[0]) for case in self.cases]
+
+    def _run(self, case: Any, models: list[Any]) -> list[list[tuple[dict, bool, float]]]:
+        loaded, p, x0, scales, nominal = case
+        m = p.shape[0]
+        packed = np.stack([self.ctrl.pack(g) for g in models])
+        res = simulate_batch(loaded, self.ctrl, plants=np.repeat(p[None], len(models), 0)
+                             .reshape(-1, p.shape[1]),
+                             nominals=np.tile(nominal, (len(models) * m, 1)),
+                             x0=np.tile(x0, (len(models), 1)),
+                             dist_scale=np.tile(scales, (len(models), 1)),
+                             gains=np.repeat(packed, m, axis=0))
+        dur = loaded.config.simulation.duration
+        out = []
+        for c in range(len(models)):
+            out.append([(res.metrics(c * m + i), res.status[c * m + i, 0] == 0, dur)
+                        for i in range(m)])
+        return out
+
+    @staticmethod
+    def _mean_terms(runs: list[tuple[dict, bool, float]]) -> dict[str, Any]:
+        ts = [terms(m, ok, dur) for m, ok, dur in runs]
+        mean = {k: float(np.mean([t[k] for t in ts])) for k in ts[0] if k != "input_tv"}
+        mean["input_tv"] = list(np.mean([t["input_tv"] for t in ts], axis=0))
+        return mean
+
+    def breakdown(self, model: Any) -> tuple[float, dict[str, float]]:
+        totals, parts_all = [], []
+        for case, ref in zip(self.cases, self.refs, strict=True):
+            for m, ok, dur in self._run(case, [model])[0]:
+                total, parts = score(terms(m, ok, dur), ref, self.objective)
+                totals.append(total)
+                parts_all.append(parts)
+        return float(np.mean(totals)), {k: float(np.mean([p[k] for p in parts_all]))
+                                         for k in parts_all[0]}
+
+    def __call__(self, pop: np.ndarray) -> np.ndarray:
+        models = []
+        for x in pop:
+            try:
+                models.append(gains_at(self.space, self.default, x))
+            except Exception:  # noqa: BLE001 - a candidate outside the theory's constraints
+                models.append(None)
+        ok_models = [g for g in models if g is not None]
+        scores = np.zeros(len(models))
+        if ok_models:
+            acc = np.zeros(len(ok_models))
+            count = 0
+            for case, ref in zip(self.cases, self.refs, strict=True):
+                for c, runs in enumerate(self._run(case, ok_models)):
+                    acc[c] += sum(score(terms(m, ok, dur), ref, self.objective)[0]
+                                  for m, ok, dur in runs)
+                count += len(runs)
+            it = iter(acc / count)
+            scores = np.array([next(it) if g is not None else math.inf for g in models])
+        scores[~np.isfinite(scores)] = self.objective.divergence_penalty * 10
+        return scores
+
+
+def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Objective,
+             budget: int, seed: int, study: Study, plants: int, out_dir: Path,
+             overwrite: bool = False, progress: Any = None, command: str = "",
+             popsize: int | None = None) -> dict[str, Any]:
+    ev = Evaluator(controller, scenarios, objective, study, plants, seed)
+    space = ev.space
+    result = cmaes(ev, space.x0, space.lower, space.upper, budget, seed, popsize=popsize,
+                   progress=progress)
+    tuned = gains_at(space, ev.default, result.best_x)
+    j0, parts0 = ev.breakdown(ev.default)
+    j1, parts1 = ev.breakdown(tuned)
+    if j1 > j0:  # never hand back gains worse than the start
+        tuned, j1, parts1 = ev.default, j0, parts0
+    summary = {"controller": controller, "scenarios": [s.name for s in scenarios],
+               "budget": budget, "evaluations": result.evaluations, "seed": seed,
+               "plants": plants, "objective_default": j0, "objective_tuned": j1,
+               "breakdown_default": parts0, "breakdown_tuned": parts1,
+               "constraints": space.notes, "command": command}
+    with atomic_folder(out_dir, overwrite) as tmp:
+        header = (f"# tuned by: {command or 'quadrobust tune'}\n# quadrobust {__version__}, seed "
+                  f"{seed}, budget {budget} ({result.evaluations} evaluations), scenarios "
+                  f"{', '.join(s.name for s in scenarios)}, plants {plants}\n# objective: "
+                  f"{objective.model_dump()}\n# objective at the default gains {j0:.6g}, tuned "
+                  f"{j1:.6g}\n")
+        (tmp / "tuned_gains.toml").write_text(header + tomlw.dumps(tuned.model_dump()),
+                                              encoding="utf-8")
+        _write_history(tmp / "history.csv", result.history, space)
+        write_json(tmp / "breakdown.json", summary)
+        (tmp / "run.toml").write_text(tomlw.dumps({"run": {
+            "quadrobust_version": __version__, "command": command, "seed": seed,
+            "budget": budget, "controller": controller, "plants": plants,
+            "scenarios": [s.name for s in scenarios]}}), encoding="utf-8")
+        from quadrobust.report.tune_report import write_tune_report
+
+        write_tune_report(tmp, summary, result.history, space, ev.default, tuned)
+    return summary
+
+
+def _write_history(path: Path, history: list[dict], space: Space) -> None:
+    import csv
+
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        keys = list(history[0]) if history else ["generation"]
+        w.writerow(keys)
+        for h in history:
+            w.writerow([h[k] for k in keys])

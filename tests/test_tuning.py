@@ -1,0 +1,104 @@
+"""Tuning: CMA-ES wrapper on a known optimum, a bad start improves, seeds, theory bounds."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from quadrobust.analysis.study_config import Study
+from quadrobust.analysis.tuning import Objective, cmaes, gains_at
+from quadrobust.cli import app
+from quadrobust.experiments.tune import Evaluator
+from quadrobust.scenario.config import load_scenario
+
+runner = CliRunner()
+
+
+def test_cmaes_finds_a_known_optimum_inside_the_box():
+    target = np.array([0.3, -1.2, 2.0, 0.7])
+
+    def f(pop):
+        return np.sum((pop - target) ** 2, axis=1)
+
+    res = cmaes(f, np.zeros(4), np.full(4, -3.0), np.full(4, 3.0), budget=600, seed=3)
+    assert res.evaluations <= 600
+    np.testing.assert_allclose(res.best_x, target, atol=1e-2)
+    again = cmaes(f, np.zeros(4), np.full(4, -3.0), np.full(4, 3.0), budget=600, seed=3)
+    assert np.array_equal(res.best_x, again.best_x)  # same seed, same result
+
+
+def _hover_z(make_scenario):
+    return load_scenario(str(make_scenario(duration=15.0, disturbance='z = "1"')))
+
+
+def test_bsc_offset_objective_reaches_the_closed_form_optimum(make_scenario):
+    """RMSE under a constant d_z decreases with c1 c2 (e_ss = -d/(1 + c1 c2)): the optimum of
+    the objective on the box is its upper corner, c = 10 x the defaults."""
+    ev = Evaluator("bsc", [_hover_z(make_scenario)], Objective(position_itae=0.0, yaw_itae=0.0,
+                   position_rmse=1.0, input_tv=0.0, feasibility=0.0), Study(), 1, 0)
+    space = ev.space
+    res = cmaes(ev, space.x0, space.lower, space.upper, budget=160, seed=0)
+    tuned = gains_at(space, ev.default, res.best_x)
+    corner = gains_at(space, ev.default, space.upper)
+    f_corner = ev(np.array([space.upper]))[0]
+    assert res.best_f <= 1.1 * f_corner
+    assert tuned.gains.z.c1 * tuned.gains.z.c2 >= 0.5 * corner.gains.z.c1 * corner.gains.z.c2
+
+
+def test_a_bad_start_improves(make_scenario):
+    ev = Evaluator("pidsmc", [_hover_z(make_scenario)], Objective(), Study(), 1, 0)
+    space = ev.space
+    bad = space.lower + 0.05 * (space.upper - space.lower)  # gains near their lower bounds
+    f_bad = ev(np.array([bad]))[0]
+    res = cmaes(ev, bad, space.lower, space.upper, budget=120, seed=1)
+    assert res.best_f < 0.5 * f_bad
+
+
+def test_smc_reaching_bound_is_a_lower_bound(make_scenario):
+    s = load_scenario("scenario1")
+    ev = Evaluator("smc", [s], Objective(), Study(), 1, 0)
+    for (_group, gain), lo in zip(ev.space.names, ev.space.lower, strict=True):
+        if gain == "K":
+            assert math.exp(lo) >= 1.05 * 1.0 - 1e-12  # D = 1 in scenario 1
+    assert any("reaching condition" in n for n in ev.space.notes)
+
+
+def test_tune_cli_writes_a_gains_file_that_loads_and_runs(tmp_path):
+    out = tmp_path / "t"
+    args = ["tune", "pidsmc", "--scenario", "scenario2", "--duration", "4", "--budget", "24",
+            "--seed", "5", "--out", str(out)]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    for name in ("tuned_gains.toml", "history.csv", "breakdown.json", "report.html",
+                 "figures/convergence.png", "COMPLETE"):
+        assert (out / name).is_file(), name
+    text = (out / "tuned_gains.toml").read_text()
+    assert "seed 5, budget 24" in text
+    res2 = runner.invoke(app, args[:-1] + [str(tmp_path / "t2")])
+    assert (tmp_path / "t2" / "tuned_gains.toml").read_text() == text  # deterministic
+    run = runner.invoke(app, ["run", "scenario2", "-c", "pidsmc", "--gains",
+                              str(out / "tuned_gains.toml"), "--duration", "2", "--out",
+                              str(tmp_path / "r")])
+    assert run.exit_code == 0, run.output
+    bad = runner.invoke(app, ["tune", "openloop", "--scenario", "scenario2", "--out",
+                              str(tmp_path / "b")])
+    assert bad.exit_code == 2 and "tunable: bsc" in bad.output
+    assert not (tmp_path / "b").exists()
+    assert res2.exit_code == 0
+
+
+@pytest.mark.parametrize("scenario", ["scenario1", "scenario2"])
+def test_shipped_tuned_gains_beat_the_defaults(scenario):
+    from quadrobust.control.contract import get_controller
+    from quadrobust.experiments.reproduce import TUNED_DIR
+
+    s = load_scenario(scenario)
+    for name in ("bsc", "smc", "pidsmc"):
+        ev = Evaluator(name, [s], Objective(), Study(), 1, 0)
+        tuned = get_controller(name).load_gains(str(TUNED_DIR / scenario / f"{name}.toml"))
+        header = (TUNED_DIR / scenario / f"{name}.toml").read_text().splitlines()[0]
+        assert header.startswith(f"# tuned by: quadrobust tune {name} --scenario {scenario}")
+        assert ev.breakdown(tuned)[0] < ev.breakdown(ev.default)[0]
