@@ -102,3 +102,21 @@ def test_shipped_tuned_gains_beat_the_defaults(scenario):
         header = (TUNED_DIR / scenario / f"{name}.toml").read_text().splitlines()[0]
         assert header.startswith(f"# tuned by: quadrobust tune {name} --scenario {scenario}")
         assert ev.breakdown(tuned)[0] < ev.breakdown(ev.default)[0]
+
+
+def test_montecarlo_accepts_a_tuned_gains_file(tmp_path):
+    import csv
+
+    from quadrobust.experiments.reproduce import TUNED_DIR
+
+    tuned = TUNED_DIR / "scenario2" / "pidsmc.toml"
+    rows = {}
+    for label, extra in (("default", []), ("tuned", ["--gains", f"pidsmc={tuned}"])):
+        out = tmp_path / label
+        res = runner.invoke(app, ["montecarlo", "scenario2", "--controllers", "pidsmc", "--runs",
+                                  "4", "--duration", "3", "--out", str(out), *extra])
+        assert res.exit_code == 0, res.output
+        with open(out / "runs.csv") as fh:
+            rows[label] = [float(r["rmse_pos"]) for r in csv.DictReader(fh)]
+    assert rows["default"] != rows["tuned"]
+    assert "K_P = 4.0" not in (tmp_path / "tuned" / "run.toml").read_text()

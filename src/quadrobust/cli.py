@@ -172,6 +172,8 @@ def reproduce(
         help="write every N-th 1 ms sample of each run's time series (metrics use all)")] = 10,
     tuned: Annotated[bool, typer.Option(
         help="also fly every controller at its shipped tuned gains and compare")] = False,
+    gains: Annotated[list[str] | None, typer.Option(
+        help="CONTROLLER=FILE gains used instead of the defaults (repeatable)")] = None,
 ) -> None:
     """Re-run the chapter: both scenarios x BsC, SMC, PIDSMC, the sensitivity variants, figures,
     metrics tables and the report with the findings."""
@@ -179,14 +181,18 @@ def reproduce(
     from quadrobust.io.folder import check_target
 
     try:
+        from quadrobust.experiments.reproduce import CONTROLLERS
+        from quadrobust.experiments.study import parse_gains
+
         formats = _formats(fmt)
         _at_least_one("--export-every", export_every)
+        gain_models = parse_gains(gains, CONTROLLERS)
         check_target(out_dir, overwrite)
         bar, update = _progress()
         t0 = time.perf_counter()
         with bar:
             records = run_reproduce(out_dir, overwrite, formats, progress=update,
-                                    export_every=export_every, tuned=tuned)
+                                    export_every=export_every, tuned=tuned, gains=gain_models)
     except (QuadrobustError, OutputExistsError) as exc:
         _fail(exc)
         return
@@ -247,6 +253,8 @@ def montecarlo(
     study: Annotated[str | None, typer.Option(help="study TOML file (what varies and how)")] = None,
     duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
     threads: Annotated[int | None, typer.Option(help="Numba threads (default: all)")] = None,
+    gains: Annotated[list[str] | None, typer.Option(
+        help="CONTROLLER=FILE gains override (repeatable)")] = None,
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
         "quadrobust-montecarlo"),
     overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
@@ -254,12 +262,13 @@ def montecarlo(
     """Monte Carlo robustness study: sampled plants, common random numbers, statistics."""
     from quadrobust.analysis.study_config import check_physical, load_study
     from quadrobust.experiments.montecarlo import run_montecarlo
-    from quadrobust.experiments.study import parse_controllers
+    from quadrobust.experiments.study import parse_controllers, parse_gains
     from quadrobust.io.folder import check_target
     from quadrobust.scenario.config import load_scenario
 
     try:
         names = parse_controllers(controllers)
+        gain_models = parse_gains(gains, names)
         _at_least_one("--runs", runs)
         if threads is not None:
             _at_least_one("--threads", threads)
@@ -272,7 +281,8 @@ def montecarlo(
         with bar:
             rows, summary = run_montecarlo(loaded, names, runs, seed, st, study or "study",
                                            out_dir, overwrite, threads, progress=update,
-                                           command="quadrobust " + shlex.join(sys.argv[1:]))
+                                           command="quadrobust " + shlex.join(sys.argv[1:]),
+                                           gains=gain_models)
     except (QuadrobustError, OutputExistsError) as exc:
         _fail(exc)
         return

@@ -82,13 +82,15 @@ def _clean(rows: list[dict]) -> list[dict]:
 def run_montecarlo(loaded: LoadedScenario, controllers: list[str], runs: int, seed: int,
                    study: Study, study_source: str, out_dir: Path, overwrite: bool = False,
                    threads: int | None = None, chunk: int = CHUNK, progress: Any = None,
-                   command: str = "") -> tuple[list[dict], list[dict]]:
+                   command: str = "", gains: dict[str, Any] | None = None
+                   ) -> tuple[list[dict], list[dict]]:
     for c in controllers:
         get_controller(c)
     check_physical(study, loaded.vehicle, study_source)
     comp = compile_scenario(loaded)
     plants, x0s, scales, labels, base = sample_runs(study, loaded.vehicle, comp.x0, runs, seed)
-    plan = BatchPlan(plants, x0s, scales, labels)
+    plan = BatchPlan(plants, x0s, scales, labels,
+                     {c: [g] * runs for c, g in gains.items()} if gains else None)
     with atomic_folder(out_dir, overwrite) as tmp:
         rows = run_plan(loaded, controllers, plan, base.pack(), chunk, threads, progress)
         summary = summarise(rows, controllers, study.failure.max_rmse_pos)
@@ -102,7 +104,8 @@ def run_montecarlo(loaded: LoadedScenario, controllers: list[str], runs: int, se
             "controllers": controllers, "scenario": loaded.name, "chunk": chunk,
             "failure": f"diverged, or whole-run 3-D position RMSE > "
                        f"{study.failure.max_rmse_pos} m",
-            "nominal": "the scenario's vehicle (the controller keeps its nominal model)"}}),
+            "nominal": "the scenario's vehicle (the controller keeps its nominal model)",
+            "gains": {c: g.model_dump() for c, g in (gains or {}).items()}}}),
             encoding="utf-8")
         from quadrobust.report.montecarlo_report import write_montecarlo_report
 

@@ -60,11 +60,12 @@ def write_study(records: list[RunRecord], cases: list[Case], tmp: Path, formats:
 def run_reproduce(out_dir: Path, overwrite: bool = False, formats: tuple[str, ...] = ("csv",),
                   progress: Any = None, cases: list[Case] | None = None,
                   controllers: list[str] | None = None,
-                  export_every: int = 10, tuned: bool = False) -> list[RunRecord]:
+                  export_every: int = 10, tuned: bool = False,
+                  gains: dict[str, Any] | None = None) -> list[RunRecord]:
     cases = list(cases or CHAPTER_CASES) + (TUNED_CASES if tuned else [])
     controllers = controllers or CONTROLLERS
     with atomic_folder(out_dir, overwrite) as tmp:
-        records = run_cases(cases, controllers, progress=progress)
+        records = run_cases(cases, controllers, gains, progress=progress)
         write_study(records, cases, tmp, formats, "Reproduction of the chapter: BsC, SMC, PIDSMC",
                     export_every)
     return records
