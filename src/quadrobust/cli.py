@@ -382,6 +382,21 @@ def tune(
     out.print(f"wrote {out_dir / 'tuned_gains.toml'} (use it with --gains)")
 
 
+@app.command()
+def rerun(folder: Annotated[Path, typer.Argument(help="a results folder written by `run`")]) -> None:
+    """Re-run a results folder from its resolved configuration; exit 0 if bit-identical."""
+    from quadrobust.experiments.rerun import rerun as do_rerun
+
+    try:
+        same, message = do_rerun(folder)
+    except QuadrobustError as exc:
+        _fail(exc)
+        return
+    out.print(message)
+    if not same:
+        raise typer.Exit(EXIT_DIVERGED)
+
+
 def main() -> None:
     app()
 

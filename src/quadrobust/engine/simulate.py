@@ -46,11 +46,15 @@ def _n_rows(n_steps: int, log_every: int) -> int:
 
 
 def _check_log_size(n_runs: int, rows: int, cols: int) -> None:
+    from quadrobust.scenario.compile import available_memory
+
     need = n_runs * rows * cols * 8
-    if need > MAX_LOG_BYTES:
+    if need > min(MAX_LOG_BYTES, available_memory() // 2):
         raise ConfigError("--log-every", f"the logs would take {need / 1024**3:.1f} GiB "
                           f"({n_runs} runs x {rows} rows x {cols} columns), more than "
-                          f"{MAX_LOG_BYTES / 1024**3:.0f} GiB; log less often or turn logs off")
+                          f"the {min(MAX_LOG_BYTES, available_memory() // 2) / 1024**3:.1f} GiB "
+                          "allowed (4 GiB or half the available memory); log less often or turn "
+                          "logs off")
 
 
 def _tableau(c: CompiledScenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

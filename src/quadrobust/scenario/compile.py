@@ -7,11 +7,13 @@ indexes these arrays: no expression is evaluated per step.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
 from quadrobust.engine.tableau import TABLEAUX, Tableau
+from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
 from quadrobust.scenario import expr as ex
 from quadrobust.scenario.config import LoadedScenario, Piece
@@ -77,12 +79,31 @@ def _disturbance(loaded: LoadedScenario, ch: str, t_eval: np.ndarray, t_select: 
     return values
 
 
+def available_memory() -> int:
+    """Bytes of physical memory available now (a conservative guess where unknown)."""
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return 2 * 1024**3
+
+
+def check_memory(need: int, source: str, key: str, what: str) -> None:
+    """Refuse, before allocating, anything above half the available memory."""
+    limit = available_memory() // 2
+    if need > limit:
+        raise ConfigError(source, f"{what} would need {need / 1024**3:.2f} GiB, more than half "
+                          f"the memory available ({limit * 2 / 1024**3:.2f} GiB)", key=key)
+
+
 def compile_scenario(loaded: LoadedScenario) -> CompiledScenario:
     cfg = loaded.config
     sim = cfg.simulation
     dt = sim.control_period
     n = sim.n_steps
     tab = TABLEAUX[sim.integrator]
+    stages = sim.substeps * tab.c.size
+    check_memory(8 * (n + 1) * (12 + 6 + 6 * stages), loaded.source,
+                 "simulation", f"the scenario's arrays ({n} steps x {stages} stages)")
     t = np.arange(n + 1, dtype=np.float64) * dt
     ref = np.zeros((n + 1, L.N_REF))
     for j, ch in enumerate(L.REF_CHANNELS):
@@ -103,8 +124,6 @@ def compile_scenario(loaded: LoadedScenario) -> CompiledScenario:
     for name, arr in (("reference", ref), ("disturbance", dstages)):
         if not np.all(np.isfinite(arr)):
             k = int(np.argwhere(~np.isfinite(arr))[0][0])
-            from quadrobust.errors import ConfigError
-
             raise ConfigError(loaded.source, f"{name} is not finite at t = {t[k]:.6g} s "
                               "(an expression is undefined there)", key=name)
     init = cfg.initial_state
