@@ -28,6 +28,29 @@ def _fail(exc: Exception) -> None:
     raise typer.Exit(EXIT_BAD_INPUT)
 
 
+EXIT_INTERRUPTED = 130
+
+
+def _install_sigterm() -> None:
+    """SIGTERM ends a job like Ctrl-C: finished chunks are kept for --resume."""
+    import signal
+
+    def handler(signum, frame):  # noqa: ARG001
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
+
+
+def _interrupted(out_dir: Path) -> None:
+    from quadrobust.io.resumable import partial_folder
+
+    part = partial_folder(out_dir)
+    kept = len(list((part / "chunks").glob("*.json"))) if (part / "chunks").is_dir() else 0
+    err.print(f"interrupted: {kept} finished chunk(s) kept in {part}; continue with "
+              f"--resume {out_dir}")
+    raise typer.Exit(EXIT_INTERRUPTED)
+
+
 def _at_least_one(option: str, value: int) -> None:
     if value < 1:
         raise ConfigError(option, f"must be a whole number >= 1, got {value}")
@@ -246,18 +269,23 @@ def compare(
 
 @app.command()
 def montecarlo(
-    scenario: Annotated[str, typer.Argument(help="built-in scenario name or scenario TOML path")],
+    scenario: Annotated[str | None, typer.Argument(
+        help="built-in scenario name or scenario TOML path (not with --resume)")] = None,
     controllers: Annotated[str, typer.Option(help="comma-separated controllers")] = "bsc,smc,pidsmc",
     runs: Annotated[int, typer.Option(help="number of sampled plants")] = 100,
     seed: Annotated[int, typer.Option(help="root seed; per-run seeds are spawned from it")] = 0,
     study: Annotated[str | None, typer.Option(help="study TOML file (what varies and how)")] = None,
     duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
     threads: Annotated[int | None, typer.Option(help="Numba threads (default: all)")] = None,
+    chunk: Annotated[int, typer.Option(
+        help="runs per kernel call and per saved chunk (results do not depend on it)")] = 256,
     gains: Annotated[list[str] | None, typer.Option(
         help="CONTROLLER=FILE gains override (repeatable)")] = None,
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
         "quadrobust-montecarlo"),
     overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+    resume: Annotated[Path | None, typer.Option(
+        help="continue the interrupted study whose output folder this is")] = None,
 ) -> None:
     """Monte Carlo robustness study: sampled plants, common random numbers, statistics."""
     from quadrobust.analysis.study_config import check_physical, load_study
@@ -267,22 +295,39 @@ def montecarlo(
     from quadrobust.scenario.config import load_scenario
 
     try:
-        names = parse_controllers(controllers)
-        gain_models = parse_gains(gains, names)
-        _at_least_one("--runs", runs)
-        if threads is not None:
-            _at_least_one("--threads", threads)
-        loaded = load_scenario(scenario, duration=duration)
-        st = load_study(study)
-        check_physical(st, loaded.vehicle, study or "study")
-        check_target(out_dir, overwrite)
-        bar, update = _progress()
-        t0 = time.perf_counter()
-        with bar:
-            rows, summary = run_montecarlo(loaded, names, runs, seed, st, study or "study",
-                                           out_dir, overwrite, threads, progress=update,
-                                           command="quadrobust " + shlex.join(sys.argv[1:]),
-                                           gains=gain_models)
+        _install_sigterm()
+        if resume is not None:
+            out_dir = resume
+            bar, update = _progress()
+            t0 = time.perf_counter()
+            with bar:
+                rows, summary = run_montecarlo(None, [], 0, 0, None, "", resume,
+                                               threads=threads, progress=update, resume=True)
+            names = sorted({r["controller"] for r in rows})
+            runs = len(rows) // max(len(names), 1)
+        else:
+            if scenario is None:
+                raise ConfigError("SCENARIO", "give a scenario, or --resume DIR")
+            names = parse_controllers(controllers)
+            gain_models = parse_gains(gains, names)
+            _at_least_one("--runs", runs)
+            _at_least_one("--chunk", chunk)
+            if threads is not None:
+                _at_least_one("--threads", threads)
+            loaded = load_scenario(scenario, duration=duration)
+            st = load_study(study)
+            check_physical(st, loaded.vehicle, study or "study")
+            check_target(out_dir, overwrite)
+            bar, update = _progress()
+            t0 = time.perf_counter()
+            with bar:
+                rows, summary = run_montecarlo(
+                    loaded, names, runs, seed, st, study or "study", out_dir, overwrite, threads,
+                    chunk=chunk, progress=update,
+                    command="quadrobust " + shlex.join(sys.argv[1:]), gains=gain_models)
+    except KeyboardInterrupt:
+        _interrupted(out_dir)
+        return
     except (QuadrobustError, OutputExistsError) as exc:
         _fail(exc)
         return
@@ -301,8 +346,9 @@ def montecarlo(
 
 @app.command()
 def sweep(
-    scenario: Annotated[str, typer.Argument(help="built-in scenario name or scenario TOML path")],
-    param: Annotated[list[str], typer.Option(help="NAME=START:STOP:N (one or two)")],
+    scenario: Annotated[str | None, typer.Argument(
+        help="built-in scenario name or scenario TOML path (not with --resume)")] = None,
+    param: Annotated[list[str] | None, typer.Option(help="NAME=START:STOP:N (one or two)")] = None,
     controllers: Annotated[str, typer.Option(help="comma-separated controllers")] = "bsc,smc,pidsmc",
     metric: Annotated[str, typer.Option(help="metric mapped in the figures")] = "rmse_pos",
     duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
@@ -310,6 +356,8 @@ def sweep(
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
         "quadrobust-sweep"),
     overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+    resume: Annotated[Path | None, typer.Option(
+        help="continue the interrupted sweep whose output folder this is")] = None,
 ) -> None:
     """Grid over one or two parameters (vehicle, disturbance_scale, x0_<state>, gains.<name>)."""
     from quadrobust.experiments.montecarlo import parse_axis, run_sweep, sweep_plan
@@ -318,15 +366,28 @@ def sweep(
     from quadrobust.scenario.config import load_scenario
 
     try:
-        names = parse_controllers(controllers)
-        axes = [parse_axis(p) for p in param]
-        loaded = load_scenario(scenario, duration=duration)
-        sweep_plan(loaded, names, axes)  # validate before anything is written
-        check_target(out_dir, overwrite)
-        bar, update = _progress()
-        with bar:
-            rows = run_sweep(loaded, names, axes, metric, out_dir, overwrite, threads, update,
-                             "quadrobust " + shlex.join(sys.argv[1:]))
+        _install_sigterm()
+        if resume is not None:
+            out_dir = resume
+            bar, update = _progress()
+            with bar:
+                rows = run_sweep(None, [], [], metric, resume, threads=threads, progress=update,
+                                 resume=True)
+        else:
+            if scenario is None or not param:
+                raise ConfigError("SCENARIO", "give a scenario and --param, or --resume DIR")
+            names = parse_controllers(controllers)
+            axes = [parse_axis(p) for p in param]
+            loaded = load_scenario(scenario, duration=duration)
+            sweep_plan(loaded, names, axes)  # validate before anything is written
+            check_target(out_dir, overwrite)
+            bar, update = _progress()
+            with bar:
+                rows = run_sweep(loaded, names, axes, metric, out_dir, overwrite, threads,
+                                 update, "quadrobust " + shlex.join(sys.argv[1:]))
+    except KeyboardInterrupt:
+        _interrupted(out_dir)
+        return
     except (QuadrobustError, OutputExistsError) as exc:
         _fail(exc)
         return
@@ -336,8 +397,10 @@ def sweep(
 
 @app.command()
 def tune(
-    controller: Annotated[str, typer.Argument(help="controller to tune (bsc, smc, pidsmc)")],
-    scenario: Annotated[list[str], typer.Option(help="scenario name or file (repeatable)")],
+    controller: Annotated[str | None, typer.Argument(
+        help="controller to tune (bsc, smc, pidsmc); not with --resume")] = None,
+    scenario: Annotated[list[str] | None, typer.Option(
+        help="scenario name or file (repeatable)")] = None,
     objective: Annotated[str | None, typer.Option(help="objective weights TOML file")] = None,
     budget: Annotated[int, typer.Option(help="objective evaluations")] = 200,
     seed: Annotated[int, typer.Option(help="seed of CMA-ES and of the plant sample")] = 0,
@@ -348,6 +411,8 @@ def tune(
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
         "quadrobust-tune"),
     overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+    resume: Annotated[Path | None, typer.Option(
+        help="continue the interrupted tuning whose output folder this is")] = None,
 ) -> None:
     """Tune a controller's gains by CMA-ES on a weighted objective; writes a gains file."""
     from quadrobust.analysis.study_config import load_study
@@ -358,22 +423,35 @@ def tune(
     from quadrobust.scenario.config import load_scenario
 
     try:
-        parse_controllers(controller)
-        _at_least_one("--budget", budget)
-        _at_least_one("--plants", plants)
-        if popsize is not None:
-            _at_least_one("--popsize", popsize)
-        loaded = [load_scenario(s, duration=duration) for s in scenario]
-        obj = load_objective(objective)
-        st = load_study(study) if study else load_study(None)
-        if plants == 1 and study:
-            raise ConfigError("--study", "a study needs --plants > 1 (robust tuning)")
-        check_target(out_dir, overwrite)
-        bar, update = _progress()
-        with bar:
-            summary = run_tune(controller, loaded, obj, budget, seed, st, plants, out_dir,
-                               overwrite, update, "quadrobust " + shlex.join(sys.argv[1:]),
-                               popsize)
+        _install_sigterm()
+        if resume is not None:
+            out_dir = resume
+            bar, update = _progress()
+            with bar:
+                summary = run_tune("", [], load_objective(None), 2, 0, load_study(None), 1,
+                                   resume, progress=update, resume=True)
+        else:
+            if controller is None or not scenario:
+                raise ConfigError("CONTROLLER", "give a controller and --scenario, or --resume DIR")
+            parse_controllers(controller)
+            _at_least_one("--budget", budget)
+            _at_least_one("--plants", plants)
+            if popsize is not None:
+                _at_least_one("--popsize", popsize)
+            loaded = [load_scenario(s, duration=duration) for s in scenario]
+            obj = load_objective(objective)
+            st = load_study(study) if study else load_study(None)
+            if plants == 1 and study:
+                raise ConfigError("--study", "a study needs --plants > 1 (robust tuning)")
+            check_target(out_dir, overwrite)
+            bar, update = _progress()
+            with bar:
+                summary = run_tune(controller, loaded, obj, budget, seed, st, plants, out_dir,
+                                   overwrite, update, "quadrobust " + shlex.join(sys.argv[1:]),
+                                   popsize)
+    except KeyboardInterrupt:
+        _interrupted(out_dir)
+        return
     except (QuadrobustError, OutputExistsError) as exc:
         _fail(exc)
         return

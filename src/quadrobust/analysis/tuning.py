@@ -138,22 +138,35 @@ class TuneResult:
 
 def cmaes(f_batch: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, lower: np.ndarray,
           upper: np.ndarray, budget: int, seed: int, sigma0: float = 0.5,
-          popsize: int | None = None, progress: Callable[[int, int, str], None] | None = None
-          ) -> TuneResult:
+          popsize: int | None = None, progress: Callable[[int, int, str], None] | None = None,
+          checkpoint: Path | None = None) -> TuneResult:
     """Minimise f over the box by CMA-ES with at most `budget` evaluations; each generation's
-    population is evaluated in one call of f_batch((popsize, n) -> (popsize,))."""
+    population is evaluated in one call of f_batch((popsize, n) -> (popsize,)).
+
+    With `checkpoint`, the optimiser's whole state (including the random generator cma draws
+    from) is saved after every generation and picked up again if the file exists, so a resumed
+    run gives the same gains as an uninterrupted one."""
+    import os
+    import pickle
+
     import cma
 
     if budget < 2:
         raise ConfigError("--budget", f"needs at least 2 evaluations, got {budget}")
-    opts = {"bounds": [list(lower), list(upper)], "seed": seed + 1, "maxfevals": budget,
-            "verbose": -9, "tolfun": 1e-9, "tolx": 1e-8}
-    if popsize is not None:
-        opts["popsize"] = popsize
-    es = cma.CMAEvolutionStrategy(list(x0), sigma0, opts)
-    history: list[dict[str, float]] = []
-    best_x, best_f = np.array(x0, dtype=float), math.inf
-    evals = 0
+    if checkpoint is not None and checkpoint.is_file():
+        state = pickle.loads(checkpoint.read_bytes())
+        es, history, best_x, best_f, evals = (state["es"], state["history"], state["best_x"],
+                                              state["best_f"], state["evals"])
+        np.random.set_state(state["rng"])
+    else:
+        opts = {"bounds": [list(lower), list(upper)], "seed": seed + 1, "maxfevals": budget,
+                "verbose": -9, "tolfun": 1e-9, "tolx": 1e-8}
+        if popsize is not None:
+            opts["popsize"] = popsize
+        es = cma.CMAEvolutionStrategy(list(x0), sigma0, opts)
+        history = []
+        best_x, best_f = np.array(x0, dtype=float), math.inf
+        evals = 0
     while not es.stop() and evals < budget:
         pop = np.array(es.ask())
         if evals + len(pop) > budget:
@@ -168,6 +181,12 @@ def cmaes(f_batch: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, lower: np
         history.append({"generation": len(history) + 1, "evaluations": evals,
                         "best_so_far": best_f, "generation_best": float(fv[i]),
                         "generation_mean": float(np.mean(fv)), "sigma": float(es.sigma)})
+        if checkpoint is not None:
+            tmp = checkpoint.with_name(checkpoint.name + ".tmp")
+            tmp.write_bytes(pickle.dumps({"es": es, "history": history, "best_x": best_x,
+                                          "best_f": best_f, "evals": evals,
+                                          "rng": np.random.get_state()}))
+            os.replace(tmp, checkpoint)
         if progress is not None:
             progress(evals, budget, f"best {best_f:.4g}")
         if len(pop) < es.popsize:

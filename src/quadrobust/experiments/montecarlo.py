@@ -17,8 +17,10 @@ from quadrobust.analysis.study_config import Study, check_physical, sample_runs
 from quadrobust.control.contract import get_controller
 from quadrobust.engine.result import status_text
 from quadrobust.engine.simulate import simulate_batch
+from quadrobust.errors import QuadrobustError
 from quadrobust.io import tomlw
-from quadrobust.io.folder import atomic_folder, write_json
+from quadrobust.io.folder import write_json
+from quadrobust.io.resumable import ResumableJob
 from quadrobust.scenario.compile import compile_scenario
 from quadrobust.scenario.config import LoadedScenario
 
@@ -37,8 +39,10 @@ class BatchPlan:
 
 
 def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, nominal: np.ndarray,
-             chunk: int = CHUNK, threads: int | None = None, progress: Any = None) -> list[dict]:
-    """Fly every controller over every run of the plan in chunks; one row per run."""
+             chunk: int = CHUNK, threads: int | None = None, progress: Any = None,
+             job: ResumableJob | None = None) -> list[dict]:
+    """Fly every controller over every run of the plan in chunks; one row per run. With a job,
+    each finished chunk is saved at once and chunks already saved are read back, not re-run."""
     n = plan.plants.shape[0]
     rows: list[dict] = []
     total = n * len(controllers)
@@ -47,6 +51,12 @@ def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, no
     for name in controllers:
         for a in range(0, n, chunk):
             b = min(n, a + chunk)
+            key = f"{name}__{a:09d}"
+            if job is not None and job.done(key):
+                rows.extend(job.load(key))
+                done += b - a
+                continue
+            first = len(rows)
             gains = plan.gains[name][a:b] if plan.gains and name in plan.gains else None
             res = simulate_batch(loaded, name, plants=plan.plants[a:b],
                                  nominals=np.tile(nominal, (b - a, 1)), x0=plan.x0[a:b],
@@ -56,6 +66,8 @@ def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, no
                 rows.append({"run": a + i, "controller": name, **plan.labels[a + i],
                              "status": "ok" if st[0] == 0 else status_text(int(st[0]), st[2]),
                              "t_stop": float(st[2]), **res.metrics(i)})
+            if job is not None:
+                job.save(key, rows[first:])
             done += b - a
             if progress is not None:
                 rate = done / max(time.perf_counter() - t0, 1e-9)
@@ -79,42 +91,77 @@ def _clean(rows: list[dict]) -> list[dict]:
             for r in rows]
 
 
-def run_montecarlo(loaded: LoadedScenario, controllers: list[str], runs: int, seed: int,
-                   study: Study, study_source: str, out_dir: Path, overwrite: bool = False,
-                   threads: int | None = None, chunk: int = CHUNK, progress: Any = None,
-                   command: str = "", gains: dict[str, Any] | None = None
-                   ) -> tuple[list[dict], list[dict]]:
-    for c in controllers:
-        get_controller(c)
-    check_physical(study, loaded.vehicle, study_source)
+def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: int, seed: int,
+                   study: Study | None, study_source: str, out_dir: Path,
+                   overwrite: bool = False, threads: int | None = None, chunk: int = CHUNK,
+                   progress: Any = None, command: str = "", gains: dict[str, Any] | None = None,
+                   resume: bool = False) -> tuple[list[dict], list[dict]]:
+    """The Monte Carlo job. resume=True continues the interrupted job kept next to out_dir
+    (everything else is then read from its job.json)."""
+    from quadrobust.config import validate
+    from quadrobust.scenario.config import load_scenario
+
+    if resume:
+        job = ResumableJob(out_dir, None, resume=True)
+        spec = job.job
+        if spec.get("kind") != "montecarlo":
+            raise QuadrobustError(f"{out_dir}: the interrupted job is a {spec.get('kind')}, "
+                                  "not a montecarlo")
+        loaded = load_scenario(str(job.partial / "scenario.toml"))
+        controllers, runs, seed, chunk = (spec["controllers"], spec["runs"], spec["seed"],
+                                          spec["chunk"])
+        study_source, command = spec["study_source"], spec["command"]
+        study = validate(Study, spec["study"], str(job.partial / "job.json"))
+        gains = {c: get_controller(c).gains_model.model_validate(d)
+                 for c, d in spec["gains"].items()}
+    else:
+        for c in controllers:
+            get_controller(c)
+        assert loaded is not None and study is not None
+        check_physical(study, loaded.vehicle, study_source)
+        spec = {"kind": "montecarlo", "controllers": controllers, "runs": runs, "seed": seed,
+                "chunk": chunk, "study": study.model_dump(), "study_source": study_source,
+                "command": command,
+                "gains": {c: g.model_dump() for c, g in (gains or {}).items()}}
+        job = ResumableJob(out_dir, spec, overwrite)
+        (job.partial / "scenario.toml").write_text(tomlw.dumps(loaded.resolved()),
+                                                   encoding="utf-8")
     comp = compile_scenario(loaded)
     plants, x0s, scales, labels, base = sample_runs(study, loaded.vehicle, comp.x0, runs, seed)
     plan = BatchPlan(plants, x0s, scales, labels,
                      {c: [g] * runs for c, g in gains.items()} if gains else None)
-    with atomic_folder(out_dir, overwrite) as tmp:
-        rows = run_plan(loaded, controllers, plan, base.pack(), chunk, threads, progress)
-        summary = summarise(rows, controllers, study.failure.max_rmse_pos)
-        write_rows(tmp / "runs.csv", rows)
-        write_rows(tmp / "summary.csv", summary)
-        write_json(tmp / "summary.json", _clean(summary))
-        (tmp / "study.toml").write_text(tomlw.dumps(study.model_dump()), encoding="utf-8")
-        (tmp / "scenario.toml").write_text(tomlw.dumps(loaded.resolved()), encoding="utf-8")
-        (tmp / "run.toml").write_text(tomlw.dumps({"run": {
-            "quadrobust_version": __version__, "command": command, "seed": seed, "runs": runs,
-            "controllers": controllers, "scenario": loaded.name, "chunk": chunk,
-            "failure": f"diverged, or whole-run 3-D position RMSE > "
-                       f"{study.failure.max_rmse_pos} m",
-            "nominal": "the scenario's vehicle (the controller keeps its nominal model)",
-            "gains": {c: g.model_dump() for c, g in (gains or {}).items()}}}),
-            encoding="utf-8")
-        from quadrobust.report.montecarlo_report import write_montecarlo_report
+    rows = run_plan(loaded, controllers, plan, base.pack(), chunk, threads, progress, job)
+    summary = summarise(rows, controllers, study.failure.max_rmse_pos)
+    tmp = job.result_folder()
+    write_rows(tmp / "runs.csv", rows)
+    write_rows(tmp / "summary.csv", summary)
+    write_json(tmp / "summary.json", _clean(summary))
+    (tmp / "study.toml").write_text(tomlw.dumps(study.model_dump()), encoding="utf-8")
+    (tmp / "scenario.toml").write_text(tomlw.dumps(loaded.resolved()), encoding="utf-8")
+    (tmp / "run.toml").write_text(tomlw.dumps({"run": {
+        "quadrobust_version": __version__, "command": command, "seed": seed, "runs": runs,
+        "controllers": controllers, "scenario": loaded.name, "chunk": chunk,
+        "failure": f"diverged, or whole-run 3-D position RMSE > "
+                   f"{study.failure.max_rmse_pos} m",
+        "nominal": "the scenario's vehicle (the controller keeps its nominal model)",
+        "gains": {c: g.model_dump() for c, g in (gains or {}).items()}}}),
+        encoding="utf-8")
+    from quadrobust.report.montecarlo_report import write_montecarlo_report
 
-        write_montecarlo_report(tmp, loaded, controllers, rows, summary, study, plan, base,
-                                seed)
+    write_montecarlo_report(tmp, loaded, controllers, rows, summary, study, plan, base, seed)
+    job.finish(overwrite)
     return rows, summary
 
 
 MAX_GRID = 100_000
+
+
+def run_metrics_names() -> list[str]:
+    """The whole-run metrics every batch run reports."""
+    from quadrobust.engine import layout as E
+    from quadrobust.engine.result import metrics_from_accumulators
+
+    return list(metrics_from_accumulators(np.zeros(E.N_ACCUMULATORS), 1.0))
 
 
 def parse_axis(text: str) -> tuple[str, np.ndarray]:
@@ -199,25 +246,44 @@ def sweep_plan(loaded: LoadedScenario, controllers: list[str],
     return BatchPlan(plants, x0, scales, labels, gains or None)
 
 
-def run_sweep(loaded: LoadedScenario, controllers: list[str], axes: list[tuple[str, np.ndarray]],
-              metric: str, out_dir: Path, overwrite: bool = False, threads: int | None = None,
-              progress: Any = None, command: str = "") -> list[dict]:
+def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
+              axes: list[tuple[str, np.ndarray]], metric: str, out_dir: Path,
+              overwrite: bool = False, threads: int | None = None, progress: Any = None,
+              command: str = "", resume: bool = False) -> list[dict]:
+    from quadrobust.errors import ConfigError
     from quadrobust.report.montecarlo_report import write_sweep_report
+    from quadrobust.scenario.config import load_scenario
 
-    plan = sweep_plan(loaded, controllers, axes)
-    with atomic_folder(out_dir, overwrite) as tmp:
-        rows = run_plan(loaded, controllers, plan, loaded.vehicle.pack(), CHUNK, threads,
-                        progress)
-        if metric not in rows[0]:
-            from quadrobust.errors import ConfigError
-
-            raise ConfigError("--metric", f"unknown metric '{metric}'; metrics: "
-                              f"{', '.join(k for k in rows[0] if k not in plan.labels[0])}")
-        write_rows(tmp / "points.csv", rows)
-        (tmp / "scenario.toml").write_text(tomlw.dumps(loaded.resolved()), encoding="utf-8")
-        (tmp / "run.toml").write_text(tomlw.dumps({"run": {
-            "quadrobust_version": __version__, "command": command, "controllers": controllers,
-            "axes": [f"{n}={v[0]}:{v[-1]}:{v.size}" for n, v in axes], "metric": metric}}),
-            encoding="utf-8")
-        write_sweep_report(tmp, loaded, controllers, rows, [n for n, _ in axes], metric)
+    known = run_metrics_names()
+    if metric not in known:
+        raise ConfigError("--metric", f"unknown metric '{metric}'; metrics: {', '.join(known)}")
+    if resume:
+        job = ResumableJob(out_dir, None, resume=True)
+        spec = job.job
+        if spec.get("kind") != "sweep":
+            raise QuadrobustError(f"{out_dir}: the interrupted job is a {spec.get('kind')}, "
+                                  "not a sweep")
+        loaded = load_scenario(str(job.partial / "scenario.toml"))
+        controllers, metric, command = spec["controllers"], spec["metric"], spec["command"]
+        axes = [(n, np.array(v)) for n, v in spec["axes"]]
+        plan = sweep_plan(loaded, controllers, axes)
+    else:
+        assert loaded is not None
+        plan = sweep_plan(loaded, controllers, axes)
+        spec = {"kind": "sweep", "controllers": controllers, "metric": metric,
+                "command": command, "axes": [(n, [float(x) for x in v]) for n, v in axes]}
+        job = ResumableJob(out_dir, spec, overwrite)
+        (job.partial / "scenario.toml").write_text(tomlw.dumps(loaded.resolved()),
+                                                   encoding="utf-8")
+    rows = run_plan(loaded, controllers, plan, loaded.vehicle.pack(), CHUNK, threads, progress,
+                    job)
+    tmp = job.result_folder()
+    write_rows(tmp / "points.csv", rows)
+    (tmp / "scenario.toml").write_text(tomlw.dumps(loaded.resolved()), encoding="utf-8")
+    (tmp / "run.toml").write_text(tomlw.dumps({"run": {
+        "quadrobust_version": __version__, "command": command, "controllers": controllers,
+        "axes": [f"{n}={v[0]}:{v[-1]}:{v.size}" for n, v in axes], "metric": metric}}),
+        encoding="utf-8")
+    write_sweep_report(tmp, loaded, controllers, rows, [n for n, _ in axes], metric)
+    job.finish(overwrite)
     return rows

@@ -21,8 +21,10 @@ from quadrobust.analysis.tuning import (
 )
 from quadrobust.control.contract import get_controller
 from quadrobust.engine.simulate import simulate_batch
+from quadrobust.errors import QuadrobustError
 from quadrobust.io import tomlw
-from quadrobust.io.folder import atomic_folder, write_json
+from quadrobust.io.folder import write_json
+from quadrobust.io.resumable import ResumableJob
 from quadrobust.model import layout as L
 from quadrobust.scenario.compile import compile_scenario
 from quadrobust.scenario.config import LoadedScenario
@@ -110,11 +112,37 @@ class Evaluator:
 def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Objective,
              budget: int, seed: int, study: Study, plants: int, out_dir: Path,
              overwrite: bool = False, progress: Any = None, command: str = "",
-             popsize: int | None = None) -> dict[str, Any]:
+             popsize: int | None = None, resume: bool = False) -> dict[str, Any]:
+    """The tuning job; resume=True continues the interrupted one kept next to out_dir."""
+    from quadrobust.config import validate
+    from quadrobust.scenario.config import load_scenario
+
+    if resume:
+        job = ResumableJob(out_dir, None, resume=True)
+        spec = job.job
+        if spec.get("kind") != "tune":
+            raise QuadrobustError(f"{out_dir}: the interrupted job is a {spec.get('kind')}, "
+                                  "not a tune")
+        controller, budget, seed, plants, popsize, command = (
+            spec["controller"], spec["budget"], spec["seed"], spec["plants"], spec["popsize"],
+            spec["command"])
+        objective = validate(Objective, spec["objective"], "job.json")
+        study = validate(Study, spec["study"], "job.json")
+        scenarios = [load_scenario(str(job.partial / f"scenario_{k}.toml"))
+                     for k in range(spec["n_scenarios"])]
+    else:
+        spec = {"kind": "tune", "controller": controller, "budget": budget, "seed": seed,
+                "plants": plants, "popsize": popsize, "command": command,
+                "objective": objective.model_dump(), "study": study.model_dump(),
+                "n_scenarios": len(scenarios)}
+        job = ResumableJob(out_dir, spec, overwrite)
+        for k, s in enumerate(scenarios):
+            (job.partial / f"scenario_{k}.toml").write_text(tomlw.dumps(s.resolved()),
+                                                             encoding="utf-8")
     ev = Evaluator(controller, scenarios, objective, study, plants, seed)
     space = ev.space
     result = cmaes(ev, space.x0, space.lower, space.upper, budget, seed, popsize=popsize,
-                   progress=progress)
+                   progress=progress, checkpoint=job.chunks / "cma_state.pkl")
     tuned = gains_at(space, ev.default, result.best_x)
     j0, parts0 = ev.breakdown(ev.default)
     j1, parts1 = ev.breakdown(tuned)
@@ -125,23 +153,24 @@ def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Object
                "plants": plants, "objective_default": j0, "objective_tuned": j1,
                "breakdown_default": parts0, "breakdown_tuned": parts1,
                "constraints": space.notes, "command": command}
-    with atomic_folder(out_dir, overwrite) as tmp:
-        header = (f"# tuned by: {command or 'quadrobust tune'}\n# quadrobust {__version__}, seed "
-                  f"{seed}, budget {budget} ({result.evaluations} evaluations), scenarios "
-                  f"{', '.join(s.name for s in scenarios)}, plants {plants}\n# objective: "
-                  f"{objective.model_dump()}\n# objective at the default gains {j0:.6g}, tuned "
-                  f"{j1:.6g}\n")
-        (tmp / "tuned_gains.toml").write_text(header + tomlw.dumps(tuned.model_dump()),
-                                              encoding="utf-8")
-        _write_history(tmp / "history.csv", result.history, space)
-        write_json(tmp / "breakdown.json", summary)
-        (tmp / "run.toml").write_text(tomlw.dumps({"run": {
-            "quadrobust_version": __version__, "command": command, "seed": seed,
-            "budget": budget, "controller": controller, "plants": plants,
-            "scenarios": [s.name for s in scenarios]}}), encoding="utf-8")
-        from quadrobust.report.tune_report import write_tune_report
+    tmp = job.result_folder()
+    header = (f"# tuned by: {command or 'quadrobust tune'}\n# quadrobust {__version__}, seed "
+              f"{seed}, budget {budget} ({result.evaluations} evaluations), scenarios "
+              f"{', '.join(s.name for s in scenarios)}, plants {plants}\n# objective: "
+              f"{objective.model_dump()}\n# objective at the default gains {j0:.6g}, tuned "
+              f"{j1:.6g}\n")
+    (tmp / "tuned_gains.toml").write_text(header + tomlw.dumps(tuned.model_dump()),
+                                          encoding="utf-8")
+    _write_history(tmp / "history.csv", result.history, space)
+    write_json(tmp / "breakdown.json", summary)
+    (tmp / "run.toml").write_text(tomlw.dumps({"run": {
+        "quadrobust_version": __version__, "command": command, "seed": seed,
+        "budget": budget, "controller": controller, "plants": plants,
+        "scenarios": [s.name for s in scenarios]}}), encoding="utf-8")
+    from quadrobust.report.tune_report import write_tune_report
 
-        write_tune_report(tmp, summary, result.history, space, ev.default, tuned)
+    write_tune_report(tmp, summary, result.history, space, ev.default, tuned)
+    job.finish(overwrite)
     return summary
 
 
