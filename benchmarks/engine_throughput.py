@@ -24,8 +24,9 @@ from quadrobust.scenario.compile import compile_scenario
 from quadrobust.scenario.config import load_scenario
 
 
-def single(name: str, repeats: int = 5) -> float:
-    loaded = load_scenario("scenario1")
+def single(name: str, repeats: int = 5, duration: float = 80.0) -> float:
+    """Best-of-`repeats` steps per second of one warm run of scenario 1."""
+    loaded = load_scenario("scenario1", duration=duration)
     c = compile_scenario(loaded)
     ctrl = get_controller(name)
     g = ctrl.pack(ctrl.default_gains)

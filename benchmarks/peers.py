@@ -29,29 +29,9 @@ import numpy as np  # noqa: E402
 
 
 def quadrobust_single(seconds: float = 80.0) -> float:
-    from quadrobust.control.contract import get_controller
-    from quadrobust.engine import kernel
-    from quadrobust.engine import layout as E
-    from quadrobust.scenario.compile import compile_scenario
-    from quadrobust.scenario.config import load_scenario
+    from engine_throughput import single  # same folder: one copy of the timing loop
 
-    loaded = load_scenario("scenario1", duration=seconds)
-    c = compile_scenario(loaded)
-    ctrl = get_controller("pidsmc")
-    g = ctrl.pack(ctrl.default_gains)
-    p = loaded.vehicle.pack()
-    a, b, cc = (np.ascontiguousarray(x) for x in (c.tableau.a, c.tableau.b, c.tableau.c))
-    log = np.zeros((0, E.N_LOG_BASE + len(ctrl.diagnostics)))
-    acc, st, work = np.zeros(E.N_ACCUMULATORS), np.zeros(E.N_STATUS), np.zeros(kernel.work_size(4))
-    best = np.inf
-    for _ in range(5):
-        mem = ctrl.init_memory(ctrl.default_gains, c.t)
-        t0 = time.perf_counter()
-        kernel.simulate_one(ctrl.step, c.x0.copy(), p, p, g, mem, c.reference,
-                            c.disturbance_stages, c.disturbance_samples, np.ones(6),
-                            c.control_period, 1, a, b, cc, 1e4, 1e3, 1, log, acc, st, work)
-        best = min(best, time.perf_counter() - t0)
-    return c.n_steps / best
+    return single("pidsmc", duration=seconds)
 
 
 def quadrobust_batch(n: int, seconds: float) -> float:

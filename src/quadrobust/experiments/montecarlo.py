@@ -17,7 +17,6 @@ from quadrobust.analysis.study_config import Study, check_physical, sample_runs
 from quadrobust.control.contract import get_controller
 from quadrobust.engine.result import status_text
 from quadrobust.engine.simulate import simulate_batch
-from quadrobust.errors import QuadrobustError
 from quadrobust.io import tomlw
 from quadrobust.io.folder import write_json
 from quadrobust.io.resumable import ResumableJob
@@ -102,11 +101,8 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
     from quadrobust.scenario.config import load_scenario
 
     if resume:
-        job = ResumableJob(out_dir, None, resume=True)
+        job = ResumableJob(out_dir, None, resume=True, kind="montecarlo")
         spec = job.job
-        if spec.get("kind") != "montecarlo":
-            raise QuadrobustError(f"{out_dir}: the interrupted job is a {spec.get('kind')}, "
-                                  "not a montecarlo")
         loaded = load_scenario(str(job.partial / "scenario.toml"))
         controllers, runs, seed, chunk = (spec["controllers"], spec["runs"], spec["seed"],
                                           spec["chunk"])
@@ -258,11 +254,8 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
     if metric not in known:
         raise ConfigError("--metric", f"unknown metric '{metric}'; metrics: {', '.join(known)}")
     if resume:
-        job = ResumableJob(out_dir, None, resume=True)
+        job = ResumableJob(out_dir, None, resume=True, kind="sweep")
         spec = job.job
-        if spec.get("kind") != "sweep":
-            raise QuadrobustError(f"{out_dir}: the interrupted job is a {spec.get('kind')}, "
-                                  "not a sweep")
         loaded = load_scenario(str(job.partial / "scenario.toml"))
         controllers, metric, command = spec["controllers"], spec["metric"], spec["command"]
         axes = [(n, np.array(v)) for n, v in spec["axes"]]

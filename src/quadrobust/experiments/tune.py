@@ -21,7 +21,6 @@ from quadrobust.analysis.tuning import (
 )
 from quadrobust.control.contract import get_controller
 from quadrobust.engine.simulate import simulate_batch
-from quadrobust.errors import QuadrobustError
 from quadrobust.io import tomlw
 from quadrobust.io.folder import write_json
 from quadrobust.io.resumable import ResumableJob
@@ -118,11 +117,8 @@ def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Object
     from quadrobust.scenario.config import load_scenario
 
     if resume:
-        job = ResumableJob(out_dir, None, resume=True)
+        job = ResumableJob(out_dir, None, resume=True, kind="tune")
         spec = job.job
-        if spec.get("kind") != "tune":
-            raise QuadrobustError(f"{out_dir}: the interrupted job is a {spec.get('kind')}, "
-                                  "not a tune")
         controller, budget, seed, plants, popsize, command = (
             spec["controller"], spec["budget"], spec["seed"], spec["plants"], spec["popsize"],
             spec["command"])

@@ -30,7 +30,7 @@ class ResumableJob:
     """One job's partial folder: job.json (what the job is), chunks/ (what is done)."""
 
     def __init__(self, out_dir: Path, job: dict[str, Any] | None, overwrite: bool = False,
-                 resume: bool = False):
+                 resume: bool = False, kind: str = ""):
         self.out_dir = Path(out_dir)
         self.partial = partial_folder(self.out_dir)
         self.chunks = self.partial / "chunks"
@@ -39,6 +39,9 @@ class ResumableJob:
                 raise QuadrobustError(f"{self.out_dir}: nothing to resume (no interrupted job at "
                                       f"{self.partial})")
             self.job = json.loads((self.partial / JOB_FILE).read_text(encoding="utf-8"))
+            if kind and self.job.get("kind") != kind:
+                raise QuadrobustError(f"{self.out_dir}: the interrupted job is a "
+                                      f"{self.job.get('kind')}, not a {kind}")
             return
         check_target(self.out_dir, overwrite)
         if self.partial.exists():
