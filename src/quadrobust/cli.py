@@ -51,6 +51,16 @@ def _interrupted(out_dir: Path) -> None:
     raise typer.Exit(EXIT_INTERRUPTED)
 
 
+def _plugins(paths: list[str] | None) -> None:
+    from quadrobust.control.contract import load_plugin
+
+    for p in paths or []:
+        load_plugin(p)
+
+
+PLUGIN_HELP = "Python file registering a controller of your own (repeatable)"
+
+
 def _at_least_one(option: str, value: int) -> None:
     if value < 1:
         raise ConfigError(option, f"must be a whole number >= 1, got {value}")
@@ -89,6 +99,7 @@ def run(
     log_every: Annotated[int, typer.Option(help="log one control sample in N")] = 1,
     fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat (comma-separated)")] = "csv",
     overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+    plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
 ) -> None:
     """Fly one controller through one scenario and write its results folder."""
     from quadrobust.engine.simulate import simulate
@@ -98,6 +109,7 @@ def run(
     from quadrobust.scenario.config import load_scenario
 
     try:
+        _plugins(plugin)
         _at_least_one("--log-every", log_every)
         if duration is not None and not duration > 0:
             raise ConfigError("--duration", f"must be positive, got {duration}")
@@ -238,6 +250,7 @@ def compare(
     fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat")] = "csv",
     export_every: Annotated[int, typer.Option(
         help="write every N-th 1 ms sample of each run's time series (metrics use all)")] = 1,
+    plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
 ) -> None:
     """Compare controllers on one scenario: runs, figures, metrics and report."""
     from quadrobust.experiments.reproduce import run_compare
@@ -247,6 +260,7 @@ def compare(
     from quadrobust.scenario.config import load_scenario
 
     try:
+        _plugins(plugin)
         formats = _formats(fmt)
         _at_least_one("--export-every", export_every)
         if duration is not None and not duration > 0:
@@ -286,6 +300,7 @@ def montecarlo(
     overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
     resume: Annotated[Path | None, typer.Option(
         help="continue the interrupted study whose output folder this is")] = None,
+    plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
 ) -> None:
     """Monte Carlo robustness study: sampled plants, common random numbers, statistics."""
     from quadrobust.analysis.study_config import check_physical, load_study
@@ -296,6 +311,7 @@ def montecarlo(
 
     try:
         _install_sigterm()
+        _plugins(plugin)
         if resume is not None:
             out_dir = resume
             bar, update = _progress()
@@ -461,11 +477,15 @@ def tune(
 
 
 @app.command()
-def rerun(folder: Annotated[Path, typer.Argument(help="a results folder written by `run`")]) -> None:
+def rerun(
+    folder: Annotated[Path, typer.Argument(help="a results folder written by `run`")],
+    plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
+) -> None:
     """Re-run a results folder from its resolved configuration; exit 0 if bit-identical."""
     from quadrobust.experiments.rerun import rerun as do_rerun
 
     try:
+        _plugins(plugin)
         same, message = do_rerun(folder)
     except QuadrobustError as exc:
         _fail(exc)

@@ -90,3 +90,42 @@ def controller_names() -> list[str]:
 
 def _load_builtins() -> None:
     from quadrobust.control import builtin  # noqa: F401  (registers on import)
+
+    global _ENTRY_POINTS_LOADED
+    if not _ENTRY_POINTS_LOADED:  # installed packages that declare quadrobust.controllers
+        _ENTRY_POINTS_LOADED = True
+        from importlib.metadata import entry_points
+
+        for ep in entry_points(group="quadrobust.controllers"):
+            try:
+                ep.load()
+            except Exception as exc:  # noqa: BLE001
+                raise ConfigError(f"entry point {ep.name}", f"failed to load: {exc}") from None
+
+
+_ENTRY_POINTS_LOADED = False
+
+
+def load_plugin(path: str) -> list[str]:
+    """Import a Python file that calls register_controller; returns the names it registered."""
+    import importlib.util
+    from pathlib import Path
+
+    _load_builtins()
+    p = Path(path)
+    if p.suffix != ".py" or not p.is_file():
+        raise ConfigError("--plugin", f"{path}: expected an existing Python file (.py)")
+    before = set(_REGISTRY)
+    spec = importlib.util.spec_from_file_location(f"quadrobust_plugin_{p.stem}", p)
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)  # type: ignore[union-attr]
+    except Exception as exc:  # noqa: BLE001 - a user's file: report, do not crash
+        raise ConfigError(str(p), f"the plugin failed to import: {type(exc).__name__}: "
+                          f"{exc}") from None
+    added = sorted(set(_REGISTRY) - before)
+    if not added and not any(getattr(module, k, None) is v.step for k in dir(module)
+                             for v in _REGISTRY.values()):
+        raise ConfigError(str(p), "the plugin registered no controller (call "
+                          "quadrobust.register_controller)")
+    return added

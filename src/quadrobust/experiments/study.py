@@ -109,12 +109,15 @@ def _clean(v: Any) -> Any:
 
 def write_tables(records: list[RunRecord], folder: Path) -> list[Path]:
     rows = [r.summary for r in records]
-    keys = list(rows[0])
+    keys: list[str] = []
+    for row in rows:  # controllers without sliding variables have fewer columns
+        keys += [k for k in row if k not in keys]
     with open(folder / "metrics.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(keys)
         for row in rows:
-            w.writerow([repr(row[k]) if isinstance(row[k], float) else row[k] for k in keys])
+            w.writerow([repr(row[k]) if isinstance(row.get(k), float) else row.get(k, "")
+                        for k in keys])
     (folder / "metrics.json").write_text(json.dumps(
         [{k: _clean(v) for k, v in row.items()} for row in rows], indent=1), encoding="utf-8")
     ev_keys = ["variant", "scenario", "controller", "time", "kind", "event", "axis", "ess",
