@@ -104,6 +104,10 @@ def test_zero_runs_and_diverged_runs(tmp_path):
     res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "0", "--out",
                               str(tmp_path / "a")])
     assert res.exit_code == 2 and "--runs" in res.output and not (tmp_path / "a").exists()
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "100000000000", "--out",
+                              str(tmp_path / "a")])
+    assert res.exit_code == 2 and "more than half the memory" in " ".join(res.output.split())
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # no partial folder either
     study = tmp_path / "heavy.toml"  # a mass far off nominal: SMC loses the plant
     study.write_text('[vehicle]\nmass = { relative = 0.9 }\n[disturbance]\n'
                      'spread = { relative = 0.9 }\n')

@@ -20,10 +20,11 @@ from quadrobust.engine.simulate import simulate_batch
 from quadrobust.io import tomlw
 from quadrobust.io.folder import write_json
 from quadrobust.io.resumable import ResumableJob
-from quadrobust.scenario.compile import compile_scenario
+from quadrobust.scenario.compile import check_memory, compile_scenario
 from quadrobust.scenario.config import LoadedScenario
 
 CHUNK = 256
+ROW_BYTES = 8192  # generous size of one run's row of metrics in memory
 
 
 @dataclass
@@ -115,6 +116,8 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
             get_controller(c)
         assert loaded is not None and study is not None
         check_physical(study, loaded.vehicle, study_source)
+        check_memory(runs * (ROW_BYTES * len(controllers) + 8 * 64), "--runs", "runs",
+                     f"{runs} runs x {len(controllers)} controllers (per-run rows and plants)")
         spec = {"kind": "montecarlo", "controllers": controllers, "runs": runs, "seed": seed,
                 "chunk": chunk, "study": study.model_dump(), "study_source": study_source,
                 "command": command,
