@@ -113,3 +113,27 @@ def test_divergence_stops_with_status(make_scenario, tmp_path):
     assert 0 < r.t_stop < 10.0
     assert r.data.shape[0] == int(round(r.t_stop / 1e-3))  # data kept up to the stop
     assert np.all(np.isfinite(r.data[:, :13]))  # state up to the stop
+
+
+def test_classic_rk4_path_equals_the_generic_tableau_loop_bit_for_bit():
+    """The written-out RK4 (the common case) must give the generic loop's bits exactly."""
+    from quadrobust.control.contract import get_controller
+    from quadrobust.engine import kernel
+    from quadrobust.engine import layout as E
+
+    loaded = load_scenario("scenario2", duration=3.0)
+    c = compile_scenario(loaded)
+    ctrl = get_controller("pidsmc")
+    p = loaded.vehicle.pack()
+    g = ctrl.pack(ctrl.default_gains)
+    a, b, cc = (np.ascontiguousarray(x) for x in (c.tableau.a, c.tableau.b, c.tableau.c))
+    logs = []
+    for tab_c in (cc, np.array([0.0, 0.5, 0.5, 0.999])):  # c only selects the path
+        log = np.zeros((c.n_steps + 1, E.N_LOG_BASE + len(ctrl.diagnostics)))
+        kernel.simulate_one(ctrl.step, c.x0.copy(), p, p, g, ctrl.init_memory(None, c.t),
+                            c.reference, c.disturbance_stages, c.disturbance_samples,
+                            np.ones(6), c.control_period, 1, a, b, tab_c, 1e4, 1e3, 1, log,
+                            np.zeros(E.N_ACCUMULATORS), np.zeros(E.N_STATUS),
+                            np.zeros(kernel.work_size(4)))
+        logs.append(log)
+    assert np.array_equal(logs[0], logs[1])

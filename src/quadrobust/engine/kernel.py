@@ -94,6 +94,39 @@ def _check(state, max_position, max_speed):
     return E.STATUS_OK
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def rk4_substep(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
+                plant, h, tab_b):
+    """The classic RK4 tableau written out: the common case, with the same arithmetic in the same
+    order as the generic tableau loop (so the same bits) but without its zero terms."""
+    k1 = work[24:36]
+    k2 = work[36:48]
+    k3 = work[48:60]
+    k4 = work[60:72]
+    base = 4 * sub
+    for j in range(6):
+        d_stage[j] = dstages[k, base, j] * dist_scale[j]
+    derivative(state, u, d_stage, omega_r, plant, k1)
+    for i in range(12):
+        stage_state[i] = state[i] + h * 0.5 * k1[i]
+    for j in range(6):
+        d_stage[j] = dstages[k, base + 1, j] * dist_scale[j]
+    derivative(stage_state, u, d_stage, omega_r, plant, k2)
+    for i in range(12):
+        stage_state[i] = state[i] + h * 0.5 * k2[i]
+    for j in range(6):
+        d_stage[j] = dstages[k, base + 2, j] * dist_scale[j]
+    derivative(stage_state, u, d_stage, omega_r, plant, k3)
+    for i in range(12):
+        stage_state[i] = state[i] + h * 1.0 * k3[i]
+    for j in range(6):
+        d_stage[j] = dstages[k, base + 3, j] * dist_scale[j]
+    derivative(stage_state, u, d_stage, omega_r, plant, k4)
+    for i in range(12):
+        state[i] += h * (tab_b[0] * k1[i] + tab_b[1] * k2[i] + tab_b[2] * k3[i]
+                         + tab_b[3] * k4[i])
+
+
 @njit(SINGLE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
 def simulate_one(step, x0, plant, nominal, gains, memory, ref, dstages, dsamples, dist_scale, dt,
                  substeps, tab_a, tab_b, tab_c, max_position, max_speed, log_every, log, acc,
@@ -126,6 +159,12 @@ def simulate_one(step, x0, plant, nominal, gains, memory, ref, dstages, dsamples
     for i in range(12):
         state[i] = x0[i]
     omega_r = 0.0
+    classic_rk4 = n_stage == 4 and tab_c[1] == 0.5 and tab_c[2] == 0.5 and tab_c[3] == 1.0
+    for s in range(n_stage):
+        for r in range(n_stage):
+            expect = 0.5 if (s, r) in ((1, 0), (2, 1)) else (1.0 if (s, r) == (3, 2) else 0.0)
+            if n_stage == 4 and tab_a[s, r] != expect:
+                classic_rk4 = False
     rows = 0
     code = E.STATUS_OK
     k_stop = n
@@ -167,6 +206,10 @@ def simulate_one(step, x0, plant, nominal, gains, memory, ref, dstages, dsamples
             u_prev[i] = u_applied[i]
         omega_r = omega_r_new
         for sub in range(substeps):  # explicit RK over the period, inputs held (ZOH)
+            if classic_rk4:
+                rk4_substep(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
+                            u_applied, omega_r, plant, h, tab_b)
+                continue
             for s in range(n_stage):
                 for i in range(12):
                     acc_i = state[i]
