@@ -9,6 +9,7 @@ import numpy as np
 
 from quadrobust.analysis.events import scenario_events
 from quadrobust.analysis.metrics import Event, event_metrics, window_metrics
+from quadrobust.control.contract import get_controller
 from quadrobust.engine.result import Result
 from quadrobust.model import layout as L
 from quadrobust.scenario.config import LoadedScenario
@@ -85,9 +86,8 @@ def analyse(result: Result, loaded: LoadedScenario, variant: str = "baseline") -
         "recovery_time_disturbance": _aggregate(rows, ("disturbance",), "recovery_time", pos),
         "mean_abs_ess_events": float(np.mean([abs(r["ess"]) for r in rows
                                               if r["axis"] in pos])) if rows else float("nan"),
-        "disturbance_feedforward_oracle": bool(getattr(getattr(result.config["gains"], "cascade",
-                                                               None), "disturbance_feedforward",
-                                                       False)),
+        "disturbance_feedforward_oracle": bool(
+            get_controller(result.controller).oracle(result.config["gains"])),
     }
     return RunRecord(variant, loaded.name, result.controller, result, loaded, events, windows,
                      rows, summary)

@@ -11,6 +11,7 @@ import numba
 import numpy as np
 
 from quadrobust import __version__
+from quadrobust.control.contract import get_controller
 from quadrobust.engine.result import Result
 from quadrobust.io import tomlw
 from quadrobust.io.folder import atomic_folder, write_json
@@ -21,7 +22,7 @@ def run_config(result: Result, command: str | None = None, seed: int = 0) -> dic
     """Everything needed to re-run: scenario, plant, nominal, gains, engine settings, versions."""
     cfg = result.config
     gains = cfg["gains"]
-    ctrl_oracle = bool(getattr(getattr(gains, "cascade", None), "disturbance_feedforward", False))
+    ctrl_oracle = bool(get_controller(result.controller).oracle(gains))
     return {
         "run": {
             "quadrobust_version": __version__,
