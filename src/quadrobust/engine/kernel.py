@@ -104,24 +104,18 @@ def rk4_substep(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, 
     k3 = work[48:60]
     k4 = work[60:72]
     base = 4 * sub
-    for j in range(6):
-        d_stage[j] = dstages[k, base, j] * dist_scale[j]
-    derivative(state, u, d_stage, omega_r, plant, k1)
-    for i in range(12):
-        stage_state[i] = state[i] + h * 0.5 * k1[i]
-    for j in range(6):
-        d_stage[j] = dstages[k, base + 1, j] * dist_scale[j]
-    derivative(stage_state, u, d_stage, omega_r, plant, k2)
-    for i in range(12):
-        stage_state[i] = state[i] + h * 0.5 * k2[i]
-    for j in range(6):
-        d_stage[j] = dstages[k, base + 2, j] * dist_scale[j]
-    derivative(stage_state, u, d_stage, omega_r, plant, k3)
-    for i in range(12):
-        stage_state[i] = state[i] + h * 1.0 * k3[i]
-    for j in range(6):
-        d_stage[j] = dstages[k, base + 3, j] * dist_scale[j]
-    derivative(stage_state, u, d_stage, omega_r, plant, k4)
+    for s in range(4):  # each RK4 stage uses only the previous stage's slope, a = 1/2, 1/2, 1
+        if s == 0:
+            src = state
+        else:
+            a = 1.0 if s == 3 else 0.5
+            prev = work[24 + 12 * (s - 1) : 36 + 12 * (s - 1)]
+            for i in range(12):
+                stage_state[i] = state[i] + h * a * prev[i]
+            src = stage_state
+        for j in range(6):
+            d_stage[j] = dstages[k, base + s, j] * dist_scale[j]
+        derivative(src, u, d_stage, omega_r, plant, work[24 + 12 * s : 36 + 12 * s])
     for i in range(12):
         state[i] += h * (tab_b[0] * k1[i] + tab_b[1] * k2[i] + tab_b[2] * k3[i]
                          + tab_b[3] * k4[i])
