@@ -61,6 +61,22 @@ def _plugins(paths: list[str] | None) -> None:
 PLUGIN_HELP = "Python file registering a controller of your own (repeatable)"
 
 
+def _job(out_dir: Path, prepare):
+    """Run a resumable job: prepare() validates everything (raising before anything is written)
+    and returns work(progress) -> result, which runs under a progress bar. Ctrl-C and SIGTERM
+    end it with a message saying what was kept; bad input exits 2."""
+    try:
+        _install_sigterm()
+        work = prepare()
+        bar, update = _progress()
+        with bar:
+            return work(update)
+    except KeyboardInterrupt:
+        _interrupted(out_dir)
+    except (QuadrobustError, OutputExistsError) as exc:
+        _fail(exc)
+
+
 def _at_least_one(option: str, value: int) -> None:
     if value < 1:
         raise ConfigError(option, f"must be a whole number >= 1, got {value}")
@@ -309,44 +325,35 @@ def montecarlo(
     from quadrobust.io.folder import check_target
     from quadrobust.scenario.config import load_scenario
 
-    try:
-        _install_sigterm()
+    target = resume or out_dir
+
+    def prepare():
         _plugins(plugin)
         if resume is not None:
-            out_dir = resume
-            bar, update = _progress()
-            t0 = time.perf_counter()
-            with bar:
-                rows, summary = run_montecarlo(None, [], 0, 0, None, "", resume,
-                                               threads=threads, progress=update, resume=True)
-            names = sorted({r["controller"] for r in rows})
-            runs = len(rows) // max(len(names), 1)
-        else:
-            if scenario is None:
-                raise ConfigError("SCENARIO", "give a scenario, or --resume DIR")
-            names = parse_controllers(controllers)
-            gain_models = parse_gains(gains, names)
-            _at_least_one("--runs", runs)
-            _at_least_one("--chunk", chunk)
-            if threads is not None:
-                _at_least_one("--threads", threads)
-            loaded = load_scenario(scenario, duration=duration)
-            st = load_study(study)
-            check_physical(st, loaded.vehicle, study or "study")
-            check_target(out_dir, overwrite)
-            bar, update = _progress()
-            t0 = time.perf_counter()
-            with bar:
-                rows, summary = run_montecarlo(
-                    loaded, names, runs, seed, st, study or "study", out_dir, overwrite, threads,
-                    chunk=chunk, progress=update,
-                    command="quadrobust " + shlex.join(sys.argv[1:]), gains=gain_models)
-    except KeyboardInterrupt:
-        _interrupted(out_dir)
-        return
-    except (QuadrobustError, OutputExistsError) as exc:
-        _fail(exc)
-        return
+            return lambda update: run_montecarlo(None, [], 0, 0, None, "", resume,
+                                                 threads=threads, progress=update, resume=True)
+        if scenario is None:
+            raise ConfigError("SCENARIO", "give a scenario, or --resume DIR")
+        names = parse_controllers(controllers)
+        gain_models = parse_gains(gains, names)
+        _at_least_one("--runs", runs)
+        _at_least_one("--chunk", chunk)
+        if threads is not None:
+            _at_least_one("--threads", threads)
+        loaded = load_scenario(scenario, duration=duration)
+        st = load_study(study)
+        check_physical(st, loaded.vehicle, study or "study")
+        check_target(out_dir, overwrite)
+        return lambda update: run_montecarlo(
+            loaded, names, runs, seed, st, study or "study", out_dir, overwrite, threads,
+            chunk=chunk, progress=update, command="quadrobust " + shlex.join(sys.argv[1:]),
+            gains=gain_models)
+
+    t0 = time.perf_counter()
+    rows, summary = _job(target, prepare)
+    out_dir = target
+    names = list(dict.fromkeys(r["controller"] for r in rows))
+    runs = len(rows) // max(len(names), 1)
     elapsed = time.perf_counter() - t0
     table = Table(title=f"Monte Carlo: {runs} plants x {len(names)} controllers")
     for col in ("controller", "metric", "mean", "median", "p95", "CVaR10", "failure rate"):
@@ -381,32 +388,24 @@ def sweep(
     from quadrobust.io.folder import check_target
     from quadrobust.scenario.config import load_scenario
 
-    try:
-        _install_sigterm()
+    target = resume or out_dir
+
+    def prepare():
         if resume is not None:
-            out_dir = resume
-            bar, update = _progress()
-            with bar:
-                rows = run_sweep(None, [], [], metric, resume, threads=threads, progress=update,
-                                 resume=True)
-        else:
-            if scenario is None or not param:
-                raise ConfigError("SCENARIO", "give a scenario and --param, or --resume DIR")
-            names = parse_controllers(controllers)
-            axes = [parse_axis(p) for p in param]
-            loaded = load_scenario(scenario, duration=duration)
-            sweep_plan(loaded, names, axes)  # validate before anything is written
-            check_target(out_dir, overwrite)
-            bar, update = _progress()
-            with bar:
-                rows = run_sweep(loaded, names, axes, metric, out_dir, overwrite, threads,
-                                 update, "quadrobust " + shlex.join(sys.argv[1:]))
-    except KeyboardInterrupt:
-        _interrupted(out_dir)
-        return
-    except (QuadrobustError, OutputExistsError) as exc:
-        _fail(exc)
-        return
+            return lambda update: run_sweep(None, [], [], metric, resume, threads=threads,
+                                            progress=update, resume=True)
+        if scenario is None or not param:
+            raise ConfigError("SCENARIO", "give a scenario and --param, or --resume DIR")
+        names = parse_controllers(controllers)
+        axes = [parse_axis(p) for p in param]
+        loaded = load_scenario(scenario, duration=duration)
+        sweep_plan(loaded, names, axes)  # validate before anything is written
+        check_target(out_dir, overwrite)
+        return lambda update: run_sweep(loaded, names, axes, metric, out_dir, overwrite,
+                                        threads, update, "quadrobust " + shlex.join(sys.argv[1:]))
+
+    rows = _job(target, prepare)
+    out_dir = target
     diverged = sum(r["status"] != "ok" for r in rows)
     out.print(f"wrote {out_dir} ({len(rows)} points; {diverged} diverged)")
 
@@ -438,39 +437,31 @@ def tune(
     from quadrobust.io.folder import check_target
     from quadrobust.scenario.config import load_scenario
 
-    try:
-        _install_sigterm()
+    target = resume or out_dir
+
+    def prepare():
         if resume is not None:
-            out_dir = resume
-            bar, update = _progress()
-            with bar:
-                summary = run_tune("", [], load_objective(None), 2, 0, load_study(None), 1,
-                                   resume, progress=update, resume=True)
-        else:
-            if controller is None or not scenario:
-                raise ConfigError("CONTROLLER", "give a controller and --scenario, or --resume DIR")
-            parse_controllers(controller)
-            _at_least_one("--budget", budget)
-            _at_least_one("--plants", plants)
-            if popsize is not None:
-                _at_least_one("--popsize", popsize)
-            loaded = [load_scenario(s, duration=duration) for s in scenario]
-            obj = load_objective(objective)
-            st = load_study(study) if study else load_study(None)
-            if plants == 1 and study:
-                raise ConfigError("--study", "a study needs --plants > 1 (robust tuning)")
-            check_target(out_dir, overwrite)
-            bar, update = _progress()
-            with bar:
-                summary = run_tune(controller, loaded, obj, budget, seed, st, plants, out_dir,
-                                   overwrite, update, "quadrobust " + shlex.join(sys.argv[1:]),
-                                   popsize)
-    except KeyboardInterrupt:
-        _interrupted(out_dir)
-        return
-    except (QuadrobustError, OutputExistsError) as exc:
-        _fail(exc)
-        return
+            return lambda update: run_tune("", [], load_objective(None), 2, 0, load_study(None),
+                                           1, resume, progress=update, resume=True)
+        if controller is None or not scenario:
+            raise ConfigError("CONTROLLER", "give a controller and --scenario, or --resume DIR")
+        parse_controllers(controller)
+        _at_least_one("--budget", budget)
+        _at_least_one("--plants", plants)
+        if popsize is not None:
+            _at_least_one("--popsize", popsize)
+        loaded = [load_scenario(s, duration=duration) for s in scenario]
+        obj = load_objective(objective)
+        st = load_study(study) if study else load_study(None)
+        if plants == 1 and study:
+            raise ConfigError("--study", "a study needs --plants > 1 (robust tuning)")
+        check_target(out_dir, overwrite)
+        return lambda update: run_tune(controller, loaded, obj, budget, seed, st, plants,
+                                       out_dir, overwrite, update,
+                                       "quadrobust " + shlex.join(sys.argv[1:]), popsize)
+
+    summary = _job(target, prepare)
+    out_dir = target
     out.print(f"objective: default gains {summary['objective_default']:.4g} -> tuned "
               f"{summary['objective_tuned']:.4g} ({summary['evaluations']} evaluations)")
     out.print(f"wrote {out_dir / 'tuned_gains.toml'} (use it with --gains)")
