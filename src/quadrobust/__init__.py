@@ -2,15 +2,30 @@
 
 The chapter's corrected model (spec §1), its three controllers (§3) and scenarios (§4) on a
 Numba sampled-data engine. Entry points: `simulate`, `simulate_batch`, `load_scenario`,
-`load_vehicle`, `register_controller`.
+`load_vehicle`, `register_controller`. They are imported on first use, so importing the package
+(for instance by the command line's `scenarios` or `show`) does not load the Numba kernels.
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 __version__ = "0.1.0"
 
-from quadrobust.control.contract import Controller, get_controller, register_controller  # noqa: E402
-from quadrobust.engine.simulate import simulate, simulate_batch  # noqa: E402
-from quadrobust.model.vehicle import load_vehicle  # noqa: E402
-from quadrobust.scenario.config import load_scenario  # noqa: E402
+_EXPORTS = {
+    "Controller": "quadrobust.control.contract",
+    "get_controller": "quadrobust.control.contract",
+    "register_controller": "quadrobust.control.contract",
+    "simulate": "quadrobust.engine.simulate",
+    "simulate_batch": "quadrobust.engine.simulate",
+    "load_vehicle": "quadrobust.model.vehicle",
+    "load_scenario": "quadrobust.scenario.config",
+}
+__all__ = [*_EXPORTS, "__version__"]
 
-__all__ = ["Controller", "get_controller", "load_scenario", "load_vehicle", "register_controller",
-           "simulate", "simulate_batch", "__version__"]
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'quadrobust' has no attribute '{name}'")

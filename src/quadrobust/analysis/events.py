@@ -49,6 +49,3 @@ def scenario_events(loaded: LoadedScenario) -> list[Event]:
             merged[key] = Event(old.time, old.kind, f"{old.label}; {ev.label}", old.channel)
     return list(merged.values())
 
-
-def disturbance_onsets(loaded: LoadedScenario) -> list[float]:
-    return [e.time for e in scenario_events(loaded) if e.kind == "disturbance"]

@@ -11,7 +11,6 @@ from quadrobust.analysis.events import scenario_events
 from quadrobust.analysis.metrics import Event, event_metrics, window_metrics
 from quadrobust.control.contract import get_controller
 from quadrobust.engine.result import Result
-from quadrobust.model import layout as L
 from quadrobust.scenario.config import LoadedScenario
 
 TRANSIENT_END = 5.0  # s: the transient window [0, 5) (spec §7)
@@ -92,5 +91,3 @@ def analyse(result: Result, loaded: LoadedScenario, variant: str = "baseline") -
     return RunRecord(variant, loaded.name, result.controller, result, loaded, events, windows,
                      rows, summary)
 
-
-CHANNEL_LABELS = dict(zip(L.CHANNELS, ("x", "y", "z", "phi", "theta", "psi"), strict=True))

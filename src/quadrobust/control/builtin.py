@@ -131,10 +131,9 @@ def gains_loader(name: str, model: type) -> Any:
     return load
 
 
-def _pack_cascade(law: int, switch: str, cascade: Cascade, antiwindup: bool,
+def _pack_cascade(switch: str, cascade: Cascade, antiwindup: bool,
                   channels: Any, names: tuple[str, ...]) -> np.ndarray:
     g = np.zeros(ch.N_GAINS)
-    g[ch.G_LAW] = law
     g[ch.G_SWITCH] = SWITCH_NAMES.index(switch)
     g[ch.G_FILTER] = 1.0 if cascade.command_filter else 0.0
     g[ch.G_OMEGA_F] = cascade.omega_f
@@ -182,21 +181,21 @@ def _register() -> None:
     from quadrobust.control import bsc, pidsmc, smc
 
     specs = [
-        ("bsc", "Backstepping (spec §3.2)", BscGains, ch.LAW_BSC, bsc.GAIN_NAMES, ch.bsc_step,
+        ("bsc", "Backstepping (spec §3.2)", BscGains, bsc.GAIN_NAMES, ch.bsc_step,
          lambda gm: ("sign", True)),
-        ("smc", "Classical sliding mode (spec §3.3)", SmcGains, ch.LAW_SMC, smc.GAIN_NAMES,
+        ("smc", "Classical sliding mode (spec §3.3)", SmcGains, smc.GAIN_NAMES,
          ch.smc_step,
          lambda gm: (gm.options.switching, True)),
-        ("pidsmc", "PID sliding mode (spec §3.4)", PidsmcGains, ch.LAW_PIDSMC, pidsmc.GAIN_NAMES,
+        ("pidsmc", "PID sliding mode (spec §3.4)", PidsmcGains, pidsmc.GAIN_NAMES,
          ch.pidsmc_step,
          lambda gm: (gm.options.switching, gm.options.antiwindup)),
     ]
-    for name, title, model, law, names, step, opts in specs:
+    for name, title, model, names, step, opts in specs:
         load = gains_loader(name, model)
 
-        def pack(gm: Any, law: int = law, names: tuple[str, ...] = names, opts: Any = opts) -> np.ndarray:
+        def pack(gm: Any, names: tuple[str, ...] = names, opts: Any = opts) -> np.ndarray:
             switch, antiwindup = opts(gm)
-            return _pack_cascade(law, switch, gm.cascade, antiwindup, gm.gains, names)
+            return _pack_cascade(switch, gm.cascade, antiwindup, gm.gains, names)
 
         register_controller(Controller(
             name=name, title=title, step=step, gains_model=model,

@@ -28,8 +28,8 @@ LAW_BSC = 0
 LAW_SMC = 1
 LAW_PIDSMC = 2
 
-# gains vector: header, then GAINS_PER_CHANNEL entries for each channel x..psi
-G_LAW = 0
+# gains vector: header, then GAINS_PER_CHANNEL entries for each channel x..psi. Slot 0 is
+# unused: the law is a compile-time constant of each controller's step.
 G_SWITCH = 1
 G_FILTER = 2  # 1: command filter; 0: raw phi_d, theta_d with zero derivatives
 G_OMEGA_F = 3

@@ -27,7 +27,6 @@ SINGLE_SIGNATURE = void(STEP_TYPE, _v, _v, _v, _v, _v, _m, _t3, _m, _v, float64,
 BATCH_SIGNATURE = void(STEP_TYPE, _m, _m, _m, _m, _m, _m, _t3, _m, _m, float64, int64, _m, _v, _v,
                        float64, float64, int64, _t3, _m, _m, _m)
 MAX_DIAG = 64  # diagnostics a controller may write
-MAX_STAGES = 8
 
 
 def work_size(n_stages: int) -> int:
