@@ -118,3 +118,10 @@ def test_bad_gains_files(tmp_path):
         assert res.exit_code == 2, res.output
         assert frag in " ".join(res.output.split()) and "g.toml" in res.output
         assert not out.exists()
+    # a divisor gain whose reciprocal the packer cannot form
+    g.write_text('[gains]\nphi = { K_P = 1.0, K_I = 1.0, K_D = 1.0, eta = 1.0, zeta = 1e-320 }\n')
+    res = _run(["run", "scenario2", "-c", "pidsmc", "--gains", str(g), "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    text = " ".join(res.output.split())
+    assert "gains.phi.zeta" in text and "reciprocal" in text and "g.toml" in text
+    assert not out.exists()

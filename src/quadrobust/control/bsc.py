@@ -10,6 +10,7 @@ from __future__ import annotations
 from numba import njit
 
 GAIN_NAMES = ("c1", "c2")
+DERIVED_NAMES = ()
 
 
 @njit(cache=True, error_model="numpy", inline="always")

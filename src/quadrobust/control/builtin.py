@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from numba import njit
-from pydantic import Field, create_model, field_validator, model_validator
+from pydantic import AfterValidator, Field, create_model, field_validator, model_validator
 
 from quadrobust.config import StrictModel, merge, read_toml, validate
 from quadrobust.control import chapter as ch
@@ -32,6 +32,16 @@ class Cascade(StrictModel):
     disturbance_feedforward: bool = False
 
 
+def _invertible(value: float) -> float:
+    if not np.isfinite(1.0 / value):
+        raise ValueError(f"{value!r} is too small: the kernels multiply by its reciprocal, "
+                         "which must be finite")
+    return value
+
+
+Divisor = Annotated[float, Field(gt=0.0), AfterValidator(_invertible)]  # a gain divided by
+
+
 class BscChannel(StrictModel):
     c1: float = Field(gt=0.0)
     c2: float = Field(gt=0.0)
@@ -41,15 +51,15 @@ class SmcChannel(StrictModel):
     lam: float = Field(gt=0.0)
     K: float = Field(gt=0.0)
     k: float = Field(0.0, ge=0.0)
-    phi: float = Field(0.05, gt=0.0)
+    phi: Divisor = 0.05
 
 
 class PidsmcChannel(StrictModel):
     K_P: float = Field(gt=0.0)
     K_I: float = Field(gt=0.0)
-    K_D: float = Field(gt=0.0)
+    K_D: Divisor
     eta: float = Field(gt=0.0)
-    zeta: float = Field(gt=0.0)
+    zeta: Divisor
 
 
 def _per_channel(name: str, channel: type) -> type:
@@ -132,7 +142,9 @@ def gains_loader(name: str, model: type) -> Any:
 
 
 def _pack_cascade(switch: str, cascade: Cascade, antiwindup: bool,
-                  channels: Any, names: tuple[str, ...]) -> np.ndarray:
+                  channels: Any, names: tuple[str, ...], derived: tuple[str, ...]) -> np.ndarray:
+    """The gains vector of chapter.py; `derived` names the law's entries after its gains:
+    "1/X" is the reciprocal of gain X (the kernels multiply instead of dividing), "" unused."""
     g = np.zeros(ch.N_GAINS)
     g[ch.G_SWITCH] = SWITCH_NAMES.index(switch)
     g[ch.G_FILTER] = 1.0 if cascade.command_filter else 0.0
@@ -145,6 +157,9 @@ def _pack_cascade(switch: str, cascade: Cascade, antiwindup: bool,
         off = ch.G_CHANNELS + ch.GAINS_PER_CHANNEL * j
         for i, n in enumerate(names):
             g[off + i] = getattr(block, n)
+        for i, n in enumerate(derived):
+            if n:  # finite: the field is a Divisor
+                g[off + len(names) + i] = 1.0 / getattr(block, n.removeprefix("1/"))
     return g
 
 
@@ -181,21 +196,21 @@ def _register() -> None:
     from quadrobust.control import bsc, pidsmc, smc
 
     specs = [
-        ("bsc", "Backstepping (spec §3.2)", BscGains, bsc.GAIN_NAMES, ch.bsc_step,
+        ("bsc", "Backstepping (spec §3.2)", BscGains, bsc, ch.bsc_step,
          lambda gm: ("sign", True)),
-        ("smc", "Classical sliding mode (spec §3.3)", SmcGains, smc.GAIN_NAMES,
-         ch.smc_step,
+        ("smc", "Classical sliding mode (spec §3.3)", SmcGains, smc, ch.smc_step,
          lambda gm: (gm.options.switching, True)),
-        ("pidsmc", "PID sliding mode (spec §3.4)", PidsmcGains, pidsmc.GAIN_NAMES,
-         ch.pidsmc_step,
+        ("pidsmc", "PID sliding mode (spec §3.4)", PidsmcGains, pidsmc, ch.pidsmc_step,
          lambda gm: (gm.options.switching, gm.options.antiwindup)),
     ]
-    for name, title, model, names, step, opts in specs:
+    for name, title, model, law, step, opts in specs:
         load = gains_loader(name, model)
+        assert len(law.GAIN_NAMES) + len(law.DERIVED_NAMES) <= ch.GAINS_PER_CHANNEL
 
-        def pack(gm: Any, names: tuple[str, ...] = names, opts: Any = opts) -> np.ndarray:
+        def pack(gm: Any, law: Any = law, opts: Any = opts) -> np.ndarray:
             switch, antiwindup = opts(gm)
-            return _pack_cascade(switch, gm.cascade, antiwindup, gm.gains, names)
+            return _pack_cascade(switch, gm.cascade, antiwindup, gm.gains, law.GAIN_NAMES,
+                                 law.DERIVED_NAMES)
 
         register_controller(Controller(
             name=name, title=title, step=step, gains_model=model,

@@ -24,15 +24,16 @@ def wrap_angle(a):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def switching(kind, s, width):
-    """sign(s) with sign(0) = 0 (Eq. 30); sat(s/width); tanh(s/width) (spec §3.3, §3.4)."""
+def switching(kind, s, inv_width):
+    """sign(s) with sign(0) = 0 (Eq. 30); sat(s/width); tanh(s/width) (spec §3.3, §3.4), with
+    inv_width = 1/width precomputed by the packer."""
     if kind == SWITCH_SIGN:
         if s > 0.0:
             return 1.0
         if s < 0.0:
             return -1.0
         return 0.0
-    x = s / width
+    x = s * inv_width
     if kind == SWITCH_SAT:
         return max(-1.0, min(1.0, x))
     return math.tanh(x)

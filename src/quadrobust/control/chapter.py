@@ -22,7 +22,7 @@ from quadrobust.control.cascade import (
 from quadrobust.control.contract import FLAG_CLAMPED, FLAG_SATURATED, STEP_SIGNATURE
 from quadrobust.model import layout as L
 from quadrobust.model.mixer import unmix
-from quadrobust.model.plant import drift, input_gain
+from quadrobust.model.plant import drift, input_gain_inverse
 
 LAW_BSC = 0
 LAW_SMC = 1
@@ -37,14 +37,14 @@ G_ZETA_F = 4
 G_FEEDFORWARD = 5  # chapter-literal oracle: w -= d (Eqs. 44-45 as printed, E25)
 G_ANTIWINDUP = 6
 G_CHANNELS = 8
-GAINS_PER_CHANNEL = 5
+GAINS_PER_CHANNEL = 7  # up to 5 gains, then the law's derived entries (slots 5, 6)
 N_GAINS = G_CHANNELS + 6 * GAINS_PER_CHANNEL
 
 # memory: filter state, integrals, then work space
 M_STARTED = 0
 M_FILTER = 1  # phi_c, dphi_c, theta_c, dtheta_c
 M_INTEGRAL = 5  # six integrals of e (PIDSMC)
-M_R = 11  # work: r, dr, ddr of the six channels (18), f (6), g (6), e (6), rotor squares (4)
+M_R = 11  # work: r, dr, ddr of the six channels (18), f (6), 1/g (6), e (6), rotor squares (4)
 M_DR = M_R + 6
 M_DDR = M_R + 12
 M_F = M_R + 18
@@ -73,7 +73,8 @@ def channel_feedback(law, gains, off, switch, e, de, integral):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def channel_input(law, j, state, dist, mem, gains, diag):
-    """mu_j = g_j^-1 (-f_j + ddr_j + w_j) for channel j (spec §3.2-§3.4); logs s_j and V_j."""
+    """mu_j = g_j^-1 (-f_j + ddr_j + w_j) for channel j (spec §3.2-§3.4); logs s_j and V_j.
+    mem[M_G + j] holds g_j^-1."""
     e = state[j] - mem[M_R + j]
     if j == L.PSI:
         e = wrap_angle(e)  # spec §3.5: yaw error in (-pi, pi]
@@ -86,7 +87,7 @@ def channel_input(law, j, state, dist, mem, gains, diag):
     w -= gains[G_FEEDFORWARD] * dist[j]
     diag[j] = s
     diag[6 + j] = v
-    return (-mem[M_F + j] + mem[M_DDR + j] + w) / mem[M_G + j]
+    return (-mem[M_F + j] + mem[M_DDR + j] + w) * mem[M_G + j]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -95,7 +96,7 @@ def cascade_step(law, t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal
     the compiled step contains only its own law (a runtime switch costs ~5x per step)."""
     flags = 0
     drift(state, omega_r_prev, nominal, mem[M_F : M_F + 6])  # nominal model, varpi_{k-1} (§1.3)
-    input_gain(nominal, mem[M_G : M_G + 6])
+    input_gain_inverse(nominal, mem[M_G : M_G + 6])
     for j in range(3):  # reference of x, y, z
         mem[M_R + j] = ref[j]
         mem[M_DR + j] = ref[4 + j]

@@ -14,6 +14,7 @@ from numba import njit
 from quadrobust.control.cascade import switching
 
 GAIN_NAMES = ("K_P", "K_I", "K_D", "eta", "zeta")
+DERIVED_NAMES = ("1/K_D", "1/zeta")  # filled by the packer after GAIN_NAMES (no division per step)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -23,7 +24,8 @@ def feedback(gains, off, switch, e_tilde, de_tilde, integral):
     ki = gains[off + 1]
     kd = gains[off + 2]
     eta = gains[off + 3]
-    zeta = gains[off + 4]
+    inv_kd = gains[off + 5]
+    inv_zeta = gains[off + 6]
     sigma = kp * e_tilde + ki * integral + kd * de_tilde  # Eq. (40)
-    w = -(kp * de_tilde + ki * e_tilde + eta * switching(switch, sigma, zeta)) / kd  # Eq. (44)
+    w = -(kp * de_tilde + ki * e_tilde + eta * switching(switch, sigma, inv_zeta)) * inv_kd  # (44)
     return w, sigma, 0.5 * sigma * sigma

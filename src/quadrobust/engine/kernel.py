@@ -16,8 +16,9 @@ from numba import float64, int64, njit, prange, void
 from quadrobust.control.contract import STEP_TYPE
 from quadrobust.engine import layout as E
 from quadrobust.model import layout as L
+from quadrobust.model.elementary import sincos, sincos_near
 from quadrobust.model.mixer import actuate
-from quadrobust.model.plant import derivative
+from quadrobust.model.plant import derivative_trig
 
 _v = float64[::1]
 _m = float64[:, ::1]
@@ -94,6 +95,27 @@ def _check(state, max_position, max_speed):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _state_trig(state):
+    """sin and cos of phi, theta, psi at the start of a sub-step (the first RK stage)."""
+    sphi, cphi = sincos(state[3])
+    sth, cth = sincos(state[4])
+    spsi, cpsi = sincos(state[5])
+    return sphi, cphi, sth, cth, spsi, cpsi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _stage_trig(s, stage, state, trig0):
+    """sin and cos of the angles of RK stage s: stage 0 is the sub-step's state (explicit RK);
+    later stages move trig0 by their small angle offsets (elementary.sincos_near)."""
+    if s == 0:
+        return trig0
+    sphi, cphi = sincos_near(stage[3], state[3], trig0[0], trig0[1])
+    sth, cth = sincos_near(stage[4], state[4], trig0[2], trig0[3])
+    spsi, cpsi = sincos_near(stage[5], state[5], trig0[4], trig0[5])
+    return sphi, cphi, sth, cth, spsi, cpsi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def rk4_substep(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
                 plant, h, tab_b):
     """The classic RK4 tableau written out: the common case, with the same arithmetic in the same
@@ -114,7 +136,11 @@ def rk4_substep(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, 
             src = stage_state
         for j in range(6):
             d_stage[j] = dstages[k, base + s, j] * dist_scale[j]
-        derivative(src, u, d_stage, omega_r, plant, work[24 + 12 * s : 36 + 12 * s])
+        if s == 0:
+            trig0 = _state_trig(state)
+        sphi, cphi, sth, cth, spsi, cpsi = _stage_trig(s, src, state, trig0)
+        derivative_trig(src, u, d_stage, omega_r, plant, work[24 + 12 * s : 36 + 12 * s], sphi,
+                        cphi, sth, cth, spsi, cpsi)
     for i in range(12):
         state[i] += h * (tab_b[0] * k1[i] + tab_b[1] * k2[i] + tab_b[2] * k3[i]
                          + tab_b[3] * k4[i])
@@ -212,8 +238,12 @@ def simulate_one(step, x0, plant, nominal, gains, memory, ref, dstages, dsamples
                 col = sub * n_stage + s
                 for j in range(6):
                     d_stage[j] = dstages[k, col, j] * dist_scale[j]
-                derivative(stage_state, u_applied, d_stage, omega_r, plant,
-                           work[24 + 12 * s : 36 + 12 * s])
+                if s == 0:
+                    trig0 = _state_trig(state)
+                sphi, cphi, sth, cth, spsi, cpsi = _stage_trig(s, stage_state, state, trig0)
+                derivative_trig(stage_state, u_applied, d_stage, omega_r, plant,
+                                work[24 + 12 * s : 36 + 12 * s], sphi, cphi, sth, cth, spsi,
+                                cpsi)
             for i in range(12):
                 inc = 0.0
                 for s in range(n_stage):

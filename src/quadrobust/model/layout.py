@@ -36,7 +36,10 @@ P_A1 = 23  # a1, b1, c1 = (Iyy-Izz)/Ixx, (Izz-Ixx)/Iyy, (Ixx-Iyy)/Izz: 23..25
 P_A2 = 26  # a2, b2 = Jr/Ixx, Jr/Iyy: 26..27
 P_A3 = 28  # a3, b3, c3 = k_dphi/Ixx, k_dtheta/Iyy, k_dpsi/Izz: 28..30
 P_KDX_M = 31  # k_dx/m, k_dy/m, k_dz/m: 31..33
-N_PARAMS = 34
+P_INV_4B = 34  # 1/(4b), 1/(4d), 1/(2bl): the inverse mixer's coefficients (spec §1.3)
+P_INV_4D = 35
+P_INV_2BL = 36
+N_PARAMS = 37
 
 # Reference vector handed to a controller at each sample: r, dr, ddr of (x, y, z, psi).
 REF_CHANNELS = ("x", "y", "z", "psi")

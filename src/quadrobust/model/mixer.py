@@ -27,16 +27,16 @@ def mix(omega_sq, p, u):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def unmix(u, p, omega_sq):
-    """Inverse mix (spec §1.3): inputs -> commanded squared rotor speeds (may be negative)."""
-    b = p[L.P_THRUST]
-    d = p[L.P_DRAG]
-    l = p[L.P_ARM]
-    thrust = u[0] / (4.0 * b)
-    yaw = u[3] / (4.0 * d)
-    omega_sq[0] = thrust - u[2] / (2.0 * b * l) - yaw
-    omega_sq[1] = thrust - u[1] / (2.0 * b * l) + yaw
-    omega_sq[2] = thrust + u[2] / (2.0 * b * l) - yaw
-    omega_sq[3] = thrust + u[1] / (2.0 * b * l) + yaw
+    """Inverse mix (spec §1.3): inputs -> commanded squared rotor speeds (may be negative), with
+    the reciprocals 1/(4b), 1/(4d), 1/(2bl) of the parameter vector (model.vehicle.derive)."""
+    thrust = u[0] * p[L.P_INV_4B]
+    yaw = u[3] * p[L.P_INV_4D]
+    roll = u[1] * p[L.P_INV_2BL]
+    pitch = u[2] * p[L.P_INV_2BL]
+    omega_sq[0] = thrust - pitch - yaw
+    omega_sq[1] = thrust - roll + yaw
+    omega_sq[2] = thrust + pitch - yaw
+    omega_sq[3] = thrust + roll + yaw
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -10,11 +10,10 @@ residual speed go in as arguments; results are written into the caller's `out` a
 
 from __future__ import annotations
 
-import math
-
 from numba import njit
 
 from quadrobust.model import layout as L
+from quadrobust.model.elementary import sincos
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -48,15 +47,15 @@ def drift(state, omega_r, p, f):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def input_gain(p, g):
-    """g_j of the channel template (spec §3.1): 1 for the virtual accelerations v_x, v_y, v_z;
-    1/Ixx, 1/Iyy, 1/Izz for the torques."""
+def input_gain_inverse(p, g):
+    """1/g_j of the channel template (spec §3.1), g_j = 1 for the virtual accelerations v_x, v_y,
+    v_z and 1/Ixx, 1/Iyy, 1/Izz for the torques: the laws multiply by it."""
     g[0] = 1.0
     g[1] = 1.0
     g[2] = 1.0
-    g[3] = p[L.P_INV_IXX]
-    g[4] = p[L.P_INV_IXX + 1]
-    g[5] = p[L.P_INV_IXX + 2]
+    g[3] = p[L.P_IXX]
+    g[4] = p[L.P_IXX + 1]
+    g[5] = p[L.P_IXX + 2]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -66,18 +65,19 @@ def derivative(state, u, d, omega_r, p, out):
     u = [u_m, u_phi, u_theta, u_psi] (N, N m); d = six disturbance accelerations entered as
     accelerations (E1, m/s^2 and rad/s^2); omega_r = varpi = O1 - O2 + O3 - O4 (E2, rad/s).
     """
+    sphi, cphi = sincos(state[3])
+    sth, cth = sincos(state[4])
+    spsi, cpsi = sincos(state[5])
+    derivative_trig(state, u, d, omega_r, p, out, sphi, cphi, sth, cth, spsi, cpsi)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def derivative_trig(state, u, d, omega_r, p, out, sphi, cphi, sth, cth, spsi, cpsi):
+    """derivative() with the sines and cosines of phi, theta, psi given by the caller (the RK
+    stages reuse them, model/elementary.py)."""
     for j in range(6):
         out[j] = state[6 + j]
     drift(state, omega_r, p, out[6:])
-    phi = state[3]
-    theta = state[4]
-    psi = state[5]
-    cphi = math.cos(phi)
-    sphi = math.sin(phi)
-    cth = math.cos(theta)
-    sth = math.sin(theta)
-    cpsi = math.cos(psi)
-    spsi = math.sin(psi)
     a = u[0] * p[L.P_INV_MASS]
     # Eq. (1a)/(38) with E1: R e3 u_m/m + d (d is an acceleration, not divided by m)
     out[6] += (cphi * sth * cpsi + sphi * spsi) * a + d[0]

@@ -111,6 +111,9 @@ def derive(p: np.ndarray) -> np.ndarray:
     p[..., L.P_A3 + 2] = p[..., L.P_KDPHI + 2] / izz
     for j in range(3):
         p[..., L.P_KDX_M + j] = p[..., L.P_KDX + j] / p[..., L.P_MASS]
+    p[..., L.P_INV_4B] = 1.0 / (4.0 * p[..., L.P_THRUST])
+    p[..., L.P_INV_4D] = 1.0 / (4.0 * p[..., L.P_DRAG])
+    p[..., L.P_INV_2BL] = 1.0 / (2.0 * p[..., L.P_THRUST] * p[..., L.P_ARM])
     return p
 
 

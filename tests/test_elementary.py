@@ -1,0 +1,69 @@
+"""The inlined sin/cos of model/elementary.py against libm (NumPy)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numba import njit
+
+from quadrobust.model.elementary import sincos, sincos_near
+
+EPS = 2.0**-53  # unit roundoff
+
+
+@njit(cache=False)
+def _sincos_all(x, s, c):
+    for i in range(x.size):
+        s[i], c[i] = sincos(x[i])
+
+
+@njit(cache=False)
+def _near_all(y, x, s, c):
+    for i in range(x.size):
+        sx, cx = sincos(x[i])
+        s[i], c[i] = sincos_near(y[i], x[i], sx, cx)
+
+
+def _run(f, *args):
+    s = np.empty_like(args[0])
+    c = np.empty_like(args[0])
+    f(*args, s, c)
+    return s, c
+
+
+@pytest.mark.parametrize("half_width", [1e-6, 1.0, 4.0, 1e3, 1e5])
+def test_sincos_matches_libm_within_an_ulp_or_two(half_width):
+    x = np.random.default_rng(0).uniform(-half_width, half_width, 20_000)
+    x = np.concatenate([x, [0.0, math.pi / 4, math.pi / 2, math.pi, -3 * math.pi / 4]])
+    s, c = _run(_sincos_all, x)
+    # both are within 1 ulp of the exact value (ours measured 0.75 ulp against 120-bit mpmath)
+    assert np.all(np.abs(s - np.sin(x)) <= 2 * np.spacing(np.abs(np.sin(x))))
+    assert np.all(np.abs(c - np.cos(x)) <= 2 * np.spacing(np.abs(np.cos(x))))
+
+
+def test_sincos_special_values():
+    s, c = _run(_sincos_all, np.array([np.nan, np.inf, -np.inf, 1e300, -0.0]))
+    assert np.all(np.isnan(s[:3])) and np.all(np.isnan(c[:3]))
+    assert s[3] == math.sin(1e300) and c[3] == math.cos(1e300)  # libm fallback beyond 1e5
+    assert s[4] == 0.0 and c[4] == 1.0
+
+
+@pytest.mark.parametrize("offset", [1e-9, 1e-4, 0.02, 0.5])
+def test_sincos_near_matches_libm_in_absolute_terms(offset):
+    """The angle-addition form is accurate to 2 units of roundoff in absolute terms (its relative
+    error grows only where the value itself is near zero); past |d| = 0.02 it calls sincos."""
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-4.0, 4.0, 20_000)
+    y = x + rng.uniform(-offset, offset, x.size)
+    s, c = _run(_near_all, y, x)
+    assert np.max(np.abs(s - np.sin(y))) <= 4 * EPS
+    assert np.max(np.abs(c - np.cos(y))) <= 4 * EPS
+
+
+def test_sincos_near_at_zero_offset_returns_the_inputs():
+    x = np.random.default_rng(2).uniform(-4.0, 4.0, 1000)
+    s, c = _run(_near_all, x.copy(), x)
+    s0, c0 = _run(_sincos_all, x)
+    assert np.array_equal(s, s0) and np.array_equal(c, c0)
