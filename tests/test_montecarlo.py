@@ -136,3 +136,39 @@ def test_sweep_over_mass_and_gain(tmp_path):
                               "gains.zeta=0.05:0.4:2", "--out", str(tmp_path / "b")])
     assert bad.exit_code == 2 and "has no gain 'zeta'" in bad.output
     assert not (tmp_path / "b").exists()
+
+
+def test_parquet_tables_equal_the_csv_tables(tmp_path):
+    import csv
+
+    import pyarrow.parquet as pq
+
+    out = tmp_path / "mc"
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "4", "--controllers",
+                              "bsc,pidsmc", "--duration", "1", "--parquet", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    with open(out / "runs.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    table = pq.read_table(out / "runs.parquet").to_pylist()
+    assert len(table) == len(rows) == 8
+    assert list(table[0]) == list(rows[0])  # same columns, same order
+    for got, want in zip(table, rows, strict=True):
+        assert got["controller"] == want["controller"] and got["status"] == want["status"]
+        assert got["rmse_pos"] == float(want["rmse_pos"])  # full precision in both
+    sw = tmp_path / "sw"
+    res = runner.invoke(app, ["sweep", "scenario2", "--controllers", "bsc", "--duration", "1",
+                              "--param", "mass=0.4:0.6:3", "--parquet", "--out", str(sw)])
+    assert res.exit_code == 0, res.output
+    assert pq.read_table(sw / "points.parquet").num_rows == 3
+
+
+def test_parquet_without_pyarrow_is_refused_before_running(tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow -> ImportError
+    out = tmp_path / "mc"
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "2", "--parquet", "--out",
+                              str(out)])
+    assert res.exit_code == 2
+    assert "--parquet" in res.output and "quadrobust[parquet]" in res.output
+    assert not out.exists() and list(tmp_path.iterdir()) == []

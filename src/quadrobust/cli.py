@@ -11,20 +11,22 @@ from typing import Annotated
 import typer
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 from quadrobust.errors import ConfigError, OutputExistsError, QuadrobustError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Robust trajectory-tracking control of quadrotors: BsC, SMC, PIDSMC.")
-out = Console(width=None if sys.stdout.isatty() else 150)
-err = Console(stderr=True)
+# markup off: messages carry paths, TOML table names and extras like "quadrobust[parquet]"
+out = Console(width=None if sys.stdout.isatty() else 150, markup=False)
+err = Console(stderr=True, markup=False)
 
 EXIT_DIVERGED = 1
 EXIT_BAD_INPUT = 2
 
 
 def _fail(exc: Exception) -> None:
-    err.print(f"[bold red]error:[/] {exc}", highlight=False, markup=True, soft_wrap=True)
+    err.print(Text("error: ", style="bold red") + Text(str(exc)), highlight=False, soft_wrap=True)
     raise typer.Exit(EXIT_BAD_INPUT)
 
 
@@ -144,7 +146,7 @@ def run(
     out.print(_metrics_table([(result.scenario, result.controller, result.status, result.metrics)]))
     out.print(f"wrote {out_dir} ({elapsed:.2f} s simulation)")
     if not result.ok:
-        err.print(f"[bold red]run diverged:[/] {result.status}")
+        err.print(Text("run diverged: ", style="bold red") + Text(str(result.status)))
         raise typer.Exit(EXIT_DIVERGED)
 
 
@@ -317,12 +319,15 @@ def montecarlo(
     resume: Annotated[Path | None, typer.Option(
         help="continue the interrupted study whose output folder this is")] = None,
     plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
+    parquet: Annotated[bool, typer.Option(
+        help="also write the per-run table as Parquet (needs the parquet extra: pyarrow)")] = False,
 ) -> None:
     """Monte Carlo robustness study: sampled plants, common random numbers, statistics."""
     from quadrobust.analysis.study_config import check_physical, load_study
     from quadrobust.experiments.montecarlo import run_montecarlo
     from quadrobust.experiments.study import parse_controllers, parse_gains
     from quadrobust.io.folder import check_target
+    from quadrobust.io.tables import require_parquet
     from quadrobust.scenario.config import load_scenario
 
     target = resume or out_dir
@@ -340,6 +345,8 @@ def montecarlo(
         _at_least_one("--chunk", chunk)
         if threads is not None:
             _at_least_one("--threads", threads)
+        if parquet:
+            require_parquet()
         loaded = load_scenario(scenario, duration=duration)
         st = load_study(study)
         check_physical(st, loaded.vehicle, study or "study")
@@ -347,7 +354,7 @@ def montecarlo(
         return lambda update: run_montecarlo(
             loaded, names, runs, seed, st, study or "study", out_dir, overwrite, threads,
             chunk=chunk, progress=update, command="quadrobust " + shlex.join(sys.argv[1:]),
-            gains=gain_models)
+            gains=gain_models, parquet=parquet)
 
     t0 = time.perf_counter()
     rows, summary = _job(target, prepare)
@@ -381,11 +388,14 @@ def sweep(
     overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
     resume: Annotated[Path | None, typer.Option(
         help="continue the interrupted sweep whose output folder this is")] = None,
+    parquet: Annotated[bool, typer.Option(
+        help="also write the per-run table as Parquet (needs the parquet extra: pyarrow)")] = False,
 ) -> None:
     """Grid over one or two parameters (vehicle, disturbance_scale, x0_<state>, gains.<name>)."""
     from quadrobust.experiments.montecarlo import parse_axis, run_sweep, sweep_plan
     from quadrobust.experiments.study import parse_controllers
     from quadrobust.io.folder import check_target
+    from quadrobust.io.tables import require_parquet
     from quadrobust.scenario.config import load_scenario
 
     target = resume or out_dir
@@ -398,11 +408,14 @@ def sweep(
             raise ConfigError("SCENARIO", "give a scenario and --param, or --resume DIR")
         names = parse_controllers(controllers)
         axes = [parse_axis(p) for p in param]
+        if parquet:
+            require_parquet()
         loaded = load_scenario(scenario, duration=duration)
         sweep_plan(loaded, names, axes)  # validate before anything is written
         check_target(out_dir, overwrite)
         return lambda update: run_sweep(loaded, names, axes, metric, out_dir, overwrite,
-                                        threads, update, "quadrobust " + shlex.join(sys.argv[1:]))
+                                        threads, update, "quadrobust " + shlex.join(sys.argv[1:]),
+                                        parquet=parquet)
 
     rows = _job(target, prepare)
     out_dir = target

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import math
 import time
 from dataclasses import dataclass
@@ -20,6 +19,7 @@ from quadrobust.engine.simulate import simulate_batch
 from quadrobust.io import tomlw
 from quadrobust.io.folder import write_json
 from quadrobust.io.resumable import ResumableJob
+from quadrobust.io.tables import write_rows, write_rows_parquet
 from quadrobust.scenario.compile import check_memory, compile_scenario
 from quadrobust.scenario.config import LoadedScenario
 
@@ -75,17 +75,6 @@ def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, no
     return rows
 
 
-def write_rows(path: Path, rows: list[dict]) -> None:
-    keys: list[str] = []
-    for r in rows:
-        keys += [k for k in r if k not in keys]
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(keys)
-        for r in rows:
-            w.writerow([repr(r[k]) if isinstance(r.get(k), float) else r.get(k, "") for k in keys])
-
-
 def _clean(rows: list[dict]) -> list[dict]:
     return [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()}
             for r in rows]
@@ -95,7 +84,7 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
                    study: Study | None, study_source: str, out_dir: Path,
                    overwrite: bool = False, threads: int | None = None, chunk: int = CHUNK,
                    progress: Any = None, command: str = "", gains: dict[str, Any] | None = None,
-                   resume: bool = False) -> tuple[list[dict], list[dict]]:
+                   resume: bool = False, parquet: bool = False) -> tuple[list[dict], list[dict]]:
     """The Monte Carlo job. resume=True continues the interrupted job kept next to out_dir
     (everything else is then read from its job.json)."""
     from quadrobust.config import validate
@@ -108,6 +97,7 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
         controllers, runs, seed, chunk = (spec["controllers"], spec["runs"], spec["seed"],
                                           spec["chunk"])
         study_source, command = spec["study_source"], spec["command"]
+        parquet = spec.get("parquet", False)
         study = validate(Study, spec["study"], str(job.partial / "job.json"))
         gains = {c: get_controller(c).gains_model.model_validate(d)
                  for c, d in spec["gains"].items()}
@@ -120,7 +110,7 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
                      f"{runs} runs x {len(controllers)} controllers (per-run rows and plants)")
         spec = {"kind": "montecarlo", "controllers": controllers, "runs": runs, "seed": seed,
                 "chunk": chunk, "study": study.model_dump(), "study_source": study_source,
-                "command": command,
+                "command": command, "parquet": parquet,
                 "gains": {c: g.model_dump() for c, g in (gains or {}).items()}}
         job = ResumableJob(out_dir, spec, overwrite)
         (job.partial / "scenario.toml").write_text(tomlw.dumps(loaded.resolved()),
@@ -133,6 +123,8 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
     summary = summarise(rows, controllers, study.failure.max_rmse_pos)
     tmp = job.result_folder()
     write_rows(tmp / "runs.csv", rows)
+    if parquet:
+        write_rows_parquet(tmp / "runs.parquet", rows)
     write_rows(tmp / "summary.csv", summary)
     write_json(tmp / "summary.json", _clean(summary))
     (tmp / "study.toml").write_text(tomlw.dumps(study.model_dump()), encoding="utf-8")
@@ -248,7 +240,7 @@ def sweep_plan(loaded: LoadedScenario, controllers: list[str],
 def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
               axes: list[tuple[str, np.ndarray]], metric: str, out_dir: Path,
               overwrite: bool = False, threads: int | None = None, progress: Any = None,
-              command: str = "", resume: bool = False) -> list[dict]:
+              command: str = "", resume: bool = False, parquet: bool = False) -> list[dict]:
     from quadrobust.errors import ConfigError
     from quadrobust.report.montecarlo_report import write_sweep_report
     from quadrobust.scenario.config import load_scenario
@@ -261,13 +253,15 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
         spec = job.job
         loaded = load_scenario(str(job.partial / "scenario.toml"))
         controllers, metric, command = spec["controllers"], spec["metric"], spec["command"]
+        parquet = spec.get("parquet", False)
         axes = [(n, np.array(v)) for n, v in spec["axes"]]
         plan = sweep_plan(loaded, controllers, axes)
     else:
         assert loaded is not None
         plan = sweep_plan(loaded, controllers, axes)
         spec = {"kind": "sweep", "controllers": controllers, "metric": metric,
-                "command": command, "axes": [(n, [float(x) for x in v]) for n, v in axes]}
+                "command": command, "axes": [(n, [float(x) for x in v]) for n, v in axes],
+                "parquet": parquet}
         job = ResumableJob(out_dir, spec, overwrite)
         (job.partial / "scenario.toml").write_text(tomlw.dumps(loaded.resolved()),
                                                    encoding="utf-8")
@@ -275,6 +269,8 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
                     job)
     tmp = job.result_folder()
     write_rows(tmp / "points.csv", rows)
+    if parquet:
+        write_rows_parquet(tmp / "points.parquet", rows)
     (tmp / "scenario.toml").write_text(tomlw.dumps(loaded.resolved()), encoding="utf-8")
     (tmp / "run.toml").write_text(tomlw.dumps({"run": {
         "quadrobust_version": __version__, "command": command, "controllers": controllers,
