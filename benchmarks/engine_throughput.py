@@ -24,7 +24,7 @@ from quadrobust.scenario.compile import compile_scenario
 from quadrobust.scenario.config import load_scenario
 
 
-def single(name: str, repeats: int = 5, duration: float = 80.0) -> float:
+def single(name: str, repeats: int = 20, duration: float = 80.0) -> float:
     """Best-of-`repeats` steps per second of one warm run of scenario 1."""
     loaded = load_scenario("scenario1", duration=duration)
     c = compile_scenario(loaded)
@@ -42,6 +42,8 @@ def single(name: str, repeats: int = 5, duration: float = 80.0) -> float:
                             c.disturbance_stages, c.disturbance_samples, np.ones(6),
                             c.control_period, 1, a, b, cc, 1e4, 1e3, 1, log, acc, st, work)
         best = min(best, time.perf_counter() - t0)
+        if st[0] != E.STATUS_OK or st[1] != c.n_steps:  # a stopped run would time too little
+            raise RuntimeError(f"{name}: the benchmark run stopped early: {st}")
     return c.n_steps / best
 
 

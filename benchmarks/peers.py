@@ -3,11 +3,12 @@
 Install the peers into the same environment with the optional extra, then run:
 
     pip install ".[bench]"            # crazyflow (JAX, MuJoCo MJX) and rotorpy from PyPI
-    python benchmarks/peers.py        # --batch-seconds 2 --batches 1,100,1000,10000
+    OPENBLAS_NUM_THREADS=1 python benchmarks/peers.py   # --batch-seconds 10 --batches 1,100,...
 
 What each tool flies (the closest each offers to one flight of the chapter):
-- quadrobust: scenario 1 (80 s, 1 kHz control, RK4, float64) with PIDSMC; batches of the same
-  flight with sampled masses (metrics only, both cores).
+- quadrobust: scenario 1 (80 s, 1 kHz control, RK4, float64) with each of BsC, SMC and PIDSMC;
+  batches of the same flight with sampled masses (metrics only, both cores), timed end to end and
+  kernel only.
 - crazyflow: its default drone (cf21B_500) under its on-board state controller holding a set-point
   for 80 s at 500 Hz (Euler, float32, jitted lax.scan over all steps); batches via n_worlds.
 - RotorPy: the Crazyflie under SE3Control with a hover trajectory at 500 Hz; its simulator is plain
@@ -27,16 +28,26 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+CONTROLLERS = ("bsc", "smc", "pidsmc")
 
-def quadrobust_single(seconds: float = 80.0) -> float:
+
+def quadrobust_single(controller: str, seconds: float = 80.0) -> float:
     from engine_throughput import single  # same folder: one copy of the timing loop
 
-    return single("pidsmc", duration=seconds)
+    return single(controller, duration=seconds)
 
 
-def quadrobust_batch(n: int, seconds: float) -> float:
+def quadrobust_batch(controller: str, n: int, seconds: float) -> tuple[float, float]:
+    """(end to end, kernel only) vehicle-steps/s of a batch of n flights with sampled masses.
+
+    End to end times simulate_batch (scenario compilation, packing, result tables); kernel only
+    times the prange kernel on prepared arrays, which is how crazyflow's sim.step is timed."""
+    from quadrobust.control.contract import get_controller
+    from quadrobust.engine import kernel
+    from quadrobust.engine import layout as E
     from quadrobust.engine.simulate import simulate_batch
     from quadrobust.model.vehicle import load_vehicle
+    from quadrobust.scenario.compile import compile_scenario
     from quadrobust.scenario.config import load_scenario
 
     loaded = load_scenario("scenario1", duration=seconds)
@@ -44,10 +55,28 @@ def quadrobust_batch(n: int, seconds: float) -> float:
     plants = np.stack([load_vehicle("A", {"mass": float(m)}).pack()
                        for m in rng.uniform(0.44, 0.53, n)])
     nominal = np.tile(loaded.vehicle.pack(), (n, 1))
-    simulate_batch(loaded, "pidsmc", plants=plants[:2], nominals=nominal[:2])
+    simulate_batch(loaded, controller, plants=plants[:2], nominals=nominal[:2])
     t0 = time.perf_counter()
-    simulate_batch(loaded, "pidsmc", plants=plants, nominals=nominal)
-    return n * seconds * 1000 / (time.perf_counter() - t0)
+    simulate_batch(loaded, controller, plants=plants, nominals=nominal)
+    end_to_end = n * seconds * 1000 / (time.perf_counter() - t0)
+
+    c = compile_scenario(loaded)
+    ctrl = get_controller(controller)
+    gains = np.tile(ctrl.pack(ctrl.default_gains), (n, 1))
+    memory = np.stack([ctrl.init_memory(ctrl.default_gains, c.t)] * n)
+    tab = [np.ascontiguousarray(x) for x in (c.tableau.a, c.tableau.b, c.tableau.c)]
+    logs = np.zeros((n, 0, E.N_LOG_BASE + len(ctrl.diagnostics)))
+    acc, status = np.zeros((n, E.N_ACCUMULATORS)), np.zeros((n, E.N_STATUS))
+    work = np.zeros((n, kernel.work_size(tab[1].size)))
+    t0 = time.perf_counter()
+    kernel.simulate_batch(ctrl.step, np.tile(c.x0, (n, 1)), plants, nominal, gains, memory,
+                          c.reference, c.disturbance_stages, c.disturbance_samples,
+                          np.ones((n, 6)), c.control_period, 1, *tab, 1e4, 1e3, 1, logs, acc,
+                          status, work)
+    kernel_only = n * c.n_steps / (time.perf_counter() - t0)
+    if not np.all(status[:, 0] == E.STATUS_OK):
+        raise RuntimeError(f"{controller}: a benchmark flight stopped early")
+    return end_to_end, kernel_only
 
 
 def crazyflow_rate(n_worlds: int, seconds: float) -> float:
@@ -88,26 +117,31 @@ def rotorpy_rate(seconds: float) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--batches", default="1,100,1000,10000")
-    ap.add_argument("--batch-seconds", type=float, default=2.0,
+    ap.add_argument("--batch-seconds", type=float, default=10.0,
                     help="flight length of the batch runs (vehicle-steps/s does not depend on it)")
     ap.add_argument("--rotorpy-seconds", type=float, default=4.0)
     args = ap.parse_args()
     sizes = [int(s) for s in args.batches.split(",")]
     print(f"machine: {platform.machine()} {platform.processor()}, python {platform.python_version()}")
-    q1 = quadrobust_single()
+    q1 = {name: quadrobust_single(name) for name in CONTROLLERS}
     c1 = crazyflow_rate(1, 80.0)
     r1 = rotorpy_rate(args.rotorpy_seconds)
     print("single vehicle, 80 s flight (RotorPy: shorter flight, same rate)")
-    for name, rate, hz in (("quadrobust", q1, 1000), ("crazyflow", c1, 500), ("RotorPy", r1, 500)):
-        print(f"  {name:10s} {rate / 1e6:8.3f} M steps/s   real-time factor {rate / hz:10.1f}")
-    print(f"  ratio quadrobust / crazyflow: {q1 / c1:.1f}x;  quadrobust / RotorPy: {q1 / r1:.0f}x")
-    print(f"batches ({args.batch_seconds:g} s flights), vehicle-steps per second")
+    rows = [(f"quadrobust {n}", q1[n], 1000) for n in CONTROLLERS]
+    for name, rate, hz in rows + [("crazyflow", c1, 500), ("RotorPy", r1, 500)]:
+        print(f"  {name:18s} {rate / 1e6:8.3f} M steps/s   real-time factor {rate / hz:10.1f}")
+    for n in CONTROLLERS:
+        print(f"  ratio quadrobust {n} / crazyflow: {q1[n] / c1:.1f}x;  / RotorPy: "
+              f"{q1[n] / r1:.0f}x")
+    print(f"batches ({args.batch_seconds:g} s flights), vehicle-steps per second; quadrobust end "
+          "to end (simulate_batch) / kernel only (as crazyflow's sim.step is timed)")
     for n in sizes:
-        q = quadrobust_batch(n, args.batch_seconds)
         c = crazyflow_rate(n, args.batch_seconds)
-        print(f"  N = {n:6d}: quadrobust {q / 1e6:7.2f} M, crazyflow {c / 1e6:7.2f} M, "
-              f"ratio {q / c:5.1f}x")
-
+        parts = []
+        for name in CONTROLLERS:
+            e2e, k = quadrobust_batch(name, n, args.batch_seconds)
+            parts.append(f"{name} {e2e / 1e6:6.2f}/{k / 1e6:6.2f} M ({e2e / c:4.1f}x/{k / c:4.1f}x)")
+        print(f"  N = {n:6d}: crazyflow {c / 1e6:6.2f} M; " + "; ".join(parts))
 
 if __name__ == "__main__":
     main()
