@@ -93,11 +93,11 @@ _NEAR_MAX = 0.02  # |y - x| up to which sincos_near uses the series (truncation 
 def sincos_near(y, x, sx, cx):
     """(sin y, cos y) from sx = sin x, cx = cos x of a nearby x, by the angle-addition formula
     with the Taylor series of sin and 1 - cos of d = y - x: the RK stages of one step move the
-    angles by h * rate, so stages 2-4 reuse the trigonometry of stage 1. Falls back to sincos
-    when |d| > 0.02 (a rate above 40 rad/s at h = 1 ms)."""
+    angles by h * rate, so stages 2-4 reuse the trigonometry of stage 1. Falls back to libm
+    when |d| > 0.02 (a rate above 20 rad/s at h = 1 ms)."""
     d = y - x
-    if not abs(d) <= _NEAR_MAX:
-        return sincos(y)
+    if not abs(d) <= _NEAR_MAX:  # rare: libm, so that the inlined code stays small
+        return math.sin(y), math.cos(y)
     z = d * d
     sd = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
     e = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0)))  # 1 - cos d
