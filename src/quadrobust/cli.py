@@ -61,6 +61,8 @@ def _plugins(paths: list[str] | None) -> None:
 
 
 PLUGIN_HELP = "Python file registering a controller of your own (repeatable)"
+ParquetFlag = Annotated[bool, typer.Option(
+    help="also write the per-run table as Parquet (needs the parquet extra: pyarrow)")]
 
 
 def _job(out_dir: Path, prepare):
@@ -319,8 +321,7 @@ def montecarlo(
     resume: Annotated[Path | None, typer.Option(
         help="continue the interrupted study whose output folder this is")] = None,
     plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
-    parquet: Annotated[bool, typer.Option(
-        help="also write the per-run table as Parquet (needs the parquet extra: pyarrow)")] = False,
+    parquet: ParquetFlag = False,
 ) -> None:
     """Monte Carlo robustness study: sampled plants, common random numbers, statistics."""
     from quadrobust.analysis.study_config import check_physical, load_study
@@ -388,8 +389,7 @@ def sweep(
     overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
     resume: Annotated[Path | None, typer.Option(
         help="continue the interrupted sweep whose output folder this is")] = None,
-    parquet: Annotated[bool, typer.Option(
-        help="also write the per-run table as Parquet (needs the parquet extra: pyarrow)")] = False,
+    parquet: ParquetFlag = False,
 ) -> None:
     """Grid over one or two parameters (vehicle, disturbance_scale, x0_<state>, gains.<name>)."""
     from quadrobust.experiments.montecarlo import parse_axis, run_sweep, sweep_plan

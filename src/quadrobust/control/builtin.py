@@ -144,7 +144,7 @@ def gains_loader(name: str, model: type) -> Any:
 def _pack_cascade(switch: str, cascade: Cascade, antiwindup: bool,
                   channels: Any, names: tuple[str, ...], derived: tuple[str, ...]) -> np.ndarray:
     """The gains vector of chapter.py; `derived` names the law's entries after its gains:
-    "1/X" is the reciprocal of gain X (the kernels multiply instead of dividing), "" unused."""
+    "1/X" is the reciprocal of gain X (the kernels multiply instead of dividing)."""
     g = np.zeros(ch.N_GAINS)
     g[ch.G_SWITCH] = SWITCH_NAMES.index(switch)
     g[ch.G_FILTER] = 1.0 if cascade.command_filter else 0.0
@@ -157,9 +157,8 @@ def _pack_cascade(switch: str, cascade: Cascade, antiwindup: bool,
         off = ch.G_CHANNELS + ch.GAINS_PER_CHANNEL * j
         for i, n in enumerate(names):
             g[off + i] = getattr(block, n)
-        for i, n in enumerate(derived):
-            if n:  # finite: the field is a Divisor
-                g[off + len(names) + i] = 1.0 / getattr(block, n.removeprefix("1/"))
+        for i, n in enumerate(derived):  # finite: the field is a Divisor
+            g[off + len(names) + i] = 1.0 / getattr(block, n.removeprefix("1/"))
     return g
 
 

@@ -37,7 +37,7 @@ G_ZETA_F = 4
 G_FEEDFORWARD = 5  # chapter-literal oracle: w -= d (Eqs. 44-45 as printed, E25)
 G_ANTIWINDUP = 6
 G_CHANNELS = 8
-GAINS_PER_CHANNEL = 7  # up to 5 gains, then the law's derived entries (slots 5, 6)
+GAINS_PER_CHANNEL = 7  # a law's gains, then its derived entries (bsc.py, smc.py, pidsmc.py)
 N_GAINS = G_CHANNELS + 6 * GAINS_PER_CHANNEL
 
 # memory: filter state, integrals, then work space

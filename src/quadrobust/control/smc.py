@@ -13,7 +13,7 @@ from numba import njit
 from quadrobust.control.cascade import switching
 
 GAIN_NAMES = ("lam", "K", "k", "phi")
-DERIVED_NAMES = ("", "1/phi")  # filled by the packer after GAIN_NAMES (slot 5 unused)
+DERIVED_NAMES = ("1/phi",)  # filled by the packer after GAIN_NAMES (no division per step)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -22,7 +22,7 @@ def feedback(gains, off, switch, e_tilde, de_tilde, integral):
     lam = gains[off]
     big_k = gains[off + 1]
     k = gains[off + 2]
-    inv_width = gains[off + 6]
+    inv_width = gains[off + 4]
     s = de_tilde + lam * e_tilde  # Eq. (26)
     w = -lam * de_tilde - k * s - big_k * switching(switch, s, inv_width)  # Eqs. (33), (35)/(36)
     return w, s, 0.5 * s * s

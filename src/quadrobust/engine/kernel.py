@@ -95,24 +95,22 @@ def _check(state, max_position, max_speed):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _state_trig(state):
-    """sin and cos of phi, theta, psi at the start of a sub-step (the first RK stage)."""
-    sphi, cphi = sincos(state[3])
-    sth, cth = sincos(state[4])
-    spsi, cpsi = sincos(state[5])
-    return sphi, cphi, sth, cth, spsi, cpsi
+def _stage_derivative(s, stage, state, trig0, u, d, omega_r, plant, out):
+    """derivative of RK stage s into out; returns the sub-step's stage-1 trigonometry.
 
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _stage_trig(s, stage, state, trig0):
-    """sin and cos of the angles of RK stage s: stage 0 is the sub-step's state (explicit RK);
-    later stages move trig0 by their small angle offsets (elementary.sincos_near)."""
+    Stage 0 is the sub-step's state (explicit RK) and evaluates sin/cos of phi, theta, psi;
+    later stages move them by their small angle offsets (elementary.sincos_near)."""
     if s == 0:
-        return trig0
-    sphi, cphi = sincos_near(stage[3], state[3], trig0[0], trig0[1])
-    sth, cth = sincos_near(stage[4], state[4], trig0[2], trig0[3])
-    spsi, cpsi = sincos_near(stage[5], state[5], trig0[4], trig0[5])
-    return sphi, cphi, sth, cth, spsi, cpsi
+        sphi, cphi = sincos(state[3])
+        sth, cth = sincos(state[4])
+        spsi, cpsi = sincos(state[5])
+        trig0 = (sphi, cphi, sth, cth, spsi, cpsi)
+    else:
+        sphi, cphi = sincos_near(stage[3], state[3], trig0[0], trig0[1])
+        sth, cth = sincos_near(stage[4], state[4], trig0[2], trig0[3])
+        spsi, cpsi = sincos_near(stage[5], state[5], trig0[4], trig0[5])
+    derivative_trig(stage, u, d, omega_r, plant, out, sphi, cphi, sth, cth, spsi, cpsi)
+    return trig0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -125,6 +123,7 @@ def rk4_substep(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, 
     k3 = work[48:60]
     k4 = work[60:72]
     base = 4 * sub
+    trig0 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # set by stage 0
     for s in range(4):  # each RK4 stage uses only the previous stage's slope, a = 1/2, 1/2, 1
         if s == 0:
             src = state
@@ -136,11 +135,8 @@ def rk4_substep(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, 
             src = stage_state
         for j in range(6):
             d_stage[j] = dstages[k, base + s, j] * dist_scale[j]
-        if s == 0:
-            trig0 = _state_trig(state)
-        sphi, cphi, sth, cth, spsi, cpsi = _stage_trig(s, src, state, trig0)
-        derivative_trig(src, u, d_stage, omega_r, plant, work[24 + 12 * s : 36 + 12 * s], sphi,
-                        cphi, sth, cth, spsi, cpsi)
+        trig0 = _stage_derivative(s, src, state, trig0, u, d_stage, omega_r, plant,
+                                  work[24 + 12 * s : 36 + 12 * s])
     for i in range(12):
         state[i] += h * (tab_b[0] * k1[i] + tab_b[1] * k2[i] + tab_b[2] * k3[i]
                          + tab_b[3] * k4[i])
@@ -229,6 +225,7 @@ def simulate_one(step, x0, plant, nominal, gains, memory, ref, dstages, dsamples
                 rk4_substep(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
                             u_applied, omega_r, plant, h, tab_b)
                 continue
+            trig0 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # set by stage 0
             for s in range(n_stage):
                 for i in range(12):
                     acc_i = state[i]
@@ -238,12 +235,8 @@ def simulate_one(step, x0, plant, nominal, gains, memory, ref, dstages, dsamples
                 col = sub * n_stage + s
                 for j in range(6):
                     d_stage[j] = dstages[k, col, j] * dist_scale[j]
-                if s == 0:
-                    trig0 = _state_trig(state)
-                sphi, cphi, sth, cth, spsi, cpsi = _stage_trig(s, stage_state, state, trig0)
-                derivative_trig(stage_state, u_applied, d_stage, omega_r, plant,
-                                work[24 + 12 * s : 36 + 12 * s], sphi, cphi, sth, cth, spsi,
-                                cpsi)
+                trig0 = _stage_derivative(s, stage_state, state, trig0, u_applied, d_stage,
+                                          omega_r, plant, work[24 + 12 * s : 36 + 12 * s])
             for i in range(12):
                 inc = 0.0
                 for s in range(n_stage):

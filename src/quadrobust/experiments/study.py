@@ -18,6 +18,7 @@ from quadrobust.engine.simulate import simulate
 from quadrobust.errors import ConfigError
 from quadrobust.io.folder import write_json
 from quadrobust.io.run_folder import write_run
+from quadrobust.io.tables import write_rows
 from quadrobust.model.vehicle import Vehicle
 from quadrobust.scenario.config import load_scenario
 
@@ -109,15 +110,7 @@ def _clean(v: Any) -> Any:
 
 def write_tables(records: list[RunRecord], folder: Path) -> list[Path]:
     rows = [r.summary for r in records]
-    keys: list[str] = []
-    for row in rows:  # controllers without sliding variables have fewer columns
-        keys += [k for k in row if k not in keys]
-    with open(folder / "metrics.csv", "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(keys)
-        for row in rows:
-            w.writerow([repr(row[k]) if isinstance(row.get(k), float) else row.get(k, "")
-                        for k in keys])
+    write_rows(folder / "metrics.csv", rows)  # controllers without sliding variables: fewer keys
     (folder / "metrics.json").write_text(json.dumps(
         [{k: _clean(v) for k, v in row.items()} for row in rows], indent=1), encoding="utf-8")
     ev_keys = ["variant", "scenario", "controller", "time", "kind", "event", "axis", "ess",

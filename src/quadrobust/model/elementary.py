@@ -42,7 +42,6 @@ _C6 = -1.13596475577881948265e-11
 _REDUCE_MAX = 1.0e5
 
 
-
 @njit(cache=True, error_model="numpy", inline="always")
 def _kernel_sin(x, y):
     """sin(x + y) for |x + y| <= pi/4, y the tail of the reduced argument (k_sin.c)."""
