@@ -137,3 +137,58 @@ def test_classic_rk4_path_equals_the_generic_tableau_loop_bit_for_bit():
                             np.zeros(kernel.work_size(4)))
         logs.append(log)
     assert np.array_equal(logs[0], logs[1])
+
+
+@pytest.mark.parametrize("psi0", [0.3, 2.0e5])
+def test_sub_steps_outside_the_call_free_trigonometry_are_still_rk4(make_scenario, tmp_path, psi0):
+    """A yaw rate above 20 rad/s (stage offsets |h dpsi| > 0.02) or a yaw beyond 1e5 rad puts the
+    engine's call-free sin/cos out of range, and it redoes the sub-step with libm's: the run must
+    be the RK4 of the plant all the same (an independent NumPy RK4, same held inputs)."""
+    from test_plant import numpy_plant, to_spec
+
+    scen = make_scenario(duration=1.5, initial=f"x = 1.0\ny = 2.0\nz = 3.0\npsi = {psi0}\n"
+                                                "dphi = 0.5\ndpsi = 40.0")
+    r = simulate(str(scen), "openloop",
+                 _openloop_gains(tmp_path, u_phi="1e-4*sin(7*t)", u_psi="0.3"))
+    assert r.ok
+    assert np.max(np.abs(r["dpsi"])) > 30.0  # far beyond 20 rad/s: many redone sub-steps
+    v = load_vehicle("A")
+    h = 1e-3
+    X = to_spec(r.data[0, 1:13])
+    zero = np.zeros(6)
+    for k in range(r.data.shape[0] - 1):
+        u = r.data[k, 19:23]
+        varpi = r.data[k, 23]
+        k1 = numpy_plant(X, u, zero, varpi, v)
+        k2 = numpy_plant(X + 0.5 * h * k1, u, zero, varpi, v)
+        k3 = numpy_plant(X + 0.5 * h * k2, u, zero, varpi, v)
+        k4 = numpy_plant(X + h * k3, u, zero, varpi, v)
+        X = X + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        np.testing.assert_allclose(to_spec(r.data[k + 1, 1:13]), X, rtol=1e-11, atol=1e-9)
+
+
+def test_stage_trigonometry_reports_when_it_is_out_of_range():
+    """The switch to the libm redo: stage 0 needs |angle| <= 1e5, later stages offsets <= 0.02."""
+    from numba import njit
+
+    from quadrobust.engine import kernel
+
+    @njit(cache=False)
+    def in_range(s, state, stage, p):
+        out = np.zeros(12)
+        trig0 = (0.0, 1.0, 0.0, 1.0, 0.0, 1.0)
+        _, ok = kernel._stage_derivative(s, stage, state, trig0, np.zeros(4), np.zeros(6), 0.0,
+                                         p, out)
+        return ok
+
+    p = load_vehicle("A").pack()
+    state = np.zeros(12)
+    for angle in (3, 4, 5):
+        for value, expect in ((0.3, True), (-9.9e4, True), (2.0e5, False), (np.nan, False)):
+            x = state.copy()
+            x[angle] = value
+            assert in_range(0, x, x, p) == expect, (angle, value)
+        for offset, expect in ((0.0199, True), (-0.0201, False), (0.5, False)):
+            stage = state.copy()
+            stage[angle] = offset
+            assert in_range(1, state, stage, p) == expect, (angle, offset)

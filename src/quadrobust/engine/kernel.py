@@ -12,11 +12,19 @@ from __future__ import annotations
 import math
 
 from numba import float64, int64, njit, prange, void
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from quadrobust.control.contract import STEP_TYPE
 from quadrobust.engine import layout as E
 from quadrobust.model import layout as L
-from quadrobust.model.elementary import sincos, sincos_near
+from quadrobust.model.elementary import (
+    NEAR_MAX,
+    REDUCE_MAX,
+    sincos,
+    sincos_near,
+    sincos_near_series,
+    sincos_reduced,
+)
 from quadrobust.model.mixer import actuate
 from quadrobust.model.plant import derivative_trig
 
@@ -28,6 +36,7 @@ SINGLE_SIGNATURE = void(STEP_TYPE, _v, _v, _v, _v, _v, _m, _t3, _m, _v, float64,
 BATCH_SIGNATURE = void(STEP_TYPE, _m, _m, _m, _m, _m, _m, _t3, _m, _m, float64, int64, _m, _v, _v,
                        float64, float64, int64, _t3, _m, _m, _m)
 MAX_DIAG = 64  # diagnostics a controller may write
+_N_PARAMS = L.N_PARAMS
 
 
 def work_size(n_stages: int) -> int:
@@ -80,6 +89,16 @@ def _accumulate(acc, k, t, dt, state, ref, u, u_prev, omega_sq, omega, plant):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _check(state, max_position, max_speed):
+    """Divergence status of the state. The common case is one pass of comparisons that are all
+    false for NaN (so they also prove the state finite); only a failing state is examined
+    again, in the order of the codes."""
+    ok = math.isfinite(state[5]) and abs(state[3]) < 0.5 * math.pi and abs(state[4]) < 0.5 * math.pi
+    for i in range(3):
+        ok = ok & (abs(state[i]) <= max_position)
+    for i in range(6, 12):
+        ok = ok & (abs(state[i]) <= max_speed)
+    if ok:
+        return E.STATUS_OK
     for i in range(12):
         if not math.isfinite(state[i]):
             return E.STATUS_NONFINITE
@@ -88,58 +107,96 @@ def _check(state, max_position, max_speed):
     for i in range(3):
         if abs(state[i]) > max_position:
             return E.STATUS_POSITION
-    for i in range(6, 12):
-        if abs(state[i]) > max_speed:
-            return E.STATUS_SPEED
-    return E.STATUS_OK
+    return E.STATUS_SPEED
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _stage_derivative(s, stage, state, trig0, u, d, omega_r, plant, out):
-    """derivative of RK stage s into out; returns the sub-step's stage-1 trigonometry.
+    """Derivative of RK stage s into out; returns the sub-step's stage-1 trigonometry and
+    whether it was in the range of the call-free formulas (else the caller redoes the
+    sub-step with _stages_exact).
 
     Stage 0 is the sub-step's state (explicit RK) and evaluates sin/cos of phi, theta, psi;
-    later stages move them by their small angle offsets (elementary.sincos_near)."""
+    later stages move them by their small angle offsets (elementary.sincos_near_series). Nothing
+    here calls libm: a call in the loop, even one never taken, made the compiler keep every
+    live value in memory and halved the speed of the RK stages."""
     if s == 0:
-        sphi, cphi = sincos(state[3])
-        sth, cth = sincos(state[4])
-        spsi, cpsi = sincos(state[5])
+        sphi, cphi = sincos_reduced(state[3])
+        sth, cth = sincos_reduced(state[4])
+        spsi, cpsi = sincos_reduced(state[5])
         trig0 = (sphi, cphi, sth, cth, spsi, cpsi)
+        ok = ((abs(state[3]) <= REDUCE_MAX) & (abs(state[4]) <= REDUCE_MAX)
+              & (abs(state[5]) <= REDUCE_MAX))  # false for NaN too
     else:
-        sphi, cphi = sincos_near(stage[3], state[3], trig0[0], trig0[1])
-        sth, cth = sincos_near(stage[4], state[4], trig0[2], trig0[3])
-        spsi, cpsi = sincos_near(stage[5], state[5], trig0[4], trig0[5])
+        sphi, cphi = sincos_near_series(stage[3], state[3], trig0[0], trig0[1])
+        sth, cth = sincos_near_series(stage[4], state[4], trig0[2], trig0[3])
+        spsi, cpsi = sincos_near_series(stage[5], state[5], trig0[4], trig0[5])
+        ok = ((abs(stage[3] - state[3]) <= NEAR_MAX) & (abs(stage[4] - state[4]) <= NEAR_MAX)
+              & (abs(stage[5] - state[5]) <= NEAR_MAX))
     derivative_trig(stage, u, d, omega_r, plant, out, sphi, cphi, sth, cth, spsi, cpsi)
-    return trig0
+    return trig0, ok
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def rk4_substep(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
-                plant, h, tab_b):
-    """The classic RK4 tableau written out: the common case, with the same arithmetic in the same
-    order as the generic tableau loop (so the same bits) but without its zero terms."""
-    k1 = work[24:36]
-    k2 = work[36:48]
-    k3 = work[48:60]
-    k4 = work[60:72]
+def _stage_state(s, state, stage_state, work, h, tab_a):
+    """Y_s = y + h * sum_r a_sr k_r (explicit tableau), into stage_state; without the positions,
+    which do not enter the derivative (their stage slopes are the stage velocities)."""
+    for i in range(3, 12):
+        acc_i = state[i]
+        for r in range(s):
+            acc_i += h * tab_a[s, r] * work[24 + 12 * r + i]
+        stage_state[i] = acc_i
+
+
+@njit(cache=True, error_model="numpy")
+def _stages_exact(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
+                  plant, h, tab_a):
+    """The stage slopes of one sub-step with the trigonometry that covers every argument
+    (elementary.sincos and sincos_near, which call libm out of range): the rare redo of a
+    sub-step whose angles left the range of the call-free formulas. Called, not inlined, so
+    that its libm calls stay out of the hot loop; same arithmetic, so the same bits in range."""
+    n_stage = tab_a.shape[0]
+    sphi0, cphi0 = sincos(state[3])
+    sth0, cth0 = sincos(state[4])
+    spsi0, cpsi0 = sincos(state[5])
+    for s in range(n_stage):
+        _stage_state(s, state, stage_state, work, h, tab_a)
+        for j in range(6):
+            d_stage[j] = dstages[k, sub * n_stage + s, j] * dist_scale[j]
+        if s == 0:
+            sphi, cphi, sth, cth, spsi, cpsi = sphi0, cphi0, sth0, cth0, spsi0, cpsi0
+        else:
+            sphi, cphi = sincos_near(stage_state[3], state[3], sphi0, cphi0)
+            sth, cth = sincos_near(stage_state[4], state[4], sth0, cth0)
+            spsi, cpsi = sincos_near(stage_state[5], state[5], spsi0, cpsi0)
+        derivative_trig(stage_state, u, d_stage, omega_r, plant,
+                        work[24 + 12 * s : 36 + 12 * s], sphi, cphi, sth, cth, spsi, cpsi)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rk4_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
+               plant, h):
+    """The classic RK4 tableau's stage slopes k1..k4 written out: the common case, with the
+    same arithmetic in the same order as the generic tableau loop (so the same bits) but without
+    its zero terms. Returns whether the call-free trigonometry covered all stages."""
     base = 4 * sub
     trig0 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # set by stage 0
+    ok = True
     for s in range(4):  # each RK4 stage uses only the previous stage's slope, a = 1/2, 1/2, 1
         if s == 0:
             src = state
         else:
             a = 1.0 if s == 3 else 0.5
             prev = work[24 + 12 * (s - 1) : 36 + 12 * (s - 1)]
-            for i in range(12):
+            for i in range(3, 12):  # positions do not enter the derivative (_stage_state)
                 stage_state[i] = state[i] + h * a * prev[i]
             src = stage_state
         for j in range(6):
             d_stage[j] = dstages[k, base + s, j] * dist_scale[j]
-        trig0 = _stage_derivative(s, src, state, trig0, u, d_stage, omega_r, plant,
-                                  work[24 + 12 * s : 36 + 12 * s])
-    for i in range(12):
-        state[i] += h * (tab_b[0] * k1[i] + tab_b[1] * k2[i] + tab_b[2] * k3[i]
-                         + tab_b[3] * k4[i])
+        trig0, ok_s = _stage_derivative(s, src, state, trig0, u, d_stage, omega_r, plant,
+                                        work[24 + 12 * s : 36 + 12 * s])
+        ok = ok & ok_s
+    return ok
 
 
 @njit(SINGLE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
@@ -173,6 +230,9 @@ def simulate_one(step, x0, plant, nominal, gains, memory, ref, dstages, dsamples
         work[i] = 0.0
     for i in range(12):
         state[i] = x0[i]
+    # the plant's parameters as a tuple: values the compiler keeps in registers, where the
+    # array's entries would be re-read after every store into the work arrays (possible alias)
+    plant_t = to_fixed_tuple(plant, _N_PARAMS)
     omega_r = 0.0
     classic_rk4 = n_stage == 4 and tab_c[1] == 0.5 and tab_c[2] == 0.5 and tab_c[3] == 1.0
     for s in range(n_stage):
@@ -196,7 +256,7 @@ def simulate_one(step, x0, plant, nominal, gains, memory, ref, dstages, dsamples
         if code != E.STATUS_OK:
             k_stop = k
             break
-        omega_r_new, saturated = actuate(u, plant, omega_sq, omega, u_applied, scratch)
+        omega_r_new, saturated = actuate(u, plant_t, omega_sq, omega, u_applied, scratch)
         if log.shape[0] > 0 and k % log_every == 0:
             row = log[rows]
             row[E.C_T] = t
@@ -216,32 +276,39 @@ def simulate_one(step, x0, plant, nominal, gains, memory, ref, dstages, dsamples
             rows += 1
         if k == n:
             break
-        _accumulate(acc, k, t, dt, state, ref[k], u_applied, u_prev, omega_sq, omega, plant)
+        _accumulate(acc, k, t, dt, state, ref[k], u_applied, u_prev, omega_sq, omega, plant_t)
         for i in range(4):
             u_prev[i] = u_applied[i]
         omega_r = omega_r_new
         for sub in range(substeps):  # explicit RK over the period, inputs held (ZOH)
             if classic_rk4:
-                rk4_substep(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
-                            u_applied, omega_r, plant, h, tab_b)
-                continue
-            trig0 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # set by stage 0
-            for s in range(n_stage):
-                for i in range(12):
-                    acc_i = state[i]
-                    for r in range(s):
-                        acc_i += h * tab_a[s, r] * work[24 + 12 * r + i]
-                    stage_state[i] = acc_i
-                col = sub * n_stage + s
-                for j in range(6):
-                    d_stage[j] = dstages[k, col, j] * dist_scale[j]
-                trig0 = _stage_derivative(s, stage_state, state, trig0, u_applied, d_stage,
-                                          omega_r, plant, work[24 + 12 * s : 36 + 12 * s])
-            for i in range(12):
-                inc = 0.0
+                ok = rk4_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
+                                u_applied, omega_r, plant_t, h)
+            else:
+                trig0 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # set by stage 0
+                ok = True
                 for s in range(n_stage):
-                    inc += tab_b[s] * work[24 + 12 * s + i]
-                state[i] += h * inc
+                    _stage_state(s, state, stage_state, work, h, tab_a)
+                    col = sub * n_stage + s
+                    for j in range(6):
+                        d_stage[j] = dstages[k, col, j] * dist_scale[j]
+                    trig0, ok_s = _stage_derivative(s, stage_state, state, trig0, u_applied,
+                                                    d_stage, omega_r, plant_t,
+                                                    work[24 + 12 * s : 36 + 12 * s])
+                    ok = ok & ok_s
+            if not ok:  # an angle outside the call-free formulas' range (rare): redo the stages
+                _stages_exact(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
+                              u_applied, omega_r, plant_t, h, tab_a)
+            if classic_rk4:  # y + h * sum_s b_s k_s, the same bits in both forms
+                for i in range(12):
+                    state[i] += h * (tab_b[0] * work[24 + i] + tab_b[1] * work[36 + i]
+                                     + tab_b[2] * work[48 + i] + tab_b[3] * work[60 + i])
+            else:
+                for i in range(12):
+                    inc = 0.0
+                    for s in range(n_stage):
+                        inc += tab_b[s] * work[24 + 12 * s + i]
+                    state[i] += h * inc
         code = _check(state, max_position, max_speed)
         if code != E.STATUS_OK:
             k_stop = k + 1

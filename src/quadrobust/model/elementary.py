@@ -10,7 +10,13 @@ floating-point register. Here:
   exact value over the sampled ranges (checked against 120-bit mpmath while writing it;
   tests/test_elementary.py checks it against libm).
 - `sincos_near` gives the trigonometry of RK stages 2-4 from that of stage 1 by the
-  angle-addition formula: the stages move the angles by h * rate only.
+  angle-addition formula: the stages move the angles by h * rate only; beyond |d| = 0.02 it
+  falls back to libm.
+- `sincos_reduced` and `sincos_near_series` are the same arithmetic without the range checks
+  and their libm fallbacks. The engine's RK stages use them and test the ranges themselves:
+  a libm call anywhere in the stage code, even on a path never taken, made the compiler keep
+  the live values in memory, so out-of-range sub-steps are redone in a separate function
+  (engine/kernel.py: _stages_exact), with the same bits wherever the ranges hold.
 
 Both are the same bits on every machine with IEEE double arithmetic, which libm does not
 promise across versions.
@@ -39,7 +45,7 @@ _C3 = 2.48015872894767294178e-05
 _C4 = -2.75573143513906633035e-07
 _C5 = 2.08757232129817482790e-09
 _C6 = -1.13596475577881948265e-11
-_REDUCE_MAX = 1.0e5
+REDUCE_MAX = 1.0e5  # |x| up to which sincos uses its own reduction
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -64,10 +70,9 @@ def _kernel_cos(x, y):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def sincos(x):
-    """(sin x, cos x)."""
-    if abs(x) > _REDUCE_MAX:
-        return math.sin(x), math.cos(x)
+def sincos_reduced(x):
+    """(sin x, cos x) for |x| <= 1e5 (REDUCE_MAX), without the range check: plain arithmetic
+    and no call, for the engine's hot loop, which checks the range itself (engine/kernel.py)."""
     fn = (x * _INV_PIO2 + _ROUND) - _ROUND
     t = x - fn * _PIO2_1  # exact: PIO2_1 has 33 bits and |fn| < 2^17
     w = fn * _PIO2_2
@@ -85,7 +90,25 @@ def sincos(x):
     return s, c
 
 
-_NEAR_MAX = 0.02  # |y - x| up to which sincos_near uses the series (truncation < 1e-19)
+@njit(cache=True, error_model="numpy", inline="always")
+def sincos(x):
+    """(sin x, cos x)."""
+    if abs(x) > REDUCE_MAX:
+        return math.sin(x), math.cos(x)
+    return sincos_reduced(x)
+
+
+NEAR_MAX = 0.02  # |y - x| up to which sincos_near uses the series (truncation < 1e-19)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def sincos_near_series(y, x, sx, cx):
+    """sincos_near without the range check (valid for |y - x| <= NEAR_MAX)."""
+    d = y - x
+    z = d * d
+    sd = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
+    e = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0)))  # 1 - cos d
+    return sx - sx * e + cx * sd, cx - cx * e - sx * sd
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -94,10 +117,8 @@ def sincos_near(y, x, sx, cx):
     with the Taylor series of sin and 1 - cos of d = y - x: the RK stages of one step move the
     angles by h * rate, so stages 2-4 reuse the trigonometry of stage 1. Falls back to libm
     when |d| > 0.02 (a rate above 20 rad/s at h = 1 ms)."""
-    d = y - x
-    if not abs(d) <= _NEAR_MAX:  # rare: libm, so that the inlined code stays small
+    if not abs(y - x) <= NEAR_MAX:  # rare: libm, so that the inlined code stays small
         return math.sin(y), math.cos(y)
-    z = d * d
-    sd = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
-    e = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0)))  # 1 - cos d
-    return sx - sx * e + cx * sd, cx - cx * e - sx * sd
+    return sincos_near_series(y, x, sx, cx)
+
+
