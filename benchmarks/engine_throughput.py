@@ -1,8 +1,9 @@
 """Engine throughput: one warm 80 s run of scenario 1 at 1 kHz, and batches with both cores.
 
 Run:  python benchmarks/engine_throughput.py [--runs 1000]
-Prints steps per second (single run), vehicle-steps per second (batch) and the batch's peak
-resident memory, for each of the three chapter controllers. Not part of the test suite.
+Prints steps per second (single run, best of 20) and vehicle-steps per second (batch, best of
+--repeats) and the batch's peak resident memory, for each of the three chapter controllers. Not
+part of the test suite.
 """
 
 from __future__ import annotations
@@ -47,27 +48,33 @@ def single(name: str, repeats: int = 20, duration: float = 80.0) -> float:
     return c.n_steps / best
 
 
-def batch(name: str, runs: int) -> tuple[float, float]:
+def batch(name: str, runs: int, repeats: int = 3) -> tuple[float, float]:
+    """Best-of-`repeats` vehicle-steps per second of a batch of `runs` flights of scenario 1
+    (sampled masses, metrics only, all threads); the minimum time, as for the single run, since
+    this shared VM's noise only ever adds time."""
     loaded = load_scenario("scenario1")
     rng = np.random.default_rng(0)
     plants = [load_vehicle("A", {"mass": float(m)}) for m in rng.uniform(0.44, 0.53, runs)]
     simulate_batch(loaded, name, plants=plants[:2], nominals=[loaded.vehicle] * 2)  # warm
-    t0 = time.perf_counter()
-    res = simulate_batch(loaded, name, plants=plants, nominals=[loaded.vehicle] * runs)
-    dt = time.perf_counter() - t0
-    assert np.all(res.status[:, 0] == 0)
-    return runs * 80_000 / dt, dt
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        res = simulate_batch(loaded, name, plants=plants, nominals=[loaded.vehicle] * runs)
+        best = min(best, time.perf_counter() - t0)
+        assert np.all(res.status[:, 0] == 0)
+    return runs * 80_000 / best, best
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=1000)
+    ap.add_argument("--repeats", type=int, default=3, help="batches timed per controller (best)")
     args = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {numba.config.NUMBA_NUM_THREADS}"
           f" threads, numba {numba.__version__}, python {platform.python_version()}")
     for name in ("bsc", "smc", "pidsmc"):
         sps = single(name)
-        vps, dt = batch(name, args.runs)
+        vps, dt = batch(name, args.runs, args.repeats)
         print(f"{name:7s} single run: {sps / 1e6:6.2f} M steps/s ({80_000 / sps * 1e3:5.1f} ms per"
               f" 80 s run); batch of {args.runs}: {vps / 1e6:6.2f} M vehicle-steps/s ({dt:.1f} s)")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
