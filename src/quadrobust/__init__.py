@@ -11,7 +11,11 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from quadrobust.kernel_cache import invalidate_stale_kernels
+
 __version__ = "0.1.0"
+
+invalidate_stale_kernels()  # before any kernel module is imported (kernel_cache.py says why)
 
 _EXPORTS = {
     "Controller": "quadrobust.control.contract",

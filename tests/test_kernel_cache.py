@@ -1,0 +1,60 @@
+"""The kernel cache follows the package's sources (quadrobust/kernel_cache.py)."""
+
+from __future__ import annotations
+
+from quadrobust.kernel_cache import STAMP_NAME, invalidate_stale_kernels, source_digest
+
+
+def _tree(tmp_path):
+    root = tmp_path / "pkg"
+    (root / "sub" / "__pycache__").mkdir(parents=True)
+    (root / "a.py").write_text("x = 1\n")
+    (root / "sub" / "b.py").write_text("y = 2\n")
+    return root
+
+
+def _kernels(root):
+    cache = root / "sub" / "__pycache__"
+    for name in ("b.f-3.py311.nbi", "b.f-3.py311.1.nbc", "b.cpython-311.pyc"):
+        (cache / name).write_bytes(b"old")
+    return cache
+
+
+def test_kernels_built_from_other_sources_are_removed_and_the_rest_kept(tmp_path, monkeypatch):
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    root = _tree(tmp_path)
+    cache = _kernels(root)
+    assert invalidate_stale_kernels(root)  # no stamp yet: built from unknown sources
+    assert sorted(p.name for p in cache.iterdir()) == ["b.cpython-311.pyc"]
+    assert (root / "__pycache__" / STAMP_NAME).read_text() == source_digest(root)
+
+    _kernels(root)  # compiled again from these sources: kept
+    assert not invalidate_stale_kernels(root)
+    assert len(list(cache.glob("*.nb?"))) == 2
+
+    (root / "a.py").write_text("x = 3\n")  # a file the kernels may inline changes
+    assert invalidate_stale_kernels(root)
+    assert not list(cache.glob("*.nb?"))
+    assert not invalidate_stale_kernels(root)
+
+
+def test_kernels_mirrored_under_numba_cache_dir_are_removed_too(tmp_path, monkeypatch):
+    root = _tree(tmp_path)
+    numba_dir = tmp_path / "numba-cache"
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(numba_dir))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    mirror = numba_dir / root.relative_to(root.anchor) / "sub"
+    mirror.mkdir(parents=True)
+    (mirror / "b.f-3.py311.nbi").write_bytes(b"old")
+    assert invalidate_stale_kernels(root)
+    assert not mirror.joinpath("b.f-3.py311.nbi").exists()
+
+
+def test_the_digest_depends_on_names_and_contents(tmp_path):
+    root = _tree(tmp_path)
+    d0 = source_digest(root)
+    (root / "sub" / "b.py").rename(root / "sub" / "c.py")
+    d1 = source_digest(root)
+    (root / "sub" / "c.py").write_text("y = 3\n")
+    assert len({d0, d1, source_digest(root)}) == 3
