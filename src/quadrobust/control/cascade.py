@@ -8,6 +8,7 @@ import math
 from numba import njit
 
 from quadrobust.model import layout as L
+from quadrobust.model.elementary import tanh
 
 SWITCH_SIGN = 0
 SWITCH_SAT = 1
@@ -36,7 +37,7 @@ def switching(kind, s, inv_width):
     x = s * inv_width
     if kind == SWITCH_SAT:
         return max(-1.0, min(1.0, x))
-    return math.tanh(x)
+    return tanh(x)  # Cephes' form (model/elementary.py): one division where |x| < 0.625
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -122,3 +122,33 @@ def sincos_near(y, x, sx, cx):
     return sincos_near_series(y, x, sx, cx)
 
 
+# Cephes' tanh (S. L. Moshier, freely usable; also Go's math.Tanh): a rational in x^2 below
+# |x| = 0.625, 1 - 2/(exp(2|x|) + 1) above. For the tanh switching function of the sliding-mode
+# laws: libm's tanh goes through expm1 and two divisions, and six of them per step cost PIDSMC
+# a quarter of its speed; this form has one division below 0.625, where the surfaces live.
+_TANH_P0 = -9.64399179425052238628e-1
+_TANH_P1 = -9.92877231001918586564e1
+_TANH_P2 = -1.61468768441708447952e3
+_TANH_Q0 = 1.12811678491632931402e2
+_TANH_Q1 = 2.23548839060100448583e3
+_TANH_Q2 = 4.84406305325125486048e3
+_TANH_ONE = 44.0  # beyond, tanh x = 1 to double precision (and exp(2|x|) stays finite)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def tanh(x):
+    """tanh x, within 1.3 ulp of the exact value where checked against 120-bit mpmath and within
+    2 ulp of libm's (tests/test_elementary.py); odd (the sign of zero included), +-1 at +-inf,
+    NaN for NaN."""
+    ax = abs(x)
+    if ax < 0.625:
+        s = ax * ax
+        p = ((_TANH_P0 * s + _TANH_P1) * s + _TANH_P2) * s
+        q = ((s + _TANH_Q0) * s + _TANH_Q1) * s + _TANH_Q2
+        z = ax + ax * (p / q)
+    elif ax > _TANH_ONE:
+        z = 1.0
+    else:
+        z = 1.0 - 2.0 / (math.exp(2.0 * ax) + 1.0)
+    return math.copysign(z, x)
+
