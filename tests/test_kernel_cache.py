@@ -58,3 +58,20 @@ def test_the_digest_depends_on_names_and_contents(tmp_path):
     d1 = source_digest(root)
     (root / "sub" / "c.py").write_text("y = 3\n")
     assert len({d0, d1, source_digest(root)}) == 3
+
+
+def test_a_package_that_cannot_hold_the_stamp_keeps_it_in_the_user_cache(tmp_path, monkeypatch):
+    """Read-only installation: Numba then caches in the user-wide folder, and so does the stamp,
+    so a second start keeps the kernels compiled by the first."""
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    root = tmp_path / "pkg"
+    root.mkdir()
+    (root / "a.py").write_text("x = 1\n")
+    (root / "__pycache__").write_text("a file where the folder would be: nothing can go there")
+    invalidate_stale_kernels(root)
+    user = tmp_path / "xdg" / "numba" / root.relative_to(root.anchor)
+    assert (user / "__pycache__" / STAMP_NAME).read_text() == source_digest(root)
+    (user / "__pycache__" / "a.f-1.py311.nbi").write_bytes(b"compiled by the first start")
+    assert not invalidate_stale_kernels(root)
+    assert (user / "__pycache__" / "a.f-1.py311.nbi").exists()

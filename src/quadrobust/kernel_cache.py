@@ -46,9 +46,13 @@ def cache_locations(root: Path = PACKAGE_ROOT) -> list[Path]:
 
 def invalidate_stale_kernels(root: Path = PACKAGE_ROOT) -> bool:
     """Remove the cached kernels of root's files if they were built from other sources, and
-    record the current sources' hash. Returns whether kernels were removed."""
+    record the current sources' hash. Returns whether kernels were removed.
+
+    The hash is kept in the first writable place, in the order Numba itself tries (next to the
+    sources, then NUMBA_CACHE_DIR, then the user-wide cache), so that a read-only installation
+    records it where its kernels go and does not discard them at every start."""
     digest = source_digest(root)
-    places = [p for p in cache_locations(root) if p.is_dir()]
+    places = cache_locations(root)
     for place in places:
         try:
             if (place / "__pycache__" / STAMP_NAME).read_text(encoding="ascii") == digest:
@@ -57,13 +61,15 @@ def invalidate_stale_kernels(root: Path = PACKAGE_ROOT) -> bool:
             continue
     removed = False
     for place in places:
+        if not place.is_dir():
+            continue
         for path in place.rglob("*.nb[ic]"):
             try:
                 path.unlink()
                 removed = True
             except OSError:
                 pass
-    for place in places:  # the first writable place keeps the stamp
+    for place in places:
         try:
             (place / "__pycache__").mkdir(parents=True, exist_ok=True)
             (place / "__pycache__" / STAMP_NAME).write_text(digest, encoding="ascii")
