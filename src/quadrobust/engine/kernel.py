@@ -111,22 +111,34 @@ def _check(state, max_position, max_speed):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _stage_derivative(s, stage, state, trig0, u, d, omega_r, plant, out):
+def _stage_derivative(s, stage, state, trig0, u, d, omega_r, plant, out, exact):
     """Derivative of RK stage s into out; returns the sub-step's stage-1 trigonometry and
-    whether it was in the range of the call-free formulas (else the caller redoes the
-    sub-step with _stages_exact).
+    whether the trigonometry was in range.
 
     Stage 0 is the sub-step's state (explicit RK) and evaluates sin/cos of phi, theta, psi;
-    later stages move them by their small angle offsets (elementary.sincos_near_series). Nothing
-    here calls libm: a call in the loop, even one never taken, made the compiler keep every
-    live value in memory and halved the speed of the RK stages."""
+    later stages move them by their small angle offsets (model/elementary.py). `exact` is a
+    constant at each call site. False, in the hot loop: the check-free forms, which call no
+    libm (a call in the loop, even one never taken, made the compiler keep every live value in
+    memory and halved the speed of the RK stages), and the returned flag says whether their
+    ranges held. True, in _stages_exact only: the forms that fall back to libm out of range."""
     if s == 0:
-        sphi, cphi = sincos_reduced(state[3])
-        sth, cth = sincos_reduced(state[4])
-        spsi, cpsi = sincos_reduced(state[5])
+        if exact:
+            sphi, cphi = sincos(state[3])
+            sth, cth = sincos(state[4])
+            spsi, cpsi = sincos(state[5])
+            ok = True
+        else:
+            sphi, cphi = sincos_reduced(state[3])
+            sth, cth = sincos_reduced(state[4])
+            spsi, cpsi = sincos_reduced(state[5])
+            ok = ((abs(state[3]) <= REDUCE_MAX) & (abs(state[4]) <= REDUCE_MAX)
+                  & (abs(state[5]) <= REDUCE_MAX))  # false for NaN too
         trig0 = (sphi, cphi, sth, cth, spsi, cpsi)
-        ok = ((abs(state[3]) <= REDUCE_MAX) & (abs(state[4]) <= REDUCE_MAX)
-              & (abs(state[5]) <= REDUCE_MAX))  # false for NaN too
+    elif exact:
+        sphi, cphi = sincos_near(stage[3], state[3], trig0[0], trig0[1])
+        sth, cth = sincos_near(stage[4], state[4], trig0[2], trig0[3])
+        spsi, cpsi = sincos_near(stage[5], state[5], trig0[4], trig0[5])
+        ok = True
     else:
         sphi, cphi = sincos_near_series(stage[3], state[3], trig0[0], trig0[1])
         sth, cth = sincos_near_series(stage[4], state[4], trig0[2], trig0[3])
@@ -148,29 +160,32 @@ def _stage_state(s, state, stage_state, work, h, tab_a):
         stage_state[i] = acc_i
 
 
-@njit(cache=True, error_model="numpy")
-def _stages_exact(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
-                  plant, h, tab_a):
-    """The stage slopes of one sub-step with the trigonometry that covers every argument
-    (elementary.sincos and sincos_near, which call libm out of range): the rare redo of a
-    sub-step whose angles left the range of the call-free formulas. Called, not inlined, so
-    that its libm calls stay out of the hot loop; same arithmetic, so the same bits in range."""
+@njit(cache=True, error_model="numpy", inline="always")
+def tableau_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
+                   plant, h, tab_a, exact):
+    """The stage slopes k_1..k_S of one sub-step of any explicit tableau, into work; returns
+    whether the trigonometry was in range (always true when `exact`)."""
     n_stage = tab_a.shape[0]
-    sphi0, cphi0 = sincos(state[3])
-    sth0, cth0 = sincos(state[4])
-    spsi0, cpsi0 = sincos(state[5])
+    trig0 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # set by stage 0
+    ok = True
     for s in range(n_stage):
         _stage_state(s, state, stage_state, work, h, tab_a)
         for j in range(6):
             d_stage[j] = dstages[k, sub * n_stage + s, j] * dist_scale[j]
-        if s == 0:
-            sphi, cphi, sth, cth, spsi, cpsi = sphi0, cphi0, sth0, cth0, spsi0, cpsi0
-        else:
-            sphi, cphi = sincos_near(stage_state[3], state[3], sphi0, cphi0)
-            sth, cth = sincos_near(stage_state[4], state[4], sth0, cth0)
-            spsi, cpsi = sincos_near(stage_state[5], state[5], spsi0, cpsi0)
-        derivative_trig(stage_state, u, d_stage, omega_r, plant,
-                        work[24 + 12 * s : 36 + 12 * s], sphi, cphi, sth, cth, spsi, cpsi)
+        trig0, ok_s = _stage_derivative(s, stage_state, state, trig0, u, d_stage, omega_r, plant,
+                                        work[24 + 12 * s : 36 + 12 * s], exact)
+        ok = ok & ok_s
+    return ok
+
+
+@njit(cache=True, error_model="numpy")
+def _stages_exact(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
+                  plant, h, tab_a):
+    """The rare redo of a sub-step whose angles left the range of the call-free trigonometry,
+    with the forms that fall back to libm. Called, not inlined, so that the libm calls stay out
+    of the hot loop; the same arithmetic, so the same bits where the ranges hold."""
+    tableau_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
+                   plant, h, tab_a, True)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -194,7 +209,7 @@ def rk4_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u
         for j in range(6):
             d_stage[j] = dstages[k, base + s, j] * dist_scale[j]
         trig0, ok_s = _stage_derivative(s, src, state, trig0, u, d_stage, omega_r, plant,
-                                        work[24 + 12 * s : 36 + 12 * s])
+                                        work[24 + 12 * s : 36 + 12 * s], False)
         ok = ok & ok_s
     return ok
 
@@ -285,17 +300,8 @@ def simulate_one(step, x0, plant, nominal, gains, memory, ref, dstages, dsamples
                 ok = rk4_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
                                 u_applied, omega_r, plant_t, h)
             else:
-                trig0 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # set by stage 0
-                ok = True
-                for s in range(n_stage):
-                    _stage_state(s, state, stage_state, work, h, tab_a)
-                    col = sub * n_stage + s
-                    for j in range(6):
-                        d_stage[j] = dstages[k, col, j] * dist_scale[j]
-                    trig0, ok_s = _stage_derivative(s, stage_state, state, trig0, u_applied,
-                                                    d_stage, omega_r, plant_t,
-                                                    work[24 + 12 * s : 36 + 12 * s])
-                    ok = ok & ok_s
+                ok = tableau_stages(state, stage_state, work, dstages, k, sub, dist_scale,
+                                    d_stage, u_applied, omega_r, plant_t, h, tab_a, False)
             if not ok:  # an angle outside the call-free formulas' range (rare): redo the stages
                 _stages_exact(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
                               u_applied, omega_r, plant_t, h, tab_a)
