@@ -13,6 +13,15 @@ from quadrobust.errors import ConfigError
 runner = CliRunner()
 
 
+def _tamper(csv, row, column):
+    """Add 1e-9 to one number of a results CSV."""
+    lines = csv.read_text().splitlines()
+    fields = lines[row].split(",")
+    fields[column] = repr(float(fields[column]) + 1e-9)
+    lines[row] = ",".join(fields)
+    csv.write_text("\n".join(lines) + "\n")
+
+
 def test_rerun_reproduces_a_folder_bit_for_bit(tmp_path):
     out = tmp_path / "run"
     res = runner.invoke(app, ["run", "scenario1", "-c", "pidsmc", "--duration", "3", "--out",
@@ -20,15 +29,29 @@ def test_rerun_reproduces_a_folder_bit_for_bit(tmp_path):
     assert res.exit_code == 0
     res = runner.invoke(app, ["rerun", str(out)])
     assert res.exit_code == 0 and "identical, bit for bit" in res.output
-    # tamper with one number: rerun must notice
-    csv = out / "timeseries.csv"
-    lines = csv.read_text().splitlines()
-    fields = lines[100].split(",")
-    fields[1] = repr(float(fields[1]) + 1e-9)
-    lines[100] = ",".join(fields)
-    csv.write_text("\n".join(lines) + "\n")
+    _tamper(out / "timeseries.csv", 100, 1)  # one number changed by 1e-9: rerun must notice
     res = runner.invoke(app, ["rerun", str(out)])
     assert res.exit_code == 1 and "differs" in res.output
+    assert "same quadrobust, Numba, NumPy and Python versions" in " ".join(res.output.split())
+
+
+def test_rerun_names_the_versions_when_they_differ(tmp_path):
+    from quadrobust import __version__
+
+    out = tmp_path / "run"
+    runner.invoke(app, ["run", "scenario2", "-c", "bsc", "--duration", "1", "--out", str(out)])
+    run_toml = out / "run.toml"
+    text = run_toml.read_text()
+    assert f'quadrobust_version = "{__version__}"' in text
+    run_toml.write_text(text.replace(f'quadrobust_version = "{__version__}"',
+                                     'quadrobust_version = "0.0.1"'))
+    res = runner.invoke(app, ["rerun", str(out)])
+    assert res.exit_code == 0  # same numbers: the version alone is no difference
+    _tamper(out / "timeseries.csv", 50, 2)
+    res = runner.invoke(app, ["rerun", str(out)])
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 1 and "differs" in flat
+    assert f"quadrobust 0.0.1 -> {__version__}" in flat and "CHANGELOG.md" in flat
 
 
 def test_readers_refuse_incomplete_folders(tmp_path):

@@ -3,11 +3,14 @@ that it gives the same numbers, bit for bit."""
 
 from __future__ import annotations
 
+import platform
 import tomllib
 from pathlib import Path
 
+import numba
 import numpy as np
 
+from quadrobust import __version__
 from quadrobust.control.contract import get_controller
 from quadrobust.engine.simulate import simulate
 from quadrobust.errors import QuadrobustError
@@ -15,6 +18,20 @@ from quadrobust.io.folder import require_complete
 from quadrobust.io.writers import read_csv
 from quadrobust.model.vehicle import load_vehicle
 from quadrobust.scenario.config import load_scenario
+
+
+def version_note(run: dict) -> str:
+    """What a difference may come from: the versions the folder was written with, against these
+    (the numbers are promised bit-identical for one machine and one set of versions only)."""
+    now = {"quadrobust_version": __version__, "numba_version": numba.__version__,
+           "numpy_version": np.__version__, "python": platform.python_version()}
+    changed = [f"{k.removesuffix('_version')} {run.get(k, '?')} -> {v}" for k, v in now.items()
+               if str(run.get(k, "?")) != v]
+    if not changed:
+        return ("written with the same quadrobust, Numba, NumPy and Python versions as this "
+                "re-run: the difference is not explained by a version change")
+    return ("written with other versions than this re-run (" + ", ".join(changed) + "); a new "
+            "quadrobust version may move the last bits (CHANGELOG.md says which changes do)")
 
 
 def rerun(folder: Path) -> tuple[bool, str]:
@@ -43,10 +60,11 @@ def rerun(folder: Path) -> tuple[bool, str]:
     fresh = result.data[::every]
     if tuple(columns) != tuple(result.columns) or stored.shape != fresh.shape:
         return False, (f"{folder.name}: shape or columns differ (stored {stored.shape}, "
-                       f"re-run {fresh.shape})")
+                       f"re-run {fresh.shape}); {version_note(run)}")
     same = np.array_equal(stored, fresh, equal_nan=True)
     if same:
         return True, (f"{folder.name}: re-run identical, bit for bit ({stored.shape[0]} rows x "
                       f"{stored.shape[1]} columns); status {result.status}")
     diff = np.nanmax(np.abs(stored - fresh))
-    return False, f"{folder.name}: re-run differs (max abs difference {diff:.3g})"
+    return False, (f"{folder.name}: re-run differs (max abs difference {diff:.3g}); "
+                   f"{version_note(run)}")
