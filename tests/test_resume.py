@@ -67,6 +67,27 @@ def test_sweep_interrupted_then_resumed(tmp_path):
             == (tmp_path / "full" / "points.csv").read_text())
 
 
+def test_resume_refuses_a_job_started_by_another_version(tmp_path):
+    import json
+
+    from quadrobust import __version__
+
+    loaded = load_scenario("scenario2", duration=1.0)
+    with pytest.raises(KeyboardInterrupt):
+        run_montecarlo(loaded, ["bsc"], 6, 1, STUDY, "study", tmp_path / "cut", chunk=2,
+                       progress=_stop_after(1))
+    job_file = partial_folder(tmp_path / "cut") / "job.json"
+    job = json.loads(job_file.read_text())
+    assert job["quadrobust_version"] == __version__
+    job_file.write_text(json.dumps({**job, "quadrobust_version": "0.0.1"}))
+    res = runner.invoke(app, ["montecarlo", "--resume", str(tmp_path / "cut")])
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2, res.output
+    assert f"started with quadrobust 0.0.1, this is {__version__}" in flat
+    assert "--overwrite" in flat and job_file.is_file()  # the finished work is kept
+    assert not (tmp_path / "cut").exists()
+
+
 def test_kill_9_then_resume_from_the_command_line(tmp_path):
     out = tmp_path / "mc"
     cmd = [sys.executable, "-m", "quadrobust.cli", "montecarlo", "scenario1", "--controllers",

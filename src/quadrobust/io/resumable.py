@@ -11,6 +11,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
+from quadrobust import __version__
 from quadrobust.errors import OutputExistsError, QuadrobustError
 from quadrobust.io.folder import COMPLETE_MARKER, check_target
 
@@ -42,6 +43,13 @@ class ResumableJob:
             if kind and self.job.get("kind") != kind:
                 raise QuadrobustError(f"{self.out_dir}: the interrupted job is a "
                                       f"{self.job.get('kind')}, not a {kind}")
+            started = self.job.get("quadrobust_version", "unknown")
+            if started != __version__:  # finished and new chunks would come from other code
+                raise QuadrobustError(
+                    f"{self.out_dir}: the interrupted job was started with quadrobust {started}, "
+                    f"this is {__version__}; its finished chunks and the new ones would not be "
+                    f"one study (CHANGELOG.md). Finish it with quadrobust {started}, or start "
+                    "again with --overwrite")
             return
         check_target(self.out_dir, overwrite)
         if self.partial.exists():
@@ -52,8 +60,8 @@ class ResumableJob:
             shutil.rmtree(self.partial)
         self.chunks.mkdir(parents=True)
         assert job is not None
-        self.job = job
-        _atomic_write(self.partial / JOB_FILE, json.dumps(job, indent=1))
+        self.job = {**job, "quadrobust_version": __version__}
+        _atomic_write(self.partial / JOB_FILE, json.dumps(self.job, indent=1))
 
     def done(self, name: str) -> bool:
         return (self.chunks / f"{name}.json").is_file()
