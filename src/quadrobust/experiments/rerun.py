@@ -3,18 +3,16 @@ that it gives the same numbers, bit for bit."""
 
 from __future__ import annotations
 
-import platform
 import tomllib
 from pathlib import Path
 
-import numba
 import numpy as np
 
-from quadrobust import __version__
 from quadrobust.control.contract import get_controller
 from quadrobust.engine.simulate import simulate
 from quadrobust.errors import QuadrobustError
 from quadrobust.io.folder import require_complete
+from quadrobust.io.run_folder import versions
 from quadrobust.io.writers import read_csv
 from quadrobust.model.vehicle import load_vehicle
 from quadrobust.scenario.config import load_scenario
@@ -23,9 +21,8 @@ from quadrobust.scenario.config import load_scenario
 def version_note(run: dict) -> str:
     """What a difference may come from: the versions the folder was written with, against these
     (the numbers are promised bit-identical for one machine and one set of versions only)."""
-    now = {"quadrobust_version": __version__, "numba_version": numba.__version__,
-           "numpy_version": np.__version__, "python": platform.python_version()}
-    changed = [f"{k.removesuffix('_version')} {run.get(k, '?')} -> {v}" for k, v in now.items()
+    changed = [f"{k.removesuffix('_version')} {run.get(k, '?')} -> {v}"
+               for k, v in versions().items()
                if str(run.get(k, "?")) != v]
     if not changed:
         return ("written with the same quadrobust, Numba, NumPy and Python versions as this "

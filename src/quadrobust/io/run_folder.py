@@ -18,6 +18,12 @@ from quadrobust.io.folder import atomic_folder, write_json
 from quadrobust.io.writers import write_timeseries
 
 
+def versions() -> dict[str, str]:
+    """The versions a results folder records (and `rerun` compares with its own)."""
+    return {"quadrobust_version": __version__, "numba_version": numba.__version__,
+            "numpy_version": np.__version__, "python": platform.python_version()}
+
+
 def run_config(result: Result, command: str | None = None, seed: int = 0) -> dict[str, Any]:
     """Everything needed to re-run: scenario, plant, nominal, gains, engine settings, versions."""
     cfg = result.config
@@ -25,10 +31,7 @@ def run_config(result: Result, command: str | None = None, seed: int = 0) -> dic
     ctrl_oracle = bool(get_controller(result.controller).oracle(gains))
     return {
         "run": {
-            "quadrobust_version": __version__,
-            "numba_version": numba.__version__,
-            "numpy_version": np.__version__,
-            "python": platform.python_version(),
+            **versions(),
             "command": command or "",
             "seed": seed,
             "controller": result.controller,
