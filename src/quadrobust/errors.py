@@ -33,3 +33,12 @@ class ExpressionError(QuadrobustError):
 
 class OutputExistsError(QuadrobustError):
     """An output folder exists and overwriting was not asked for."""
+
+
+class PublishError(QuadrobustError):
+    """A complete result could not be published at its output (the target appeared meanwhile);
+    the message says where the result was kept."""
+
+
+class WriteError(QuadrobustError):
+    """Writing an output failed (disk full, permission denied); nothing was published."""

@@ -24,6 +24,26 @@ def versions() -> dict[str, str]:
             "numpy_version": np.__version__, "python": platform.python_version()}
 
 
+def save_scenario(folder: Path, loaded: Any, prefix: str = "") -> None:
+    """The resolved scenario and its resolved vehicle, so a resume or a rerun reads nothing
+    outside the folder (a vehicle file named by a relative path is not read again)."""
+    (folder / f"{prefix}scenario.toml").write_text(tomlw.dumps(loaded.resolved()),
+                                                   encoding="utf-8")
+    (folder / f"{prefix}vehicle.toml").write_text(
+        "# resolved plant vehicle of the scenario\n"
+        + tomlw.dumps({"vehicle": loaded.vehicle.model_dump()}), encoding="utf-8")
+
+
+def load_saved_scenario(folder: Path, prefix: str = "") -> Any:
+    """The scenario `save_scenario` wrote, with its saved vehicle."""
+    from quadrobust.model.vehicle import load_vehicle
+    from quadrobust.scenario.config import load_scenario
+
+    vpath = str(Path(folder) / f"{prefix}vehicle.toml")
+    return load_scenario(str(Path(folder) / f"{prefix}scenario.toml"),
+                         vehicle=load_vehicle(vpath, source=vpath))
+
+
 def run_config(result: Result, command: str | None = None, seed: int = 0) -> dict[str, Any]:
     """Everything needed to re-run: scenario, plant, nominal, gains, engine settings, versions."""
     cfg = result.config
@@ -51,15 +71,20 @@ def run_config(result: Result, command: str | None = None, seed: int = 0) -> dic
 
 def write_run(result: Result, folder: Path, formats: tuple[str, ...] = ("csv",),
               overwrite: bool = False, command: str | None = None,
-              export_every: int = 1) -> Path:
+              export_every: int = 1, extra: dict[str, Any] | None = None,
+              inputs: tuple[str, ...] = (), locked: bool = False) -> Path:
     """Write a run's folder; `export_every` > 1 writes every N-th logged row of the time series
-    (the metrics are always those of the full-rate run)."""
+    (the metrics are always those of the full-rate run); `extra` goes into run.toml's [run]
+    (e.g. the variant of a reproduce run); `inputs` are the command's input files, which the
+    output folder may not hold; `locked`: the caller holds the output's lock already."""
     conf = run_config(result, command)
     conf["run"]["export_every"] = export_every
+    conf["run"]["formats"] = list(formats)
+    conf["run"].update(extra or {})
     exported = result
     if export_every > 1:
         exported = dataclasses.replace(result, data=result.data[::export_every])
-    with atomic_folder(folder, overwrite) as tmp:
+    with atomic_folder(folder, overwrite, inputs, locked) as tmp:
         write_timeseries(exported, tmp, formats, {"run": conf["run"]})
         (tmp / "scenario.toml").write_text(
             "# resolved scenario: every default filled in; a valid scenario file\n"

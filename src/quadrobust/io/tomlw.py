@@ -18,13 +18,34 @@ def _scalar(v: Any) -> str:
             return "inf" if v > 0 else "-inf"
         return repr(v)
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+        return _string(v)
     if isinstance(v, list | tuple):
         return "[" + ", ".join(_scalar(x) for x in v if x is not None) + "]"
     if isinstance(v, dict):
         return "{ " + ", ".join(f"{_key(k)} = {_scalar(x)}" for k, x in v.items()
                                 if x is not None) + " }"
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+_ESCAPES = {"\\": "\\\\", '"': '\\"', "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
+            "\r": "\\r"}
+
+
+def _string(v: str) -> str:
+    """A TOML basic string: quotes, backslashes and every control character escaped (TOML 1.0
+    forbids raw U+0000-U+001F and U+007F in strings), so any text reads back as written; a
+    lone surrogate, which UTF-8 cannot encode, becomes U+FFFD."""
+    out = []
+    for ch in v:
+        if ch in _ESCAPES:
+            out.append(_ESCAPES[ch])
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04X}")
+        elif 0xD800 <= ord(ch) <= 0xDFFF:  # a lone surrogate (undecodable bytes of argv)
+            out.append("\\uFFFD")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
 
 
 def _key(k: str) -> str:
