@@ -14,6 +14,7 @@ from typing import Literal
 
 import numpy as np
 from pydantic import Field, model_validator
+from scipy import special
 
 from quadrobust.config import StrictModel, read_toml, validate
 from quadrobust.errors import ConfigError
@@ -136,10 +137,25 @@ def _draw(rng: np.random.Generator, spread: Spread, nominal: float) -> float:
     if spread.distribution == "uniform":
         return nominal + spread.half_width(nominal) * (2.0 * rng.random() - 1.0)
     sigma = spread.sigma(nominal)
-    while True:  # truncated normal by rejection (deterministic given the generator)
-        z = rng.standard_normal()
-        if spread.truncate is None or abs(z) <= spread.truncate:
-            return nominal + sigma * z
+    if spread.truncate is None:
+        return nominal + sigma * rng.standard_normal()
+    return nominal + sigma * truncated_normal(rng.random(), spread.truncate)
+
+
+def truncated_normal(u: float, a: float) -> float:
+    """The standard normal truncated to [-a, a] at probability u in [0, 1), by its inverse CDF.
+
+    One uniform per draw: bounded work for any a (rejection needs ~1/P(|z| <= a) tries, 1e12
+    at a = 1e-12). The interval is symmetric, so F(z) = 1/2 + erf(z/sqrt2) / (2 erf(a/sqrt2))
+    and z = sqrt2 * erfinv((2u - 1) erf(a/sqrt2)), accurate relative to a even when a is tiny
+    (erf and erfinv are linear there, with no cancellation). u (a multiple of 2^-53) is moved
+    to the middle of its step, exactly, so 2u - 1 lies in [-1 + 2^-53, 1 - 2^-53], symmetric
+    and never -1: erfinv(-1) = -inf would become -a where erf(a/sqrt2) rounds to 1 (a > 8), a
+    1e300-sigma draw for truncate = 1e300. The clip keeps the roundings inside the bound.
+    """
+    y = (2.0 * u - 1.0 + 2.0**-53) * math.erf(a / math.sqrt(2.0))
+    z = math.sqrt(2.0) * float(special.erfinv(y))
+    return min(max(z, -a), a)
 
 
 def sample_runs(study: Study, vehicle: Vehicle, x0: np.ndarray, n: int, seed: int

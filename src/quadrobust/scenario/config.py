@@ -99,22 +99,32 @@ class Simulation(StrictModel):
 
     @model_validator(mode="after")
     def _grid(self) -> Simulation:
+        # duration / control_period overflows to inf (1e300 / 1e-10, or any duration over the
+        # smallest subnormal 5e-324), and round(inf) raises: test finiteness and size first.
         n = self.duration / self.control_period
+        if not math.isfinite(n) or n * self.substeps > MAX_SAMPLES:
+            shown = (f"= {n * self.substeps:.3g} integration steps" if math.isfinite(n) else
+                     "is not finite (the division overflows): far too many integration steps")
+            raise ValueError(
+                f"duration / control_period * substeps {shown}, more than the {MAX_SAMPLES} "
+                f"allowed (duration {self.duration} s, control_period {self.control_period} s)"
+            )
         if abs(n - round(n)) > 1e-6 * max(1.0, n):
             raise ValueError(
                 f"duration {self.duration} s is not a whole number of control periods "
                 f"({self.control_period} s)"
             )
-        if round(n) * self.substeps > MAX_SAMPLES:
+        # a duration far below one period passes the test above with round(n) = 0 steps
+        if round(n) < 1:
             raise ValueError(
-                f"duration / control_period * substeps = {round(n) * self.substeps} integration "
-                f"steps, more than the {MAX_SAMPLES} allowed"
+                f"duration {self.duration} s is shorter than one control period "
+                f"({self.control_period} s)"
             )
         return self
 
     @property
     def n_steps(self) -> int:
-        return int(round(self.duration / self.control_period))
+        return int(round(self.duration / self.control_period))  # finite and >= 1: see _grid
 
 
 class InitialState(StrictModel):
@@ -241,11 +251,14 @@ class LoadedScenario:
 
 
 def load_scenario(name_or_path: str, duration: float | None = None,
-                  overrides: dict[str, Any] | None = None) -> LoadedScenario:
+                  overrides: dict[str, Any] | None = None,
+                  vehicle: Vehicle | None = None) -> LoadedScenario:
     """Load a built-in scenario by name or a scenario file by path, validated.
 
     `duration` replaces simulation.duration; `overrides` is merged into the raw table first
-    (e.g. ``{"disturbance": {"beyond": "zero"}}``).
+    (e.g. ``{"disturbance": {"beyond": "zero"}}``). `vehicle`, when given, is the resolved
+    vehicle saved with the scenario (a partial job, a results folder): it is used as it is and
+    the scenario's vehicle name and overrides are not read again.
     """
     path = scenario_path(name_or_path)
     data = read_toml(path)
@@ -255,5 +268,6 @@ def load_scenario(name_or_path: str, duration: float | None = None,
         data = merge(data, {"simulation": {"duration": float(duration)}})
     source = str(path) if name_or_path not in builtin_scenarios() else f"{name_or_path} ({path})"
     cfg = validate(Scenario, data, source)
-    vehicle = load_vehicle(cfg.scenario.vehicle, dict(cfg.vehicle_overrides) or None, source)
+    if vehicle is None:
+        vehicle = load_vehicle(cfg.scenario.vehicle, dict(cfg.vehicle_overrides) or None, source)
     return LoadedScenario(cfg, vehicle, source)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import ast
 import math
+import sys
 from typing import Any
 
 import numpy as np
@@ -23,6 +24,14 @@ from quadrobust.errors import ExpressionError
 MAX_EXPRESSION_CHARS = 2000
 MAX_NODES = 400
 MAX_DEPTH = 100
+# Distinct nodes (shared subexpressions counted once) of a derivative: the number of array
+# operations that evaluating it costs. Real expressions stay far below: the built-in scenarios
+# need at most 13, a 44-term Fourier series at the parse caps ~470 in its second derivative.
+# Nestings the parse caps admit reach ~1800 for one chain ~100 deep (((t**t)**t)...) and
+# 2500-4300 when several chains fill the 400 parts; 2000 keeps one chain and refuses the rest,
+# so what the derivatives add stays within ~0.3 s at 80,001 samples (measured on 2 CPUs).
+MAX_DERIVED_NODES = 2_000
+EVAL_CHUNK = 8_192  # samples per block in evaluate: 64 kB arrays, cache-resident, bounded memory
 
 FUNCTIONS = ("sin", "cos", "tan", "exp", "log", "sqrt", "tanh", "abs", "sign", "atan")
 CONSTANTS = {"pi": math.pi, "e": math.e}
@@ -62,9 +71,17 @@ def _convert(node: ast.AST, depth: int, count: list[int]) -> Node:
         v = node.value
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise ExpressionError(f"only real numbers are allowed, got {v!r}")
-        if not math.isfinite(float(v)):
+        try:  # an integer literal such as 1 followed by 400 zeros has no float
+            value = float(v)
+        except OverflowError:
+            digits = str(v)
+            raise ExpressionError(
+                f"the number {digits[:12]}... ({len(digits)} digits) is beyond the "
+                f"floating-point range (about {sys.float_info.max:.3g}); write it in "
+                "scientific notation within that range") from None
+        if not math.isfinite(value):
             raise ExpressionError("numbers must be finite")
-        return ("num", float(v))
+        return ("num", value)
     if isinstance(node, ast.Name):
         if node.id == "t":
             return ("t",)
@@ -183,35 +200,132 @@ def _const_call(name: str, a: float) -> float:
     return v
 
 
+def children(n: Node) -> tuple[Node, ...]:
+    op = n[0]
+    if op in ("num", "t"):
+        return ()
+    if op == "neg":
+        return (n[1],)
+    if op == "call":
+        return (n[2],)
+    return (n[1], n[2])
+
+
+def nodes(*roots: Node) -> list[Node]:
+    """The distinct nodes under `roots`, by identity, each listed after its children.
+
+    Derivatives share subtrees (d(sin a) = cos(a)*a' holds `a` twice), so an expression is a
+    DAG: walking it as a tree costs exponential time in its depth, walking the distinct nodes
+    costs its size. Iterative, so no depth reaches Python's recursion limit. Every node listed
+    is reachable from `roots`, hence alive while the caller holds them: ids stay unique.
+    """
+    seen: set[int] = set()
+    order: list[Node] = []
+    stack: list[tuple[Node, bool]] = [(r, False) for r in reversed(roots)]
+    while stack:
+        node, expanded = stack.pop()
+        if expanded:
+            order.append(node)
+            continue
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        stack.append((node, True))
+        stack.extend((c, False) for c in reversed(children(node)) if id(c) not in seen)
+    return order
+
+
+def share(root: Node) -> Node:
+    return share_all([root])[0]
+
+
+def share_all(roots: list[Node]) -> list[Node]:
+    """The same expression with structurally equal subexpressions made one node (hash-consing).
+
+    Differentiation rebuilds parts that exist already (the second derivative of sin(a) holds a
+    new sin(a) beside the old one); merging them makes each distinct subexpression cost one
+    array operation. Equal nodes evaluate to equal arrays, so no value changes; numbers are
+    keyed by their exact bits (0.0 and -0.0 stay apart).
+    """
+    table: dict[tuple[Any, ...], Node] = {}
+    canon: dict[int, Node] = {}
+    order = nodes(*roots)  # keeps the input nodes alive while their ids are keys
+    for m in order:
+        op = m[0]
+        if op == "num":
+            key: tuple[Any, ...] = ("num", float(m[1]).hex())
+            new = m
+        elif op == "t":
+            key, new = ("t",), m
+        elif op == "call":
+            a = canon[id(m[2])]
+            key, new = ("call", m[1], id(a)), (m if a is m[2] else ("call", m[1], a))
+        else:
+            kids = tuple(canon[id(c)] for c in m[1:])
+            key = (op, *map(id, kids))
+            new = m if all(k is c for k, c in zip(kids, m[1:], strict=True)) else (op, *kids)
+        canon[id(m)] = table.setdefault(key, new)
+    return [canon[id(r)] for r in roots]
+
+
+def size(*roots: Node) -> int:
+    """Number of distinct subexpressions of `roots` together: the array operations that
+    evaluate_all computes."""
+    return len(nodes(*share_all(list(roots))))
+
+
 def diff(n: Node) -> Node:
-    """d/dt of a node (exact; sign' = 0 and abs' = sign away from 0)."""
+    """d/dt of a node (exact; sign' = 0 and abs' = sign away from 0).
+
+    Each distinct node is differentiated once (memo by identity, kept for this call only), so
+    the result is a DAG whose size grows by a bounded factor per call; the result is refused
+    above MAX_DERIVED_NODES distinct nodes, which bounds the cost of evaluating it.
+    """
+    n = share(n)
+    order = nodes(n)  # holds every input node alive, so the ids in `d` stay unique
+    d: dict[int, Node] = {}
+    for m in order:
+        d[id(m)] = _diff_rule(m, d)
+    out = share(d[id(n)])
+    count = len(nodes(out))
+    if count > MAX_DERIVED_NODES:
+        raise ExpressionError(
+            f"the derivative of this expression is too large ({count} distinct parts, more than "
+            f"the {MAX_DERIVED_NODES} allowed; references are differentiated twice): simplify "
+            "it, with fewer nested functions, products, quotients and powers of t")
+    return out
+
+
+def _diff_rule(n: Node, d: dict[int, Node]) -> Node:
+    """The derivative rule of one node, given the derivatives `d` of its children (by id)."""
     op = n[0]
     if op == "num":
         return ZERO
     if op == "t":
         return ONE
     if op == "neg":
-        return fold(("neg", diff(n[1])))
+        return fold(("neg", d[id(n[1])]))
     if op in ("add", "sub"):
-        return fold((op, diff(n[1]), diff(n[2])))
+        return fold((op, d[id(n[1])], d[id(n[2])]))
     if op == "mul":
         a, b = n[1], n[2]
-        return fold(("add", fold(("mul", diff(a), b)), fold(("mul", a, diff(b)))))
+        return fold(("add", fold(("mul", d[id(a)], b)), fold(("mul", a, d[id(b)]))))
     if op == "div":
         a, b = n[1], n[2]
-        num = fold(("sub", fold(("mul", diff(a), b)), fold(("mul", a, diff(b)))))
+        num = fold(("sub", fold(("mul", d[id(a)], b)), fold(("mul", a, d[id(b)]))))
         return fold(("div", num, fold(("pow", b, ("num", 2.0)))))
     if op == "pow":
         a, b = n[1], n[2]
         if is_const(b):
-            return fold(("mul", fold(("mul", b, fold(("pow", a, ("num", b[1] - 1.0))))), diff(a)))
+            return fold(("mul", fold(("mul", b, fold(("pow", a, ("num", b[1] - 1.0))))),
+                         d[id(a)]))
         # a^b (b' ln a + b a'/a)
-        term = fold(("add", fold(("mul", diff(b), ("call", "log", a))),
-                     fold(("div", fold(("mul", b, diff(a))), a))))
+        term = fold(("add", fold(("mul", d[id(b)], ("call", "log", a))),
+                     fold(("div", fold(("mul", b, d[id(a)])), a))))
         return fold(("mul", n, term))
     if op == "call":
         name, a = n[1], n[2]
-        da = diff(a)
+        da = d[id(a)]
         if da == ZERO:
             return ZERO
         outer = {
@@ -238,36 +352,74 @@ _NUMPY = {
 
 def evaluate(n: Node, t: np.ndarray) -> np.ndarray:
     """Evaluate a node at the times `t` (float64 array); the result has t's shape."""
+    return evaluate_all([n], t)[0]
+
+
+def evaluate_all(roots: list[Node], t: np.ndarray) -> list[np.ndarray]:
+    """Evaluate several nodes at the times `t` (e.g. a signal and its derivatives, which share
+    most of their parts); each result has t's shape.
+
+    Each distinct subexpression is computed once per block of EVAL_CHUNK samples and dropped
+    after its last use, so the cost is size() array operations and the memory a few blocks per
+    live node, whatever the number of samples. NumPy's ufuncs act element by element, so the
+    sharing and the blocking change no value.
+    """
     t = np.asarray(t, dtype=np.float64)
+    flat = t.reshape(-1)
+    roots = share_all(roots)
+    order = nodes(*roots)
+    pos = {id(m): i for i, m in enumerate(order)}
+    last = list(range(len(order)))  # last[i]: position of the last node that reads node i
+    for i, m in enumerate(order):
+        for c in children(m):
+            last[pos[id(c)]] = i
+    keep = {id(r) for r in roots}
+    drop: list[list[int]] = [[] for _ in order]
+    for i, j in enumerate(last):
+        if id(order[i]) not in keep:
+            drop[j].append(id(order[i]))
+    outs = [np.empty(flat.shape) for _ in roots]
     with np.errstate(all="ignore"):
-        return np.broadcast_to(_eval(n, t), t.shape).astype(np.float64)
+        for lo in range(0, flat.size, EVAL_CHUNK):
+            v = _eval_block(order, drop, flat[lo:lo + EVAL_CHUNK])
+            for out, r in zip(outs, roots, strict=True):
+                out[lo:lo + EVAL_CHUNK] = v[id(r)]
+    return [out.reshape(t.shape) for out in outs]
 
 
-def _eval(n: Node, t: np.ndarray) -> Any:
-    op = n[0]
-    if op == "num":
-        return n[1]
-    if op == "t":
-        return t
-    if op == "neg":
-        return -_eval(n[1], t)
-    if op == "call":
-        return _NUMPY[n[1]](_eval(n[2], t))
-    a = _eval(n[1], t)
-    b = _eval(n[2], t)
-    if op == "add":
-        return a + b
-    if op == "sub":
-        return a - b
-    if op == "mul":
-        return a * b
-    if op == "div":
-        return np.divide(a, b)
-    return np.power(a, b)
+def _eval_block(order: list[Node], drop: list[list[int]], t: np.ndarray) -> dict[int, Any]:
+    v: dict[int, Any] = {}
+    for i, n in enumerate(order):
+        op = n[0]
+        if op == "num":
+            r = n[1]
+        elif op == "t":
+            r = t
+        elif op == "neg":
+            r = -v[id(n[1])]
+        elif op == "call":
+            r = _NUMPY[n[1]](v[id(n[2])])
+        else:
+            a = v[id(n[1])]
+            b = v[id(n[2])]
+            if op == "add":
+                r = a + b
+            elif op == "sub":
+                r = a - b
+            elif op == "mul":
+                r = a * b
+            elif op == "div":
+                r = np.divide(a, b)
+            else:
+                r = np.power(a, b)
+        v[id(n)] = r
+        for k in drop[i]:  # free each intermediate array after its last reader
+            del v[k]
+    return v
 
 
 def depends_on_t(n: Node) -> bool:
-    return any(depends_on_t(c) for c in n[1:] if isinstance(c, tuple)) or n[0] == "t"
+    return any(m[0] == "t" for m in nodes(n))
 
 
 def constant_value(text: str) -> float:
@@ -275,4 +427,4 @@ def constant_value(text: str) -> float:
     n = parse(text)
     if depends_on_t(n):
         raise ExpressionError("must be a constant (it may not contain t)")
-    return float(_eval(n, np.zeros(())))
+    return float(evaluate(n, np.zeros(())))
