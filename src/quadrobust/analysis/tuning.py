@@ -9,6 +9,7 @@ SMC's K > D and PIDSMC's eta > K_D D with D the largest disturbance of the chann
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -136,6 +137,145 @@ class TuneResult:
     evaluations: int
 
 
+CHECKPOINT_NAME = "cma_generations.json"
+CHECKPOINT_FORMAT = "quadrobust-cma-generations"
+CHECKPOINT_VERSION = 1
+CHECKPOINT_KEYS = {"format", "version", "dimension", "popsize", "budget", "cma_seed", "sigma0",
+                   "evaluations", "generations"}
+
+
+def checkpoint_file(checkpoint: Path) -> Path:
+    """The JSON checkpoint a `checkpoint` argument names: itself if it ends in .json, else
+    CHECKPOINT_NAME in its folder (so the older `chunks/cma_state.pkl` argument still works;
+    that file itself is never opened)."""
+    checkpoint = Path(checkpoint)
+    return checkpoint if checkpoint.suffix == ".json" else checkpoint.parent / CHECKPOINT_NAME
+
+
+class _Track:
+    """What the generation loop keeps besides the optimiser: history, best point, count."""
+
+    def __init__(self, x0: np.ndarray):
+        self.history: list[dict[str, float]] = []
+        self.best_x = np.array(x0, dtype=float)
+        self.best_f = math.inf
+        self.evals = 0
+        self.generations: list[dict[str, list]] = []
+
+    def step(self, es: Any, pop: np.ndarray, fv: np.ndarray) -> None:
+        """One generation's bookkeeping, the same on a live run and on a replay."""
+        self.evals += len(pop)
+        if len(pop) == es.popsize:
+            es.tell(list(pop), list(fv))
+        i = int(np.argmin(fv))
+        if fv[i] < self.best_f:
+            self.best_f, self.best_x = float(fv[i]), pop[i].copy()
+        self.history.append({"generation": len(self.history) + 1, "evaluations": self.evals,
+                             "best_so_far": self.best_f, "generation_best": float(fv[i]),
+                             "generation_mean": float(np.mean(fv)), "sigma": float(es.sigma)})
+        self.generations.append({"x": pop.tolist(), "f": fv.tolist()})
+
+
+def _write_checkpoint(path: Path, head: dict[str, Any], track: _Track) -> None:
+    """All generations so far as plain JSON (floats as repr, so they read back exactly),
+    written to a temporary file and renamed into place."""
+    import os
+
+    text = json.dumps({**head, "evaluations": track.evals, "generations": track.generations})
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _json_constant(name: str) -> float:
+    if name == "Infinity":
+        return math.inf
+    raise _BadCheckpoint(f"{name} is not allowed")
+
+
+class _BadCheckpoint(Exception):
+    pass
+
+
+def _number(v: Any, inf_ok: bool = False) -> bool:
+    """A JSON number (not a boolean) that is finite as a float64, or +inf where allowed."""
+    if not isinstance(v, (int, float)) or isinstance(v, bool):
+        return False
+    try:
+        v = float(v)
+    except OverflowError:
+        return False
+    return math.isfinite(v) or (inf_ok and v == math.inf)
+
+
+def _bad_checkpoint(path: Path, msg: str) -> ConfigError:
+    return ConfigError(str(path), f"CMA-ES checkpoint of the interrupted tuning: {msg}; it was "
+                       "edited or written by other code (start again with --overwrite)")
+
+
+def _read_checkpoint(path: Path, head: dict[str, Any]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The recorded generations, checked against the schema and this job's settings; anything
+    wrong raises ConfigError naming the file. Plain JSON only: nothing is executed."""
+    def bad(msg: str) -> ConfigError:
+        return _bad_checkpoint(path, msg)
+
+    if not path.is_file():
+        raise bad("not a regular file")
+    n, popsize, budget = head["dimension"], head["popsize"], head["budget"]
+    limit = 65536 + 48 * budget * (n + 1)  # far above what `budget` evaluations can write
+    size = path.stat().st_size
+    if size > limit:
+        raise bad(f"{size} bytes, more than {budget} evaluations can need")
+    try:
+        data = json.loads(path.read_bytes().decode("utf-8"), parse_constant=_json_constant)
+    except _BadCheckpoint as exc:
+        raise bad(str(exc)) from None
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError, UnicodeDecodeError
+        raise bad(f"not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise bad(f"expected a JSON object, found {type(data).__name__}")
+    if set(data) != CHECKPOINT_KEYS:
+        missing, extra = sorted(CHECKPOINT_KEYS - set(data)), sorted(set(data) - CHECKPOINT_KEYS)
+        raise bad(f"keys missing {missing}, unknown {extra}")
+    for key, want in head.items():
+        got = data[key]
+        if type(got) is not type(want) or got != want:
+            raise bad(f"'{key}' is {got!r}, this job has {want!r}")
+    gens = data["generations"]
+    if not isinstance(gens, list):
+        raise bad(f"'generations' is a {type(gens).__name__}, expected a list")
+    out: list[tuple[np.ndarray, np.ndarray]] = []
+    evals = 0
+    for k, g in enumerate(gens, start=1):
+        at = f"generation {k}"
+        if not isinstance(g, dict) or set(g) != {"x", "f"}:
+            raise bad(f"{at} is not an object with keys 'x' and 'f'")
+        x, f = g["x"], g["f"]
+        if not isinstance(x, list) or not isinstance(f, list):
+            raise bad(f"{at}: 'x' and 'f' must be lists")
+        if evals >= budget:
+            raise bad(f"{at} comes after the budget of {budget} evaluations was spent")
+        size_k = min(popsize, budget - evals)
+        if len(x) != size_k or len(f) != size_k:
+            raise bad(f"{at} has {len(x)} points and {len(f)} values, expected {size_k} "
+                      f"(population {popsize}, {budget - evals} evaluations left)")
+        for j, row in enumerate(x, start=1):
+            if not isinstance(row, list) or len(row) != n:
+                raise bad(f"{at}, point {j}: expected a list of {n} numbers")
+            if not all(_number(v) for v in row):
+                raise bad(f"{at}, point {j}: expected finite numbers")
+        if not all(_number(v, inf_ok=True) for v in f):
+            raise bad(f"{at}: objective values must be finite numbers (or +Infinity)")
+        evals += size_k
+        out.append((np.array(x, dtype=float).reshape(size_k, n), np.array(f, dtype=float)))
+    if type(data["evaluations"]) is not int or data["evaluations"] != evals:
+        raise bad(f"'evaluations' is {data['evaluations']!r}, the generations hold {evals}")
+    return out
+
+
 def cmaes(f_batch: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, lower: np.ndarray,
           upper: np.ndarray, budget: int, seed: int, sigma0: float = 0.5,
           popsize: int | None = None, progress: Callable[[int, int, str], None] | None = None,
@@ -143,52 +283,52 @@ def cmaes(f_batch: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, lower: np
     """Minimise f over the box by CMA-ES with at most `budget` evaluations; each generation's
     population is evaluated in one call of f_batch((popsize, n) -> (popsize,)).
 
-    With `checkpoint`, the optimiser's whole state (including the random generator cma draws
-    from) is saved after every generation and picked up again if the file exists, so a resumed
-    run gives the same gains as an uninterrupted one."""
-    import os
-    import pickle
-
+    With `checkpoint`, every generation's population and objective values are written, as
+    plain JSON, to `checkpoint_file(checkpoint)` after the generation. If that file exists the
+    run continues from it by replay: the optimiser is built again with the same options and
+    seed (its constructor seeds NumPy's global generator, from which cma draws all its samples)
+    and told the recorded generations, each asked population checked bit for bit against the
+    recorded one; so a resumed run gives the same gains as an uninterrupted one. The objective
+    is never re-evaluated on replay, and the global generator's state is kept unchanged across
+    f_batch so that whatever it draws cannot make the replay differ. A file that fails the
+    checks raises ConfigError naming it."""
     import cma
 
     if budget < 2:
         raise ConfigError("--budget", f"needs at least 2 evaluations, got {budget}")
-    if checkpoint is not None and checkpoint.is_file():
-        state = pickle.loads(checkpoint.read_bytes())
-        es, history, best_x, best_f, evals = (state["es"], state["history"], state["best_x"],
-                                              state["best_f"], state["evals"])
-        np.random.set_state(state["rng"])
-    else:
-        opts = {"bounds": [list(lower), list(upper)], "seed": seed + 1, "maxfevals": budget,
-                "verbose": -9, "tolfun": 1e-9, "tolx": 1e-8}
-        if popsize is not None:
-            opts["popsize"] = popsize
-        es = cma.CMAEvolutionStrategy(list(x0), sigma0, opts)
-        history = []
-        best_x, best_f = np.array(x0, dtype=float), math.inf
-        evals = 0
-    while not es.stop() and evals < budget:
+    opts = {"bounds": [list(lower), list(upper)], "seed": seed + 1, "maxfevals": budget,
+            "verbose": -9, "tolfun": 1e-9, "tolx": 1e-8}
+    if popsize is not None:
+        opts["popsize"] = popsize
+    es = cma.CMAEvolutionStrategy(list(x0), sigma0, opts)  # seeds np.random from opts["seed"]
+    track = _Track(x0)
+    path = checkpoint_file(checkpoint) if checkpoint is not None else None
+    head = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "dimension": len(x0),
+            "popsize": int(es.popsize), "budget": int(budget), "cma_seed": int(seed + 1),
+            "sigma0": float(sigma0)}
+    if path is not None and (path.exists() or path.is_symlink()):
+        recorded = _read_checkpoint(path, head)
+        for k, (x, fv) in enumerate(recorded, start=1):
+            if es.stop() or track.evals >= budget:
+                raise _bad_checkpoint(path, f"generation {k} was recorded after the "
+                                      "optimiser stopped")
+            pop = np.array(es.ask())[: len(x)]
+            if pop.shape != x.shape or pop.tobytes() != x.tobytes():
+                raise _bad_checkpoint(path, f"generation {k}'s population is not the one "
+                                      "the optimiser asks for on replay")
+            track.step(es, pop, fv)
+    while not es.stop() and track.evals < budget:
         pop = np.array(es.ask())
-        if evals + len(pop) > budget:
-            pop = pop[: budget - evals]
+        if track.evals + len(pop) > budget:
+            pop = pop[: budget - track.evals]
+        rng = np.random.get_state()
         fv = np.asarray(f_batch(pop), dtype=float)
-        evals += len(pop)
-        if len(pop) == es.popsize:
-            es.tell(list(pop), list(fv))
-        i = int(np.argmin(fv))
-        if fv[i] < best_f:
-            best_f, best_x = float(fv[i]), pop[i].copy()
-        history.append({"generation": len(history) + 1, "evaluations": evals,
-                        "best_so_far": best_f, "generation_best": float(fv[i]),
-                        "generation_mean": float(np.mean(fv)), "sigma": float(es.sigma)})
-        if checkpoint is not None:
-            tmp = checkpoint.with_name(checkpoint.name + ".tmp")
-            tmp.write_bytes(pickle.dumps({"es": es, "history": history, "best_x": best_x,
-                                          "best_f": best_f, "evals": evals,
-                                          "rng": np.random.get_state()}))
-            os.replace(tmp, checkpoint)
+        np.random.set_state(rng)
+        track.step(es, pop, fv)
+        if path is not None:
+            _write_checkpoint(path, head, track)
         if progress is not None:
-            progress(evals, budget, f"best {best_f:.4g}")
+            progress(track.evals, budget, f"best {track.best_f:.4g}")
         if len(pop) < es.popsize:
             break
-    return TuneResult(best_x, best_f, history, evals)
+    return TuneResult(track.best_x, track.best_f, track.history, track.evals)
