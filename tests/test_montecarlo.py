@@ -104,7 +104,7 @@ def test_zero_runs_and_diverged_runs(tmp_path):
     res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "0", "--out",
                               str(tmp_path / "a")])
     assert res.exit_code == 2 and "--runs" in res.output and not (tmp_path / "a").exists()
-    res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "100000000000", "--out",
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "50000000", "--out",
                               str(tmp_path / "a")])
     assert res.exit_code == 2 and "more than half the memory" in " ".join(res.output.split())
     assert sorted(p.name for p in tmp_path.iterdir()) == []  # no partial folder either
@@ -122,6 +122,20 @@ def test_zero_runs_and_diverged_runs(tmp_path):
     assert (out / "figures" / "distributions.png").is_file()
     lines = (out / "runs.csv").read_text().splitlines()
     assert len(lines) == 1 + 12
+    for name in ("vehicle.toml", "nominal.toml", "MANIFEST.json"):  # the nominal is recorded
+        assert (out / name).is_file()
+    # per controller: completed and diverged counts beside the statistics of the completed runs
+    import csv
+
+    summary = list(csv.DictReader((out / "summary.csv").open()))
+    for c in ("smc", "pidsmc"):
+        mine = [r for r in csv.DictReader((out / "runs.csv").open()) if r["controller"] == c]
+        ok = sum(r["status"] == "ok" for r in mine)
+        row = next(r for r in summary if r["controller"] == c and r["metric"] == "rmse_pos")
+        assert (int(row["completed"]), int(row["diverged"])) == (ok, 6 - ok)
+    assert "completed" in res.output and "diverged" in res.output  # the printed table too
+    html = (out / "report.html").read_text()
+    assert "completed" in html and "diverged" in html
 
 
 def test_sweep_over_mass_and_gain(tmp_path):

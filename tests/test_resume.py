@@ -100,8 +100,7 @@ def test_kill_9_then_resume_from_the_command_line(tmp_path):
         if chunks.is_dir() and len(list(chunks.glob("*.json"))) >= 2:
             break
         time.sleep(0.05)
-    if proc.poll() is not None:
-        pytest.skip("the study finished before it could be killed")
+    assert proc.poll() is None, "the study finished before it could be killed"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     kept = len(list(chunks.glob("*.json")))
@@ -128,12 +127,11 @@ def test_sigterm_ends_cleanly_with_a_message(tmp_path):
         if chunks.is_dir() and len(list(chunks.glob("*.json"))) >= 1:
             break
         time.sleep(0.05)
-    if proc.poll() is not None:
-        pytest.skip("the study finished before it could be stopped")
+    assert proc.poll() is None, "the study finished before it could be stopped"
     proc.send_signal(signal.SIGTERM)
     _, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130
-    assert "interrupted:" in stderr and "--resume" in stderr
+    assert proc.returncode == 143  # 128 + SIGTERM, documented in the README
+    assert "stopped by SIGTERM:" in stderr and "--resume" in stderr
     assert not out.exists() and chunks.is_dir()
 
 
@@ -146,7 +144,7 @@ def test_tune_interrupted_then_resumed_gives_the_same_gains(tmp_path):
     run_tune(*args, tmp_path / "full")
     with pytest.raises(KeyboardInterrupt):
         run_tune(*args, tmp_path / "cut", progress=_stop_after(2))
-    assert (partial_folder(tmp_path / "cut") / "chunks" / "cma_state.pkl").is_file()
+    assert (partial_folder(tmp_path / "cut") / "chunks" / "cma_generations.json").is_file()
     res = runner.invoke(app, ["tune", "--resume", str(tmp_path / "cut")])
     assert res.exit_code == 0, res.output
     assert ((tmp_path / "cut" / "tuned_gains.toml").read_text()

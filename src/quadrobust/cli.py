@@ -1,4 +1,4 @@
-"""The command line: parse, call the library, print, exit codes (0 ok, 1 diverged, 2 bad input)."""
+"""The command line: parse, call the library, print; exit codes in `cli_guard.py`."""
 
 from __future__ import annotations
 
@@ -9,48 +9,19 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
-from quadrobust.errors import ConfigError, OutputExistsError, QuadrobustError
+from quadrobust import cli_guard as G
+from quadrobust.cli_guard import err, out
+from quadrobust.errors import ConfigError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Robust trajectory-tracking control of quadrotors: BsC, SMC, PIDSMC.")
-# markup off: messages carry paths, TOML table names and extras like "quadrobust[parquet]"
-out = Console(width=None if sys.stdout.isatty() else 150, markup=False)
-err = Console(stderr=True, markup=False)
 
-EXIT_DIVERGED = 1
-EXIT_BAD_INPUT = 2
-
-
-def _fail(exc: Exception) -> None:
-    err.print(Text("error: ", style="bold red") + Text(str(exc)), highlight=False, soft_wrap=True)
-    raise typer.Exit(EXIT_BAD_INPUT)
-
-
-EXIT_INTERRUPTED = 130
-
-
-def _install_sigterm() -> None:
-    """SIGTERM ends a job like Ctrl-C: finished chunks are kept for --resume."""
-    import signal
-
-    def handler(signum, frame):  # noqa: ARG001
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, handler)
-
-
-def _interrupted(out_dir: Path) -> None:
-    from quadrobust.io.resumable import partial_folder
-
-    part = partial_folder(out_dir)
-    kept = len(list((part / "chunks").glob("*.json"))) if (part / "chunks").is_dir() else 0
-    err.print(f"interrupted: {kept} finished chunk(s) kept in {part}; continue with "
-              f"--resume {out_dir}")
-    raise typer.Exit(EXIT_INTERRUPTED)
+EXIT_DIVERGED = G.EXIT_DIVERGED
+EXIT_BAD_INPUT = G.EXIT_BAD_INPUT
+_fail = G.fail
 
 
 def _plugins(paths: list[str] | None) -> None:
@@ -60,30 +31,25 @@ def _plugins(paths: list[str] | None) -> None:
         load_plugin(p)
 
 
-PLUGIN_HELP = "Python file registering a controller of your own (repeatable)"
+PLUGIN_HELP = ("Python file registering a controller of your own (repeatable). It is imported "
+               "and RUNS AS PYTHON CODE with your permissions: load only files you trust")
 ParquetFlag = Annotated[bool, typer.Option(
     help="also write the per-run table as Parquet (needs the parquet extra: pyarrow)")]
+
+
+def _command() -> str:
+    return "quadrobust " + shlex.join(sys.argv[1:])
 
 
 def _job(out_dir: Path, prepare):
     """Run a resumable job: prepare() validates everything (raising before anything is written)
     and returns work(progress) -> result, which runs under a progress bar. Ctrl-C and SIGTERM
     end it with a message saying what was kept; bad input exits 2."""
-    try:
-        _install_sigterm()
+    with G.guard(out_dir, resumable=True):
         work = prepare()
         bar, update = _progress()
         with bar:
             return work(update)
-    except KeyboardInterrupt:
-        _interrupted(out_dir)
-    except (QuadrobustError, OutputExistsError) as exc:
-        _fail(exc)
-
-
-def _at_least_one(option: str, value: int) -> None:
-    if value < 1:
-        raise ConfigError(option, f"must be a whole number >= 1, got {value}")
 
 
 def _formats(text: str) -> tuple[str, ...]:
@@ -94,6 +60,8 @@ def _formats(text: str) -> tuple[str, ...]:
     if bad or not fmts:
         raise ConfigError("--format", f"unknown format {bad or text!r}; choose from "
                           f"{', '.join(FORMATS)} (comma-separated)")
+    if len(set(fmts)) != len(fmts):
+        raise ConfigError("--format", f"a format is named twice: {text!r}")
     return fmts
 
 
@@ -118,33 +86,33 @@ def run(
     duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
     log_every: Annotated[int, typer.Option(help="log one control sample in N")] = 1,
     fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat (comma-separated)")] = "csv",
-    overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+    overwrite: Annotated[bool, typer.Option(
+        help="replace an existing output folder that quadrobust wrote (never any other)")] = False,
     plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
 ) -> None:
     """Fly one controller through one scenario and write its results folder."""
     from quadrobust.engine.simulate import simulate
-    from quadrobust.io.folder import check_target
+    from quadrobust.io.folder import check_target, output_lock
     from quadrobust.io.run_folder import write_run
     from quadrobust.model.vehicle import load_vehicle
     from quadrobust.scenario.config import load_scenario
 
-    try:
+    with G.guard(out_dir):
         _plugins(plugin)
-        _at_least_one("--log-every", log_every)
-        if duration is not None and not duration > 0:
-            raise ConfigError("--duration", f"must be positive, got {duration}")
+        G.whole("--log-every", log_every, 1, G.MAX_EVERY)
+        G.positive_duration(duration)
         formats = _formats(fmt)
-        check_target(out_dir, overwrite)
+        inputs = G.input_files(scenario, gains, vehicle, plugin)
+        check_target(out_dir, overwrite, inputs)
         loaded = load_scenario(scenario, duration=duration)
+        G.whole("--log-every", log_every, 1, max(1, loaded.config.simulation.n_steps))
         plant = load_vehicle(vehicle, source="--vehicle") if vehicle else None
-        t0 = time.perf_counter()
-        result = simulate(loaded, controller, gains, plant=plant, log_every=log_every)
-        elapsed = time.perf_counter() - t0
-        command = "quadrobust " + shlex.join(sys.argv[1:])
-        write_run(result, out_dir, formats, overwrite, command)
-    except (QuadrobustError, OutputExistsError) as exc:
-        _fail(exc)
-        return
+        with output_lock(out_dir):  # one writer per output, from the run to its publication
+            t0 = time.perf_counter()
+            result = simulate(loaded, controller, gains, plant=plant, log_every=log_every)
+            elapsed = time.perf_counter() - t0
+            write_run(result, out_dir, formats, overwrite, _command(), inputs=inputs,
+                      locked=True)
     out.print(_metrics_table([(result.scenario, result.controller, result.status, result.metrics)]))
     out.print(f"wrote {out_dir} ({elapsed:.2f} s simulation)")
     if not result.ok:
@@ -173,11 +141,8 @@ def show(name: Annotated[str, typer.Argument(help="built-in scenario name or pat
     from quadrobust.io import tomlw
     from quadrobust.scenario.config import load_scenario
 
-    try:
+    with G.guard():
         s = load_scenario(name)
-    except QuadrobustError as exc:
-        _fail(exc)
-        return
     typer.echo(tomlw.dumps(s.resolved()))
     typer.echo("# resolved vehicle\n" + tomlw.dumps({"vehicle": s.vehicle.resolved()}))
 
@@ -217,11 +182,14 @@ def _study_table(records) -> Table:
     return table
 
 
+OVERWRITE_HELP = "replace an existing output folder that quadrobust wrote (never any other)"
+
+
 @app.command()
 def reproduce(
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
         "quadrobust-reproduce"),
-    overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+    overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
     fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat")] = "csv",
     export_every: Annotated[int, typer.Option(
         help="write every N-th 1 ms sample of each run's time series (metrics use all)")] = 10,
@@ -232,25 +200,22 @@ def reproduce(
 ) -> None:
     """Re-run the chapter: both scenarios x BsC, SMC, PIDSMC, the sensitivity variants, figures,
     metrics tables and the report with the findings."""
-    from quadrobust.experiments.reproduce import run_reproduce
+    from quadrobust.experiments.reproduce import CONTROLLERS, run_reproduce
+    from quadrobust.experiments.study import parse_gains
     from quadrobust.io.folder import check_target
 
-    try:
-        from quadrobust.experiments.reproduce import CONTROLLERS
-        from quadrobust.experiments.study import parse_gains
-
+    with G.guard(out_dir):
         formats = _formats(fmt)
-        _at_least_one("--export-every", export_every)
+        G.whole("--export-every", export_every, 1, G.MAX_EVERY)
         gain_models = parse_gains(gains, CONTROLLERS)
-        check_target(out_dir, overwrite)
+        inputs = G.input_files(gains)
+        check_target(out_dir, overwrite, inputs)
         bar, update = _progress()
         t0 = time.perf_counter()
         with bar:
             records = run_reproduce(out_dir, overwrite, formats, progress=update,
-                                    export_every=export_every, tuned=tuned, gains=gain_models)
-    except (QuadrobustError, OutputExistsError) as exc:
-        _fail(exc)
-        return
+                                    export_every=export_every, tuned=tuned, gains=gain_models,
+                                    inputs=inputs)
     out.print(_study_table(records))
     out.print(f"wrote {out_dir} (report: {out_dir / 'report.html'}) in "
               f"{time.perf_counter() - t0:.1f} s")
@@ -266,7 +231,7 @@ def compare(
     duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
         "quadrobust-compare"),
-    overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+    overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
     fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat")] = "csv",
     export_every: Annotated[int, typer.Option(
         help="write every N-th 1 ms sample of each run's time series (metrics use all)")] = 1,
@@ -279,30 +244,36 @@ def compare(
     from quadrobust.model.vehicle import load_vehicle
     from quadrobust.scenario.config import load_scenario
 
-    try:
+    with G.guard(out_dir):
         _plugins(plugin)
         formats = _formats(fmt)
-        _at_least_one("--export-every", export_every)
-        if duration is not None and not duration > 0:
-            raise ConfigError("--duration", f"must be positive, got {duration}")
+        G.whole("--export-every", export_every, 1, G.MAX_EVERY)
+        G.positive_duration(duration)
         names = parse_controllers(controllers)
         gain_models = parse_gains(gains, names)
         plant = load_vehicle(vehicle, source="--vehicle") if vehicle else None
         load_scenario(scenario, duration=duration)
-        check_target(out_dir, overwrite)
+        inputs = G.input_files(scenario, gains, vehicle, plugin)
+        check_target(out_dir, overwrite, inputs)
         bar, update = _progress()
         with bar:
             records = run_compare(scenario, names, out_dir, gain_models, plant, duration,
-                                  overwrite, formats, update, export_every)
-    except (QuadrobustError, OutputExistsError) as exc:
-        _fail(exc)
-        return
+                                  overwrite, formats, update, export_every, inputs=inputs)
     out.print(_study_table(records))
     out.print(f"wrote {out_dir} (report: {out_dir / 'report.html'})")
 
 
+def _resume_check(ctx: typer.Context, kind: str, resume: Path, values: dict) -> None:
+    """Options typed beside --resume must agree with the job (experiments/resume_args.py)."""
+    from quadrobust.experiments.resume_args import check_agreement
+
+    typed = G.given_options(ctx)
+    check_agreement(kind, resume, {k: v() for k, v in values.items() if k in typed})
+
+
 @app.command()
 def montecarlo(
+    ctx: typer.Context,
     scenario: Annotated[str | None, typer.Argument(
         help="built-in scenario name or scenario TOML path (not with --resume)")] = None,
     controllers: Annotated[str, typer.Option(help="comma-separated controllers")] = "bsc,smc,pidsmc",
@@ -317,9 +288,10 @@ def montecarlo(
         help="CONTROLLER=FILE gains override (repeatable)")] = None,
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
         "quadrobust-montecarlo"),
-    overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+    overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
     resume: Annotated[Path | None, typer.Option(
-        help="continue the interrupted study whose output folder this is")] = None,
+        help="continue the interrupted study whose output folder this is; any other option "
+             "given with it must agree with the study")] = None,
     plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
     parquet: ParquetFlag = False,
 ) -> None:
@@ -327,7 +299,6 @@ def montecarlo(
     from quadrobust.analysis.study_config import check_physical, load_study
     from quadrobust.experiments.montecarlo import run_montecarlo
     from quadrobust.experiments.study import parse_controllers, parse_gains
-    from quadrobust.io.folder import check_target
     from quadrobust.io.tables import require_parquet
     from quadrobust.scenario.config import load_scenario
 
@@ -335,27 +306,36 @@ def montecarlo(
 
     def prepare():
         _plugins(plugin)
+        G.threads(threads)
         if resume is not None:
+            _resume_check(ctx, "montecarlo", resume, {
+                "scenario": lambda: scenario, "duration": lambda: duration,
+                "controllers": lambda: parse_controllers(controllers), "runs": lambda: runs,
+                "seed": lambda: seed, "chunk": lambda: chunk, "parquet": lambda: parquet,
+                "study": lambda: load_study(study).model_dump(), "overwrite": lambda: overwrite,
+                "gains": lambda: {c: g.model_dump() for c, g in parse_gains(
+                    gains, _job_controllers(resume)).items()},
+                "out_dir": lambda: out_dir})
             return lambda update: run_montecarlo(None, [], 0, 0, None, "", resume,
                                                  threads=threads, progress=update, resume=True)
         if scenario is None:
             raise ConfigError("SCENARIO", "give a scenario, or --resume DIR")
         names = parse_controllers(controllers)
         gain_models = parse_gains(gains, names)
-        _at_least_one("--runs", runs)
-        _at_least_one("--chunk", chunk)
-        if threads is not None:
-            _at_least_one("--threads", threads)
+        G.whole("--runs", runs, 1, G.MAX_RUNS)
+        G.whole("--chunk", chunk, 1, G.MAX_CHUNK)
+        G.seed("--seed", seed)
+        G.positive_duration(duration)
         if parquet:
             require_parquet()
         loaded = load_scenario(scenario, duration=duration)
         st = load_study(study)
         check_physical(st, loaded.vehicle, study or "study")
-        check_target(out_dir, overwrite)
+        inputs = G.input_files(scenario, study, gains, plugin)
         return lambda update: run_montecarlo(
             loaded, names, runs, seed, st, study or "study", out_dir, overwrite, threads,
-            chunk=chunk, progress=update, command="quadrobust " + shlex.join(sys.argv[1:]),
-            gains=gain_models, parquet=parquet)
+            chunk=chunk, progress=update, command=_command(), gains=gain_models,
+            parquet=parquet, inputs=inputs)
 
     t0 = time.perf_counter()
     rows, summary = _job(target, prepare)
@@ -363,20 +343,32 @@ def montecarlo(
     names = list(dict.fromkeys(r["controller"] for r in rows))
     runs = len(rows) // max(len(names), 1)
     elapsed = time.perf_counter() - t0
-    table = Table(title=f"Monte Carlo: {runs} plants x {len(names)} controllers")
-    for col in ("controller", "metric", "mean", "median", "p95", "CVaR10", "failure rate"):
+    table = Table(title=f"Monte Carlo: {runs} plants x {len(names)} controllers "
+                  "(statistics over the completed runs)")
+    for col in ("controller", "completed", "diverged", "metric", "mean", "median", "p95",
+                "CVaR10", "failure rate"):
         table.add_column(col)
     for r in summary:
         if r["metric"] in ("rmse_pos", "tv_u_m", "peak_omega"):
-            table.add_row(r["controller"], r["metric"], *(f"{r[k]:.4g}" for k in (
-                "mean", "median", "p95", "cvar10")), f"{r['failure_rate']:.1%}")
+            table.add_row(r["controller"], str(r["completed"]), str(r["diverged"]),
+                          r["metric"], *(f"{r[k]:.4g}" for k in ("mean", "median", "p95",
+                                                                 "cvar10")),
+                          f"{r['failure_rate']:.1%}")
     out.print(table)
     diverged = sum(r["status"] != "ok" for r in rows)
     out.print(f"wrote {out_dir} ({len(rows)} runs in {elapsed:.1f} s; {diverged} diverged)")
 
 
+def _job_controllers(resume: Path) -> list[str]:
+    from quadrobust.experiments.resume_args import recorded_job
+
+    names = recorded_job(resume).get("controllers")
+    return [str(n) for n in names] if isinstance(names, list) else []
+
+
 @app.command()
 def sweep(
+    ctx: typer.Context,
     scenario: Annotated[str | None, typer.Argument(
         help="built-in scenario name or scenario TOML path (not with --resume)")] = None,
     param: Annotated[list[str] | None, typer.Option(help="NAME=START:STOP:N (one or two)")] = None,
@@ -386,36 +378,45 @@ def sweep(
     threads: Annotated[int | None, typer.Option(help="Numba threads (default: all)")] = None,
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
         "quadrobust-sweep"),
-    overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+    overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
     resume: Annotated[Path | None, typer.Option(
-        help="continue the interrupted sweep whose output folder this is")] = None,
+        help="continue the interrupted sweep whose output folder this is; any other option "
+             "given with it must agree with the sweep")] = None,
     parquet: ParquetFlag = False,
 ) -> None:
     """Grid over one or two parameters (vehicle, disturbance_scale, x0_<state>, gains.<name>)."""
     from quadrobust.experiments.montecarlo import parse_axis, run_sweep, sweep_plan
     from quadrobust.experiments.study import parse_controllers
-    from quadrobust.io.folder import check_target
     from quadrobust.io.tables import require_parquet
     from quadrobust.scenario.config import load_scenario
 
     target = resume or out_dir
 
     def prepare():
+        G.threads(threads)
         if resume is not None:
+            _resume_check(ctx, "sweep", resume, {
+                "scenario": lambda: scenario, "duration": lambda: duration,
+                "controllers": lambda: parse_controllers(controllers),
+                "param": lambda: [(n, [float(x) for x in v]) for n, v in
+                                  (parse_axis(p) for p in param or [])],
+                "metric": lambda: metric, "parquet": lambda: parquet,
+                "overwrite": lambda: overwrite, "out_dir": lambda: out_dir})
             return lambda update: run_sweep(None, [], [], metric, resume, threads=threads,
                                             progress=update, resume=True)
         if scenario is None or not param:
             raise ConfigError("SCENARIO", "give a scenario and --param, or --resume DIR")
         names = parse_controllers(controllers)
         axes = [parse_axis(p) for p in param]
+        G.positive_duration(duration)
         if parquet:
             require_parquet()
         loaded = load_scenario(scenario, duration=duration)
         sweep_plan(loaded, names, axes)  # validate before anything is written
-        check_target(out_dir, overwrite)
+        inputs = G.input_files(scenario)
         return lambda update: run_sweep(loaded, names, axes, metric, out_dir, overwrite,
-                                        threads, update, "quadrobust " + shlex.join(sys.argv[1:]),
-                                        parquet=parquet)
+                                        threads, update, _command(), parquet=parquet,
+                                        inputs=inputs)
 
     rows = _job(target, prepare)
     out_dir = target
@@ -425,6 +426,7 @@ def sweep(
 
 @app.command()
 def tune(
+    ctx: typer.Context,
     controller: Annotated[str | None, typer.Argument(
         help="controller to tune (bsc, smc, pidsmc); not with --resume")] = None,
     scenario: Annotated[list[str] | None, typer.Option(
@@ -438,40 +440,48 @@ def tune(
     duration: Annotated[float | None, typer.Option(help="override the scenario duration")] = None,
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
         "quadrobust-tune"),
-    overwrite: Annotated[bool, typer.Option(help="replace an existing output folder")] = False,
+    overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
     resume: Annotated[Path | None, typer.Option(
-        help="continue the interrupted tuning whose output folder this is")] = None,
+        help="continue the interrupted tuning whose output folder this is; any other option "
+             "given with it must agree with the tuning")] = None,
 ) -> None:
     """Tune a controller's gains by CMA-ES on a weighted objective; writes a gains file."""
     from quadrobust.analysis.study_config import load_study
     from quadrobust.analysis.tuning import load_objective
     from quadrobust.experiments.study import parse_controllers
-    from quadrobust.experiments.tune import run_tune
-    from quadrobust.io.folder import check_target
+    from quadrobust.experiments.tune import check_tune_options, run_tune
     from quadrobust.scenario.config import load_scenario
 
     target = resume or out_dir
 
     def prepare():
         if resume is not None:
+            _resume_check(ctx, "tune", resume, {
+                "controller": lambda: controller, "scenario": lambda: list(scenario or []),
+                "duration": lambda: duration,
+                "objective": lambda: load_objective(objective).model_dump(),
+                "budget": lambda: budget, "seed": lambda: seed, "plants": lambda: plants,
+                "study": lambda: load_study(study).model_dump(), "popsize": lambda: popsize,
+                "overwrite": lambda: overwrite, "out_dir": lambda: out_dir})
             return lambda update: run_tune("", [], load_objective(None), 2, 0, load_study(None),
                                            1, resume, progress=update, resume=True)
         if controller is None or not scenario:
             raise ConfigError("CONTROLLER", "give a controller and --scenario, or --resume DIR")
         parse_controllers(controller)
-        _at_least_one("--budget", budget)
-        _at_least_one("--plants", plants)
-        if popsize is not None:
-            _at_least_one("--popsize", popsize)
+        G.whole("--budget", budget, 2, G.MAX_BUDGET)
+        G.whole("--plants", plants, 1, G.MAX_PLANTS)
+        G.seed("--seed", seed)
+        G.positive_duration(duration)
+        check_tune_options(controller, budget, popsize, plants)
+        if plants == 1 and study:
+            raise ConfigError("--study", "a study needs --plants > 1 (robust tuning)")
         loaded = [load_scenario(s, duration=duration) for s in scenario]
         obj = load_objective(objective)
         st = load_study(study) if study else load_study(None)
-        if plants == 1 and study:
-            raise ConfigError("--study", "a study needs --plants > 1 (robust tuning)")
-        check_target(out_dir, overwrite)
+        inputs = G.input_files(scenario, objective, study)
         return lambda update: run_tune(controller, loaded, obj, budget, seed, st, plants,
-                                       out_dir, overwrite, update,
-                                       "quadrobust " + shlex.join(sys.argv[1:]), popsize)
+                                       out_dir, overwrite, update, _command(), popsize,
+                                       inputs=inputs)
 
     summary = _job(target, prepare)
     out_dir = target
@@ -482,21 +492,32 @@ def tune(
 
 @app.command()
 def rerun(
-    folder: Annotated[Path, typer.Argument(help="a results folder written by `run`")],
+    folder: Annotated[Path, typer.Argument(
+        help="a results folder written by run, compare, reproduce, montecarlo or sweep")],
+    runs: Annotated[int | None, typer.Option(
+        help="Monte Carlo and sweep folders: runs (grid points) re-run per controller, spread "
+             "evenly over the run ids, the first and last always among them; every run when "
+             ">= their number (default 10)")] = None,
     plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
 ) -> None:
-    """Re-run a results folder from its resolved configuration; exit 0 if bit-identical."""
-    from quadrobust.experiments.rerun import rerun as do_rerun
+    """Re-run a results folder from what it holds and compare every numeric artefact with the
+    fresh numbers, bit for bit: time series (CSV, NetCDF, .mat), metrics, statuses, tables,
+    summaries, Parquet, MANIFEST.json. One line per file, then the verdict. Exit 0 identical,
+    1 differs, 3 not fully checked (a file unreadable, missing or unknown), 2 bad input.
+    Figures and reports are not compared."""
+    from quadrobust.experiments.rerun import DEFAULT_RUNS, check
 
-    try:
+    with G.guard():
         _plugins(plugin)
-        same, message = do_rerun(folder)
-    except QuadrobustError as exc:
-        _fail(exc)
-        return
-    out.print(message)
-    if not same:
-        raise typer.Exit(EXIT_DIVERGED)
+        if runs is not None:
+            G.whole("--runs", runs, 1, G.MAX_RUNS)
+        bar, update = _progress()
+        with bar:
+            report = check(folder, DEFAULT_RUNS if runs is None else runs, progress=update)
+    for line in report.lines():
+        out.print(line, soft_wrap=True, highlight=False)
+    if report.code:
+        raise typer.Exit(report.code)
 
 
 def main() -> None:

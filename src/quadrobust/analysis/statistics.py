@@ -43,6 +43,6 @@ def summarise(rows: list[dict], controllers: list[str], max_rmse_pos: float,
         for m in metrics:
             stats = describe(np.array([r[m] for r in ok]))
             out.append({"controller": c, "metric": m, **stats, "runs": len(mine),
-                        "diverged": diverged, "failed": failed,
+                        "completed": len(ok), "diverged": diverged, "failed": failed,
                         "failure_rate": failed / len(mine) if mine else math.nan})
     return out

@@ -9,16 +9,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import ConfigDict
 
-from quadrobust import __version__
 from quadrobust.analysis.statistics import summarise
 from quadrobust.analysis.study_config import Study, check_physical, sample_runs
+from quadrobust.config import StrictModel
 from quadrobust.control.contract import get_controller
 from quadrobust.engine.result import status_text
 from quadrobust.engine.simulate import simulate_batch
+from quadrobust.errors import ConfigError
 from quadrobust.io import tomlw
 from quadrobust.io.folder import write_json
+from quadrobust.io.names import safe_name
 from quadrobust.io.resumable import ResumableJob
+from quadrobust.io.run_folder import load_saved_scenario, save_scenario, versions
 from quadrobust.io.tables import write_rows, write_rows_parquet
 from quadrobust.scenario.compile import check_memory, compile_scenario
 from quadrobust.scenario.config import LoadedScenario
@@ -38,22 +42,49 @@ class BatchPlan:
     gains: dict[str, list[Any]] | None = None  # per controller, per run (sweeps over gains)
 
 
+def _chunk_check(name: str, a: int, plan: BatchPlan, metrics: list[str]):
+    """A saved chunk must be the rows this job would write: runs a.. of `name`, the same
+    columns and sampled values as the plan, numbers where numbers belong."""
+    def check(rows: object) -> None:
+        if not isinstance(rows, list) or not 1 <= len(rows) <= plan.plants.shape[0] - a:
+            raise ValueError("expected a list of run rows")
+        for i, r in enumerate(rows):
+            labels = plan.labels[a + i]
+            want = {"run", "controller", "status", "t_stop", *labels, *metrics}
+            if not isinstance(r, dict) or set(r) != want:
+                raise ValueError(f"row {i} does not have the columns of a run row")
+            if r["run"] != a + i or r["controller"] != name:
+                raise ValueError(f"row {i} is not run {a + i} of controller '{name}'")
+            if not isinstance(r["status"], str) or any(r[k] != v for k, v in labels.items()):
+                raise ValueError(f"row {i}: its status or sampled values differ from the job's")
+            for k in ("t_stop", *metrics):
+                if isinstance(r[k], bool) or not isinstance(r[k], int | float):
+                    raise ValueError(f"row {i}: '{k}' is not a number")
+    return check
+
+
 def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, nominal: np.ndarray,
              chunk: int = CHUNK, threads: int | None = None, progress: Any = None,
              job: ResumableJob | None = None) -> list[dict]:
     """Fly every controller over every run of the plan in chunks; one row per run. With a job,
-    each finished chunk is saved at once and chunks already saved are read back, not re-run."""
+    each finished chunk is saved at once and chunks already saved are read back (validated),
+    not re-run."""
     n = plan.plants.shape[0]
     rows: list[dict] = []
     total = n * len(controllers)
     done = 0
     t0 = time.perf_counter()
+    metrics = run_metrics_names()
     for name in controllers:
         for a in range(0, n, chunk):
             b = min(n, a + chunk)
-            key = f"{name}__{a:09d}"
+            key = f"{safe_name(name)}__{a:09d}"  # a plugin's name never chooses the path
             if job is not None and job.done(key):
-                rows.extend(job.load(key))
+                saved = job.load(key, _chunk_check(name, a, plan, metrics))
+                if len(saved) != b - a:
+                    raise ConfigError(str(job.chunks / f"{key}.json"), f"malformed chunk: "
+                                      f"{len(saved)} rows, expected {b - a}")
+                rows.extend(saved)
                 done += b - a
                 continue
             first = len(rows)
@@ -80,27 +111,39 @@ def _clean(rows: list[dict]) -> list[dict]:
             for r in rows]
 
 
+class MonteCarloJob(StrictModel):
+    """job.json of a Monte Carlo job (validated before a resume uses it)."""
+
+    controllers: list[str]
+    runs: int
+    seed: int
+    chunk: int
+    study: dict[str, Any]
+    study_source: str
+    command: str
+    parquet: bool
+    gains: dict[str, dict[str, Any]]
+    overwrite: bool
+
+
+def _write_nominal(folder: Path, base: Any) -> None:
+    (folder / "nominal.toml").write_text(
+        "# resolved nominal vehicle (what every controller believes)\n"
+        + tomlw.dumps({"vehicle": base.resolved()}), encoding="utf-8")
+
+
 def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: int, seed: int,
                    study: Study | None, study_source: str, out_dir: Path,
                    overwrite: bool = False, threads: int | None = None, chunk: int = CHUNK,
                    progress: Any = None, command: str = "", gains: dict[str, Any] | None = None,
-                   resume: bool = False, parquet: bool = False) -> tuple[list[dict], list[dict]]:
+                   resume: bool = False, parquet: bool = False,
+                   inputs: tuple[str, ...] = ()) -> tuple[list[dict], list[dict]]:
     """The Monte Carlo job. resume=True continues the interrupted job kept next to out_dir
-    (everything else is then read from its job.json)."""
+    (everything else is then read from its partial folder, nothing from elsewhere)."""
     from quadrobust.config import validate
-    from quadrobust.scenario.config import load_scenario
 
     if resume:
-        job = ResumableJob(out_dir, None, resume=True, kind="montecarlo")
-        spec = job.job
-        loaded = load_scenario(str(job.partial / "scenario.toml"))
-        controllers, runs, seed, chunk = (spec["controllers"], spec["runs"], spec["seed"],
-                                          spec["chunk"])
-        study_source, command = spec["study_source"], spec["command"]
-        parquet = spec.get("parquet", False)
-        study = validate(Study, spec["study"], str(job.partial / "job.json"))
-        gains = {c: get_controller(c).gains_model.model_validate(d)
-                 for c, d in spec["gains"].items()}
+        job = ResumableJob(out_dir, None, resume=True, kind="montecarlo", schema=MonteCarloJob)
     else:
         for c in controllers:
             get_controller(c)
@@ -112,35 +155,49 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
                 "chunk": chunk, "study": study.model_dump(), "study_source": study_source,
                 "command": command, "parquet": parquet,
                 "gains": {c: g.model_dump() for c, g in (gains or {}).items()}}
-        job = ResumableJob(out_dir, spec, overwrite)
-        (job.partial / "scenario.toml").write_text(tomlw.dumps(loaded.resolved()),
-                                                   encoding="utf-8")
-    comp = compile_scenario(loaded)
-    plants, x0s, scales, labels, base = sample_runs(study, loaded.vehicle, comp.x0, runs, seed)
-    plan = BatchPlan(plants, x0s, scales, labels,
-                     {c: [g] * runs for c, g in gains.items()} if gains else None)
-    rows = run_plan(loaded, controllers, plan, base.pack(), chunk, threads, progress, job)
-    summary = summarise(rows, controllers, study.failure.max_rmse_pos)
-    tmp = job.result_folder()
-    write_rows(tmp / "runs.csv", rows)
-    if parquet:
-        write_rows_parquet(tmp / "runs.parquet", rows)
-    write_rows(tmp / "summary.csv", summary)
-    write_json(tmp / "summary.json", _clean(summary))
-    (tmp / "study.toml").write_text(tomlw.dumps(study.model_dump()), encoding="utf-8")
-    (tmp / "scenario.toml").write_text(tomlw.dumps(loaded.resolved()), encoding="utf-8")
-    (tmp / "run.toml").write_text(tomlw.dumps({"run": {
-        "quadrobust_version": __version__, "command": command, "seed": seed, "runs": runs,
-        "controllers": controllers, "scenario": loaded.name, "chunk": chunk,
-        "failure": f"diverged, or whole-run 3-D position RMSE > "
-                   f"{study.failure.max_rmse_pos} m",
-        "nominal": "the scenario's vehicle (the controller keeps its nominal model)",
-        "gains": {c: g.model_dump() for c, g in (gains or {}).items()}}}),
-        encoding="utf-8")
-    from quadrobust.report.montecarlo_report import write_montecarlo_report
+        job = ResumableJob(out_dir, spec, overwrite, inputs=inputs)
+    with job:
+        if resume:
+            spec = job.job
+            where = str(job.partial / "job.json")
+            loaded = load_saved_scenario(job.partial)
+            controllers, runs, seed, chunk = (spec["controllers"], spec["runs"], spec["seed"],
+                                              spec["chunk"])
+            study_source, command, parquet = spec["study_source"], spec["command"], spec["parquet"]
+            study = validate(Study, spec["study"], where, prefix="study")
+            gains = {c: validate(get_controller(c).gains_model, d, where, prefix=f"gains.{c}")
+                     for c, d in spec["gains"].items()}
+        else:
+            save_scenario(job.partial, loaded)
+        assert loaded is not None and study is not None
+        comp = compile_scenario(loaded)
+        plants, x0s, scales, labels, base = sample_runs(study, loaded.vehicle, comp.x0, runs, seed)
+        plan = BatchPlan(plants, x0s, scales, labels,
+                         {c: [g] * runs for c, g in gains.items()} if gains else None)
+        rows = run_plan(loaded, controllers, plan, base.pack(), chunk, threads, progress, job)
+        summary = summarise(rows, controllers, study.failure.max_rmse_pos)
+        tmp = job.result_folder()
+        write_rows(tmp / "runs.csv", rows)
+        if parquet:
+            write_rows_parquet(tmp / "runs.parquet", rows)
+        write_rows(tmp / "summary.csv", summary)
+        write_json(tmp / "summary.json", _clean(summary))
+        (tmp / "study.toml").write_text(tomlw.dumps(study.model_dump()), encoding="utf-8")
+        save_scenario(tmp, loaded)
+        _write_nominal(tmp, base)
+        (tmp / "run.toml").write_text(tomlw.dumps({"run": {
+            **versions(), "command": command, "seed": seed, "runs": runs,
+            "controllers": controllers, "scenario": loaded.name, "chunk": chunk,
+            "failure": f"diverged, or whole-run 3-D position RMSE > "
+                       f"{study.failure.max_rmse_pos} m",
+            "nominal": "nominal.toml: the scenario's vehicle with the study's rotor limits (the "
+                       "controller keeps this nominal model)",
+            "gains": {c: g.model_dump() for c, g in (gains or {}).items()}}}),
+            encoding="utf-8")
+        from quadrobust.report.montecarlo_report import write_montecarlo_report
 
-    write_montecarlo_report(tmp, loaded, controllers, rows, summary, study, plan, base, seed)
-    job.finish(overwrite)
+        write_montecarlo_report(tmp, loaded, controllers, rows, summary, study, plan, base, seed)
+        job.finish()
     return rows, summary
 
 
@@ -157,8 +214,6 @@ def run_metrics_names() -> list[str]:
 
 def parse_axis(text: str) -> tuple[str, np.ndarray]:
     """'NAME=START:STOP:N' -> (name, N values from START to STOP inclusive)."""
-    from quadrobust.errors import ConfigError
-
     if "=" not in text or text.count(":") != 2:
         raise ConfigError("--param", f"expected NAME=START:STOP:N, got '{text}'")
     name, spec = text.split("=", 1)
@@ -167,13 +222,13 @@ def parse_axis(text: str) -> tuple[str, np.ndarray]:
         start, stop, count = float(a), float(b), int(n)
     except ValueError:
         raise ConfigError("--param", f"expected numbers in NAME=START:STOP:N, got '{text}'") from None
-    if count < 1 or not (math.isfinite(start) and math.isfinite(stop)):
-        raise ConfigError("--param", f"need N >= 1 and finite bounds, got '{text}'")
+    if not 1 <= count <= MAX_GRID or not (math.isfinite(start) and math.isfinite(stop)):
+        raise ConfigError("--param", f"need 1 <= N <= {MAX_GRID} and finite bounds, got '{text}'")
     return name.strip(), np.linspace(start, stop, count)
 
 
 def _apply_gain(gm: Any, path: list[str], value: float, name: str) -> Any:
-    from quadrobust.errors import ConfigError
+    from quadrobust.config import validate
     from quadrobust.model import layout as L
 
     if not hasattr(gm, "gains"):
@@ -190,18 +245,20 @@ def _apply_gain(gm: Any, path: list[str], value: float, name: str) -> Any:
                               f"{', '.join(type(block).model_fields)}")
         updates[ch] = block.model_copy(update={key: value})
     new = gm.model_copy(update={"gains": gm.gains.model_copy(update=updates)})
-    return type(gm).model_validate(new.model_dump())  # re-check positivity and constraints
+    # re-check positivity and the theory's constraints, with the option's name in the message
+    return validate(type(gm), new.model_dump(), f"--param gains.{'.'.join(path)}={value:g}")
 
 
 def sweep_plan(loaded: LoadedScenario, controllers: list[str],
                axes: list[tuple[str, np.ndarray]]) -> BatchPlan:
-    from quadrobust.analysis.study_config import VEHICLE_PARAMETERS
-    from quadrobust.errors import ConfigError
+    from quadrobust.analysis.study_config import MUST_BE_POSITIVE, VEHICLE_PARAMETERS
     from quadrobust.model import layout as L
     from quadrobust.model.vehicle import derive
 
     if not 1 <= len(axes) <= 2:
         raise ConfigError("--param", "give one or two --param axes")
+    if len({name for name, _ in axes}) != len(axes):
+        raise ConfigError("--param", f"parameter '{axes[0][0]}' is given twice")
     grid = list(np.array(np.meshgrid(*[v for _, v in axes], indexing="ij")).reshape(len(axes), -1).T)
     if len(grid) > MAX_GRID:
         raise ConfigError("--param", f"{len(grid)} grid points, more than {MAX_GRID}")
@@ -214,14 +271,23 @@ def sweep_plan(loaded: LoadedScenario, controllers: list[str],
     gains: dict[str, list[Any]] = {}
     for k, (name, _) in enumerate(axes):
         values = [float(pt[k]) for pt in grid]
+        low = min(values)
+        # the same physical limits a study file is held to (study_config.check_physical)
         if name in VEHICLE_PARAMETERS:
-            if min(values) <= 0 and name in ("mass", "Ixx", "Iyy", "Izz", "thrust_factor",
-                                             "drag_factor"):
-                raise ConfigError("--param", f"{name} must stay positive, got {min(values)}")
+            if low <= 0 and name in MUST_BE_POSITIVE:
+                raise ConfigError("--param", f"{name} must stay positive, got {low:g}")
+            if low < 0:
+                raise ConfigError("--param", f"{name} must not be negative, got {low:g}")
             plants[:, VEHICLE_PARAMETERS[name]] = values
         elif name == "disturbance_scale":
+            if low < 0:
+                raise ConfigError("--param", f"disturbance_scale must not be negative, got "
+                                  f"{low:g}")
             scales[:] = np.array(values)[:, None]
         elif name.startswith("x0_") and name[3:] in L.STATE_NAMES:
+            if name[3:] in ("phi", "theta") and max(abs(v) for v in values) >= math.pi / 2:
+                raise ConfigError("--param", f"{name} must stay below pi/2 in magnitude (the "
+                                  "Euler-angle singularity)")
             x0[:, L.STATE_NAMES.index(name[3:])] = values
         elif name.startswith("gains."):
             path = name.split(".")[1:]
@@ -237,45 +303,65 @@ def sweep_plan(loaded: LoadedScenario, controllers: list[str],
     return BatchPlan(plants, x0, scales, labels, gains or None)
 
 
+class SweepJob(StrictModel):
+    """job.json of a sweep job (validated before a resume uses it; JSON has no tuples)."""
+
+    model_config = ConfigDict(**{**StrictModel.model_config, "strict": False})
+
+    controllers: list[str]
+    metric: str
+    command: str
+    axes: list[tuple[str, list[float]]]
+    parquet: bool
+    overwrite: bool
+
+
 def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
               axes: list[tuple[str, np.ndarray]], metric: str, out_dir: Path,
               overwrite: bool = False, threads: int | None = None, progress: Any = None,
-              command: str = "", resume: bool = False, parquet: bool = False) -> list[dict]:
-    from quadrobust.errors import ConfigError
+              command: str = "", resume: bool = False, parquet: bool = False,
+              inputs: tuple[str, ...] = ()) -> list[dict]:
     from quadrobust.report.montecarlo_report import write_sweep_report
-    from quadrobust.scenario.config import load_scenario
 
     known = run_metrics_names()
     if metric not in known:
         raise ConfigError("--metric", f"unknown metric '{metric}'; metrics: {', '.join(known)}")
     if resume:
-        job = ResumableJob(out_dir, None, resume=True, kind="sweep")
-        spec = job.job
-        loaded = load_scenario(str(job.partial / "scenario.toml"))
-        controllers, metric, command = spec["controllers"], spec["metric"], spec["command"]
-        parquet = spec.get("parquet", False)
-        axes = [(n, np.array(v)) for n, v in spec["axes"]]
-        plan = sweep_plan(loaded, controllers, axes)
+        job = ResumableJob(out_dir, None, resume=True, kind="sweep", schema=SweepJob)
     else:
         assert loaded is not None
         plan = sweep_plan(loaded, controllers, axes)
         spec = {"kind": "sweep", "controllers": controllers, "metric": metric,
                 "command": command, "axes": [(n, [float(x) for x in v]) for n, v in axes],
                 "parquet": parquet}
-        job = ResumableJob(out_dir, spec, overwrite)
-        (job.partial / "scenario.toml").write_text(tomlw.dumps(loaded.resolved()),
-                                                   encoding="utf-8")
-    rows = run_plan(loaded, controllers, plan, loaded.vehicle.pack(), CHUNK, threads, progress,
-                    job)
-    tmp = job.result_folder()
-    write_rows(tmp / "points.csv", rows)
-    if parquet:
-        write_rows_parquet(tmp / "points.parquet", rows)
-    (tmp / "scenario.toml").write_text(tomlw.dumps(loaded.resolved()), encoding="utf-8")
-    (tmp / "run.toml").write_text(tomlw.dumps({"run": {
-        "quadrobust_version": __version__, "command": command, "controllers": controllers,
-        "axes": [f"{n}={v[0]}:{v[-1]}:{v.size}" for n, v in axes], "metric": metric}}),
-        encoding="utf-8")
-    write_sweep_report(tmp, loaded, controllers, rows, [n for n, _ in axes], metric)
-    job.finish(overwrite)
+        job = ResumableJob(out_dir, spec, overwrite, inputs=inputs)
+    with job:
+        if resume:
+            spec = job.job
+            loaded = load_saved_scenario(job.partial)
+            controllers, metric, command = spec["controllers"], spec["metric"], spec["command"]
+            parquet = spec["parquet"]
+            axes = [(n, np.array(v)) for n, v in spec["axes"]]
+            if metric not in known:
+                raise ConfigError(str(job.partial / "job.json"), f"unknown metric '{metric}'",
+                                  key="metric")
+            plan = sweep_plan(loaded, controllers, axes)
+        else:
+            save_scenario(job.partial, loaded)
+        assert loaded is not None
+        rows = run_plan(loaded, controllers, plan, loaded.vehicle.pack(), CHUNK, threads,
+                        progress, job)
+        tmp = job.result_folder()
+        write_rows(tmp / "points.csv", rows)
+        if parquet:
+            write_rows_parquet(tmp / "points.parquet", rows)
+        save_scenario(tmp, loaded)
+        _write_nominal(tmp, loaded.vehicle)
+        (tmp / "run.toml").write_text(tomlw.dumps({"run": {
+            **versions(), "command": command, "controllers": controllers,
+            "axes": [f"{n}={v[0]}:{v[-1]}:{v.size}" for n, v in axes], "metric": metric,
+            "nominal": "nominal.toml: the scenario's vehicle (every grid point's controller "
+                       "keeps this nominal model)"}}), encoding="utf-8")
+        write_sweep_report(tmp, loaded, controllers, rows, [n for n, _ in axes], metric)
+        job.finish()
     return rows

@@ -61,10 +61,11 @@ def run_reproduce(out_dir: Path, overwrite: bool = False, formats: tuple[str, ..
                   progress: Any = None, cases: list[Case] | None = None,
                   controllers: list[str] | None = None,
                   export_every: int = 10, tuned: bool = False,
-                  gains: dict[str, Any] | None = None) -> list[RunRecord]:
+                  gains: dict[str, Any] | None = None,
+                  inputs: tuple[str, ...] = ()) -> list[RunRecord]:
     cases = list(cases or CHAPTER_CASES) + (TUNED_CASES if tuned else [])
     controllers = controllers or CONTROLLERS
-    with atomic_folder(out_dir, overwrite) as tmp:
+    with atomic_folder(out_dir, overwrite, inputs) as tmp:
         records = run_cases(cases, controllers, gains, progress=progress)
         write_study(records, cases, tmp, formats, "Reproduction of the chapter: BsC, SMC, PIDSMC",
                     export_every)
@@ -74,9 +75,9 @@ def run_reproduce(out_dir: Path, overwrite: bool = False, formats: tuple[str, ..
 def run_compare(scenario: str, controllers: list[str], out_dir: Path, gains: dict[str, Any],
                 plant: Vehicle | None, duration: float | None, overwrite: bool = False,
                 formats: tuple[str, ...] = ("csv",), progress: Any = None,
-                export_every: int = 1) -> list[RunRecord]:
+                export_every: int = 1, inputs: tuple[str, ...] = ()) -> list[RunRecord]:
     cases = [Case("baseline", scenario, "as given", "", duration=duration)]
-    with atomic_folder(out_dir, overwrite) as tmp:
+    with atomic_folder(out_dir, overwrite, inputs) as tmp:
         records = run_cases(cases, controllers, gains, plant, progress)
         write_study(records, cases, tmp, formats, f"Comparison on {records[0].scenario}",
                     export_every)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import shlex
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ from quadrobust.control.contract import get_controller
 from quadrobust.engine.simulate import simulate
 from quadrobust.errors import ConfigError
 from quadrobust.io.folder import write_json
+from quadrobust.io.names import check_unique, safe_name
 from quadrobust.io.run_folder import write_run
 from quadrobust.io.tables import write_rows
 from quadrobust.model.vehicle import Vehicle
@@ -46,6 +48,7 @@ def parse_controllers(text: str) -> list[str]:
         get_controller(n)  # raises with the registered names
     if len(set(names)) != len(names):
         raise ConfigError("--controllers", f"a controller is named twice: {text}")
+    check_unique([(n, safe_name(n)) for n in names], "--controllers")
     return names
 
 
@@ -88,6 +91,8 @@ def run_cases(cases: list[Case], controllers: list[str], gains: dict[str, Any] |
     loaded = {c.variant + "/" + c.scenario: load_scenario(c.scenario, duration=c.duration,
                                                           overrides=c.overrides or None)
               for c in cases}  # validate every case before running any
+    check_run_folders([(loaded[c.variant + "/" + c.scenario].name, c.variant, n)
+                       for c in cases for n in controllers])
     records = []
     total = len(cases) * len(controllers)
     for case in cases:
@@ -130,9 +135,21 @@ def write_tables(records: list[RunRecord], folder: Path) -> list[Path]:
             folder / "windows.json"]
 
 
+def run_folder_name(scenario: str, variant: str, controller: str) -> str:
+    """The folder of one run inside `runs/`, from names that come from files (made safe)."""
+    return "__".join(safe_name(n) for n in (scenario, variant, controller))
+
+
+def check_run_folders(triples: list[tuple[str, str, str]]) -> None:
+    """Refuse, before anything runs, two runs that would share a folder."""
+    check_unique([("/".join(t), run_folder_name(*t)) for t in triples], "runs")
+
+
 def write_runs(records: list[RunRecord], folder: Path, formats: tuple[str, ...],
                export_every: int = 1) -> None:
+    check_run_folders([(r.scenario, r.variant, r.controller) for r in records])
     for rec in records:
-        write_run(rec.result, folder / f"{rec.scenario}__{rec.variant}__{rec.controller}", formats,
-                  command=f"quadrobust run {rec.scenario} --controller {rec.controller}",
-                  export_every=export_every)
+        write_run(rec.result, folder / run_folder_name(rec.scenario, rec.variant, rec.controller),
+                  formats, command=shlex.join(["quadrobust", "run", rec.scenario,
+                                               "--controller", rec.controller]),
+                  export_every=export_every, extra={"variant": rec.variant})

@@ -19,11 +19,14 @@ from quadrobust.analysis.tuning import (
     score,
     terms,
 )
+from quadrobust.config import StrictModel
 from quadrobust.control.contract import get_controller
 from quadrobust.engine.simulate import simulate_batch
+from quadrobust.errors import ConfigError
 from quadrobust.io import tomlw
 from quadrobust.io.folder import write_json
 from quadrobust.io.resumable import ResumableJob
+from quadrobust.io.run_folder import load_saved_scenario, save_scenario, versions
 from quadrobust.model import layout as L
 from quadrobust.scenario.compile import compile_scenario
 from quadrobust.scenario.config import LoadedScenario
@@ -108,33 +111,80 @@ class Evaluator:
         return scores
 
 
+class TuneJob(StrictModel):
+    """job.json of a tuning job (validated before a resume uses it)."""
+
+    controller: str
+    budget: int
+    seed: int
+    plants: int
+    popsize: int | None
+    command: str
+    objective: dict[str, Any]
+    study: dict[str, Any]
+    n_scenarios: int
+    overwrite: bool
+
+
+def check_tune_options(controller: str, budget: int, popsize: int | None, plants: int) -> None:
+    """What the tuner needs, checked before anything is written."""
+    from quadrobust.analysis.tuning import TUNED
+
+    if controller not in TUNED:
+        raise ConfigError("CONTROLLER", f"'{controller}' has no gains to tune; tunable: "
+                          f"{', '.join(TUNED)}")
+    if budget < 2:
+        raise ConfigError("--budget", f"needs at least 2 evaluations, got {budget}")
+    if popsize is not None and not 2 <= popsize <= budget:
+        raise ConfigError("--popsize", f"must be between 2 and the budget ({budget}), got "
+                          f"{popsize}")
+    if plants < 1:
+        raise ConfigError("--plants", f"must be a whole number >= 1, got {plants}")
+
+
 def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Objective,
              budget: int, seed: int, study: Study, plants: int, out_dir: Path,
              overwrite: bool = False, progress: Any = None, command: str = "",
-             popsize: int | None = None, resume: bool = False) -> dict[str, Any]:
+             popsize: int | None = None, resume: bool = False,
+             inputs: tuple[str, ...] = ()) -> dict[str, Any]:
     """The tuning job; resume=True continues the interrupted one kept next to out_dir."""
     from quadrobust.config import validate
-    from quadrobust.scenario.config import load_scenario
 
     if resume:
-        job = ResumableJob(out_dir, None, resume=True, kind="tune")
-        spec = job.job
-        controller, budget, seed, plants, popsize, command = (
-            spec["controller"], spec["budget"], spec["seed"], spec["plants"], spec["popsize"],
-            spec["command"])
-        objective = validate(Objective, spec["objective"], "job.json")
-        study = validate(Study, spec["study"], "job.json")
-        scenarios = [load_scenario(str(job.partial / f"scenario_{k}.toml"))
-                     for k in range(spec["n_scenarios"])]
+        job = ResumableJob(out_dir, None, resume=True, kind="tune", schema=TuneJob)
     else:
+        check_tune_options(controller, budget, popsize, plants)
         spec = {"kind": "tune", "controller": controller, "budget": budget, "seed": seed,
                 "plants": plants, "popsize": popsize, "command": command,
                 "objective": objective.model_dump(), "study": study.model_dump(),
                 "n_scenarios": len(scenarios)}
-        job = ResumableJob(out_dir, spec, overwrite)
-        for k, s in enumerate(scenarios):
-            (job.partial / f"scenario_{k}.toml").write_text(tomlw.dumps(s.resolved()),
-                                                             encoding="utf-8")
+        job = ResumableJob(out_dir, spec, overwrite, inputs=inputs)
+    with job:
+        if resume:
+            spec = job.job
+            where = str(job.partial / "job.json")
+            controller, budget, seed, plants, popsize, command = (
+                spec["controller"], spec["budget"], spec["seed"], spec["plants"],
+                spec["popsize"], spec["command"])
+            check_tune_options(controller, budget, popsize, plants)
+            objective = validate(Objective, spec["objective"], where, prefix="objective")
+            study = validate(Study, spec["study"], where, prefix="study")
+            if not 1 <= spec["n_scenarios"] <= 100:
+                raise ConfigError(where, "expected 1 to 100 scenarios", key="n_scenarios")
+            scenarios = [load_saved_scenario(job.partial, f"case{k}_")
+                         for k in range(spec["n_scenarios"])]
+        else:
+            for k, s in enumerate(scenarios):
+                save_scenario(job.partial, s, f"case{k}_")
+        summary = _tune(job, controller, scenarios, objective, budget, seed, study, plants,
+                        progress, command, popsize)
+        job.finish()
+    return summary
+
+
+def _tune(job: ResumableJob, controller: str, scenarios: list[LoadedScenario],
+          objective: Objective, budget: int, seed: int, study: Study, plants: int,
+          progress: Any, command: str, popsize: int | None) -> dict[str, Any]:
     ev = Evaluator(controller, scenarios, objective, study, plants, seed)
     space = ev.space
     result = cmaes(ev, space.x0, space.lower, space.upper, budget, seed, popsize=popsize,
@@ -160,13 +210,14 @@ def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Object
     _write_history(tmp / "history.csv", result.history, space)
     write_json(tmp / "breakdown.json", summary)
     (tmp / "run.toml").write_text(tomlw.dumps({"run": {
-        "quadrobust_version": __version__, "command": command, "seed": seed,
+        **versions(), "command": command, "seed": seed,
         "budget": budget, "controller": controller, "plants": plants,
         "scenarios": [s.name for s in scenarios]}}), encoding="utf-8")
+    for k, s in enumerate(scenarios):
+        save_scenario(tmp, s, f"case{k}_")
     from quadrobust.report.tune_report import write_tune_report
 
     write_tune_report(tmp, summary, result.history, space, ev.default, tuned)
-    job.finish(overwrite)
     return summary
 
 

@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 
 from quadrobust.analysis.metrics import errors
 from quadrobust.analysis.runs import RunRecord
+from quadrobust.io.names import safe_name
 
 COLORS = {"bsc": "#1f77b4", "smc": "#d62728", "pidsmc": "#2ca02c"}
 ZORDER = {"smc": 1}  # the chattering input underneath, so the smooth ones stay visible
@@ -199,7 +200,7 @@ def zoom_window(runs: list[RunRecord]) -> tuple[float, float]:
 def scenario_figures(runs: list[RunRecord], rows: list[dict], folder: Path,
                      title: str) -> list[Path]:
     paths: list[Path] = []
-    name = runs[0].scenario
+    name = safe_name(runs[0].scenario)  # a name from a file never chooses the path
     paths += save(states(runs, title), folder / f"{name}_states")
     paths += save(inputs(runs, title, zoom_window(runs)), folder / f"{name}_inputs")
     paths += save(trajectory_3d(runs, title), folder / f"{name}_trajectory3d")

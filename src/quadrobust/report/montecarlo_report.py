@@ -12,14 +12,15 @@ from quadrobust.plots import montecarlo as mcplots
 from quadrobust.plots.figures import save
 from quadrobust.report.render import Block, write_report
 
-STAT_COLUMNS = ("controller", "metric", "n", "mean", "std", "median", "p95", "cvar10",
-                "failure_rate")
+STAT_COLUMNS = ("controller", "completed", "diverged", "metric", "n", "mean", "std", "median",
+                "p95", "cvar10", "failure_rate")
 
 
 def summary_blocks(summary: list[dict], failure: str) -> list[Block]:
     blocks: list[Block] = [("h", 2, "Summary per controller")]
-    blocks.append(("p", f"Statistics over the runs that completed; failure = {failure}; "
-                   "CVaR10 = mean of the worst 10 % of the runs."))
+    blocks.append(("p", f"Statistics over the runs that completed (completed and diverged are "
+                   f"counts of runs; n counts the completed runs with a finite value); failure = "
+                   f"{failure}; CVaR10 = mean of the worst 10 % of the runs."))
     blocks.append(("table", list(STAT_COLUMNS), [[r[k] for k in STAT_COLUMNS] for r in summary]))
     return blocks
 
