@@ -1,0 +1,3 @@
+from quadrobust.cli import main
+
+main()

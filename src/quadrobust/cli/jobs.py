@@ -1,0 +1,237 @@
+"""The resumable jobs: `montecarlo`, `sweep` and `tune`."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from quadrobust.cli import guard as G
+from quadrobust.cli.common import (
+    OVERWRITE_HELP,
+    PLUGIN_HELP,
+    ParquetFlag,
+    app,
+    command_line,
+    job,
+    job_controllers,
+    plugins,
+    resume_check,
+)
+from quadrobust.cli.guard import out
+from quadrobust.errors import ConfigError
+
+
+@app.command()
+def montecarlo(
+    ctx: typer.Context,
+    scenario: Annotated[str | None, typer.Argument(
+        help="built-in scenario name or scenario TOML path (not with --resume)")] = None,
+    controllers: Annotated[str, typer.Option(help="comma-separated controllers")] = "bsc,smc,pidsmc",
+    runs: Annotated[int, typer.Option(help="number of sampled plants")] = 100,
+    seed: Annotated[int, typer.Option(help="root seed; per-run seeds are spawned from it")] = 0,
+    study: Annotated[str | None, typer.Option(help="study TOML file (what varies and how)")] = None,
+    duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
+    threads: Annotated[int | None, typer.Option(help="Numba threads (default: all)")] = None,
+    chunk: Annotated[int, typer.Option(
+        help="runs per kernel call and per saved chunk (results do not depend on it)")] = 256,
+    gains: Annotated[list[str] | None, typer.Option(
+        help="CONTROLLER=FILE gains override (repeatable)")] = None,
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
+        "quadrobust-montecarlo"),
+    overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
+    resume: Annotated[Path | None, typer.Option(
+        help="continue the interrupted study whose output folder this is; any other option "
+             "given with it must agree with the study")] = None,
+    plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
+    parquet: ParquetFlag = False,
+) -> None:
+    """Monte Carlo robustness study: sampled plants, common random numbers, statistics."""
+    from quadrobust.analysis.study_config import check_physical, load_study
+    from quadrobust.experiments.montecarlo import run_montecarlo
+    from quadrobust.experiments.study import parse_controllers, parse_gains
+    from quadrobust.io.tables import require_parquet
+    from quadrobust.scenario.config import load_scenario
+
+    target = resume or out_dir
+
+    def prepare():
+        plugins(plugin)
+        G.threads(threads)
+        if resume is not None:
+            resume_check(ctx, "montecarlo", resume, {
+                "scenario": lambda: scenario, "duration": lambda: duration,
+                "controllers": lambda: parse_controllers(controllers), "runs": lambda: runs,
+                "seed": lambda: seed, "chunk": lambda: chunk, "parquet": lambda: parquet,
+                "study": lambda: load_study(study).model_dump(), "overwrite": lambda: overwrite,
+                "gains": lambda: {c: g.model_dump() for c, g in parse_gains(
+                    gains, job_controllers(resume)).items()},
+                "out_dir": lambda: out_dir})
+            return lambda update: run_montecarlo(None, [], 0, 0, None, "", resume,
+                                                 threads=threads, progress=update, resume=True)
+        if scenario is None:
+            raise ConfigError("SCENARIO", "give a scenario, or --resume DIR")
+        names = parse_controllers(controllers)
+        gain_models = parse_gains(gains, names)
+        G.whole("--runs", runs, 1, G.MAX_RUNS)
+        G.whole("--chunk", chunk, 1, G.MAX_CHUNK)
+        G.seed("--seed", seed)
+        G.positive_duration(duration)
+        if parquet:
+            require_parquet()
+        loaded = load_scenario(scenario, duration=duration)
+        st = load_study(study)
+        check_physical(st, loaded.vehicle, study or "study")
+        inputs = G.input_files(scenario, study, gains, plugin)
+        return lambda update: run_montecarlo(
+            loaded, names, runs, seed, st, study or "study", out_dir, overwrite, threads,
+            chunk=chunk, progress=update, command=command_line(), gains=gain_models,
+            parquet=parquet, inputs=inputs)
+
+    t0 = time.perf_counter()
+    rows, summary = job(target, prepare)
+    out_dir = target
+    names = list(dict.fromkeys(r["controller"] for r in rows))
+    runs = len(rows) // max(len(names), 1)
+    elapsed = time.perf_counter() - t0
+    table = Table(title=f"Monte Carlo: {runs} plants x {len(names)} controllers "
+                  "(statistics over the completed runs)")
+    for col in ("controller", "completed", "diverged", "metric", "mean", "median", "p95",
+                "CVaR10", "failure rate"):
+        table.add_column(col)
+    for r in summary:
+        if r["metric"] in ("rmse_pos", "tv_u_m", "peak_omega"):
+            table.add_row(r["controller"], str(r["completed"]), str(r["diverged"]),
+                          r["metric"], *(f"{r[k]:.4g}" for k in ("mean", "median", "p95",
+                                                                 "cvar10")),
+                          f"{r['failure_rate']:.1%}")
+    out.print(table)
+    diverged = sum(r["status"] != "ok" for r in rows)
+    out.print(f"wrote {out_dir} ({len(rows)} runs in {elapsed:.1f} s; {diverged} diverged)")
+
+
+@app.command()
+def sweep(
+    ctx: typer.Context,
+    scenario: Annotated[str | None, typer.Argument(
+        help="built-in scenario name or scenario TOML path (not with --resume)")] = None,
+    param: Annotated[list[str] | None, typer.Option(help="NAME=START:STOP:N (one or two)")] = None,
+    controllers: Annotated[str, typer.Option(help="comma-separated controllers")] = "bsc,smc,pidsmc",
+    metric: Annotated[str, typer.Option(help="metric mapped in the figures")] = "rmse_pos",
+    duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
+    threads: Annotated[int | None, typer.Option(help="Numba threads (default: all)")] = None,
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
+        "quadrobust-sweep"),
+    overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
+    resume: Annotated[Path | None, typer.Option(
+        help="continue the interrupted sweep whose output folder this is; any other option "
+             "given with it must agree with the sweep")] = None,
+    parquet: ParquetFlag = False,
+) -> None:
+    """Grid over one or two parameters (vehicle, disturbance_scale, x0_<state>, gains.<name>)."""
+    from quadrobust.experiments.montecarlo import parse_axis, run_sweep, sweep_plan
+    from quadrobust.experiments.study import parse_controllers
+    from quadrobust.io.tables import require_parquet
+    from quadrobust.scenario.config import load_scenario
+
+    target = resume or out_dir
+
+    def prepare():
+        G.threads(threads)
+        if resume is not None:
+            resume_check(ctx, "sweep", resume, {
+                "scenario": lambda: scenario, "duration": lambda: duration,
+                "controllers": lambda: parse_controllers(controllers),
+                "param": lambda: [(n, [float(x) for x in v]) for n, v in
+                                  (parse_axis(p) for p in param or [])],
+                "metric": lambda: metric, "parquet": lambda: parquet,
+                "overwrite": lambda: overwrite, "out_dir": lambda: out_dir})
+            return lambda update: run_sweep(None, [], [], metric, resume, threads=threads,
+                                            progress=update, resume=True)
+        if scenario is None or not param:
+            raise ConfigError("SCENARIO", "give a scenario and --param, or --resume DIR")
+        names = parse_controllers(controllers)
+        axes = [parse_axis(p) for p in param]
+        G.positive_duration(duration)
+        if parquet:
+            require_parquet()
+        loaded = load_scenario(scenario, duration=duration)
+        sweep_plan(loaded, names, axes)  # validate before anything is written
+        inputs = G.input_files(scenario)
+        return lambda update: run_sweep(loaded, names, axes, metric, out_dir, overwrite,
+                                        threads, update, command_line(), parquet=parquet,
+                                        inputs=inputs)
+
+    rows = job(target, prepare)
+    out_dir = target
+    diverged = sum(r["status"] != "ok" for r in rows)
+    out.print(f"wrote {out_dir} ({len(rows)} points; {diverged} diverged)")
+
+
+@app.command()
+def tune(
+    ctx: typer.Context,
+    controller: Annotated[str | None, typer.Argument(
+        help="controller to tune (bsc, smc, pidsmc); not with --resume")] = None,
+    scenario: Annotated[list[str] | None, typer.Option(
+        help="scenario name or file (repeatable)")] = None,
+    objective: Annotated[str | None, typer.Option(help="objective weights TOML file")] = None,
+    budget: Annotated[int, typer.Option(help="objective evaluations")] = 200,
+    seed: Annotated[int, typer.Option(help="seed of CMA-ES and of the plant sample")] = 0,
+    plants: Annotated[int, typer.Option(help="plants per scenario (robust tuning if > 1)")] = 1,
+    study: Annotated[str | None, typer.Option(help="study TOML for the plant sample")] = None,
+    popsize: Annotated[int | None, typer.Option(help="CMA-ES population (default 4+3 ln n)")] = None,
+    duration: Annotated[float | None, typer.Option(help="override the scenario duration")] = None,
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
+        "quadrobust-tune"),
+    overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
+    resume: Annotated[Path | None, typer.Option(
+        help="continue the interrupted tuning whose output folder this is; any other option "
+             "given with it must agree with the tuning")] = None,
+) -> None:
+    """Tune a controller's gains by CMA-ES on a weighted objective; writes a gains file."""
+    from quadrobust.analysis.study_config import load_study
+    from quadrobust.analysis.tuning import load_objective
+    from quadrobust.experiments.study import parse_controllers
+    from quadrobust.experiments.tune import check_tune_options, run_tune
+    from quadrobust.scenario.config import load_scenario
+
+    target = resume or out_dir
+
+    def prepare():
+        if resume is not None:
+            resume_check(ctx, "tune", resume, {
+                "controller": lambda: controller, "scenario": lambda: list(scenario or []),
+                "duration": lambda: duration,
+                "objective": lambda: load_objective(objective).model_dump(),
+                "budget": lambda: budget, "seed": lambda: seed, "plants": lambda: plants,
+                "study": lambda: load_study(study).model_dump(), "popsize": lambda: popsize,
+                "overwrite": lambda: overwrite, "out_dir": lambda: out_dir})
+            return lambda update: run_tune("", [], load_objective(None), 2, 0, load_study(None),
+                                           1, resume, progress=update, resume=True)
+        if controller is None or not scenario:
+            raise ConfigError("CONTROLLER", "give a controller and --scenario, or --resume DIR")
+        parse_controllers(controller)
+        G.whole("--budget", budget, 2, G.MAX_BUDGET)
+        G.whole("--plants", plants, 1, G.MAX_PLANTS)
+        G.seed("--seed", seed)
+        G.positive_duration(duration)
+        check_tune_options(controller, budget, popsize, plants)
+        if plants == 1 and study:
+            raise ConfigError("--study", "a study needs --plants > 1 (robust tuning)")
+        loaded = [load_scenario(s, duration=duration) for s in scenario]
+        obj = load_objective(objective)
+        st = load_study(study) if study else load_study(None)
+        inputs = G.input_files(scenario, objective, study)
+        return lambda update: run_tune(controller, loaded, obj, budget, seed, st, plants,
+                                       out_dir, overwrite, update, command_line(), popsize,
+                                       inputs=inputs)
+
+    summary = job(target, prepare)
+    out_dir = target
+    out.print(f"objective: default gains {summary['objective_default']:.4g} -> tuned "
+              f"{summary['objective_tuned']:.4g} ({summary['evaluations']} evaluations)")
+    out.print(f"wrote {out_dir / 'tuned_gains.toml'} (use it with --gains)")

@@ -1,0 +1,143 @@
+"""Commands on one run: run, rerun, and the listings (scenarios, show, controllers)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+from rich.text import Text
+
+from quadrobust.cli import guard as G
+from quadrobust.cli.common import (
+    PLUGIN_HELP,
+    app,
+    command_line,
+    formats_option,
+    plugins,
+    progress_bar,
+)
+from quadrobust.cli.guard import err, out
+
+
+def _metrics_table(rows: list[tuple[str, str, str, dict[str, float]]]) -> Table:
+    table = Table(title="Whole-run metrics")
+    for col in ("scenario", "controller", "status", "RMSE x [m]", "RMSE y [m]", "RMSE z [m]",
+                "RMSE psi [rad]", "RMSE 3D [m]", "TV u_m [N]", "peak Omega [rad/s]"):
+        table.add_column(col, justify="right" if "[" in col else "left")
+    for scen, ctrl, status, m in rows:
+        table.add_row(scen, ctrl, status, *(f"{m[k]:.4g}" for k in (
+            "rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rmse_pos", "tv_u_m", "peak_omega")))
+    return table
+
+
+@app.command()
+def run(
+    scenario: Annotated[str, typer.Argument(help="built-in scenario name or scenario TOML path")],
+    controller: Annotated[str, typer.Option("--controller", "-c", help="registered controller")],
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder (must not exist)")],
+    gains: Annotated[str | None, typer.Option(help="gains TOML file (overrides defaults)")] = None,
+    vehicle: Annotated[str | None, typer.Option(help="plant vehicle preset or file")] = None,
+    duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
+    log_every: Annotated[int, typer.Option(help="log one control sample in N")] = 1,
+    fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat (comma-separated)")] = "csv",
+    overwrite: Annotated[bool, typer.Option(
+        help="replace an existing output folder that quadrobust wrote (never any other)")] = False,
+    plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
+) -> None:
+    """Fly one controller through one scenario and write its results folder."""
+    from quadrobust.engine.simulate import simulate
+    from quadrobust.io.folder import check_target, output_lock
+    from quadrobust.io.run_folder import write_run
+    from quadrobust.model.vehicle import load_vehicle
+    from quadrobust.scenario.config import load_scenario
+
+    with G.guard(out_dir):
+        plugins(plugin)
+        G.whole("--log-every", log_every, 1, G.MAX_EVERY)
+        G.positive_duration(duration)
+        formats = formats_option(fmt)
+        inputs = G.input_files(scenario, gains, vehicle, plugin)
+        check_target(out_dir, overwrite, inputs)
+        loaded = load_scenario(scenario, duration=duration)
+        G.whole("--log-every", log_every, 1, max(1, loaded.config.simulation.n_steps))
+        plant = load_vehicle(vehicle, source="--vehicle") if vehicle else None
+        with output_lock(out_dir):  # one writer per output, from the run to its publication
+            t0 = time.perf_counter()
+            result = simulate(loaded, controller, gains, plant=plant, log_every=log_every)
+            elapsed = time.perf_counter() - t0
+            write_run(result, out_dir, formats, overwrite, command_line(), inputs=inputs,
+                      locked=True)
+    out.print(_metrics_table([(result.scenario, result.controller, result.status, result.metrics)]))
+    out.print(f"wrote {out_dir} ({elapsed:.2f} s simulation)")
+    if not result.ok:
+        err.print(Text("run diverged: ", style="bold red") + Text(str(result.status)))
+        raise typer.Exit(G.EXIT_DIVERGED)
+
+
+@app.command()
+def scenarios() -> None:
+    """List the built-in scenarios."""
+    from quadrobust.scenario.config import builtin_scenarios, load_scenario
+
+    table = Table(title="Built-in scenarios")
+    table.add_column("name")
+    table.add_column("duration [s]", justify="right")
+    table.add_column("title")
+    for name in builtin_scenarios():
+        s = load_scenario(name)
+        table.add_row(name, f"{s.config.simulation.duration:g}", s.config.scenario.title)
+    out.print(table)
+
+
+@app.command()
+def show(name: Annotated[str, typer.Argument(help="built-in scenario name or path")]) -> None:
+    """Print a scenario fully resolved (every default filled in), with its vehicle."""
+    from quadrobust.io import tomlw
+    from quadrobust.scenario.config import load_scenario
+
+    with G.guard():
+        s = load_scenario(name)
+    typer.echo(tomlw.dumps(s.resolved()))
+    typer.echo("# resolved vehicle\n" + tomlw.dumps({"vehicle": s.vehicle.resolved()}))
+
+
+@app.command()
+def controllers() -> None:
+    """List the registered controllers."""
+    from quadrobust.control.contract import controller_names, get_controller
+
+    for name in controller_names():
+        out.print(f"{name:10s} {get_controller(name).title}")
+
+
+@app.command()
+def rerun(
+    folder: Annotated[Path, typer.Argument(
+        help="a results folder written by run, compare, reproduce, montecarlo or sweep")],
+    runs: Annotated[int | None, typer.Option(
+        help="Monte Carlo and sweep folders: runs (grid points) re-run per controller, spread "
+             "evenly over the run ids, the first and last always among them; every run when "
+             ">= their number (default 10)")] = None,
+    plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
+) -> None:
+    """Re-run a results folder from what it holds and compare every numeric artefact with the
+    fresh numbers, bit for bit: time series (CSV, NetCDF, .mat), metrics, statuses, tables,
+    summaries, Parquet, MANIFEST.json. One line per file, then the verdict. Exit 0 identical,
+    1 differs, 3 not fully checked (a file unreadable, missing or unknown), 2 bad input.
+    Figures and reports are not compared."""
+    from quadrobust.experiments.rerun import DEFAULT_RUNS, check
+
+    with G.guard():
+        plugins(plugin)
+        if runs is not None:
+            G.whole("--runs", runs, 1, G.MAX_RUNS)
+        bar, update = progress_bar()
+        with bar:
+            report = check(folder, DEFAULT_RUNS if runs is None else runs, progress=update)
+    for line in report.lines():
+        out.print(line, soft_wrap=True, highlight=False)
+    if report.code:
+        raise typer.Exit(report.code)

@@ -1,0 +1,113 @@
+"""`reproduce` and `compare`: sets of runs with figures, tables and the report."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from quadrobust.cli import guard as G
+from quadrobust.cli.common import (
+    OVERWRITE_HELP,
+    PLUGIN_HELP,
+    app,
+    formats_option,
+    plugins,
+    progress_bar,
+)
+from quadrobust.cli.guard import out
+
+
+def _study_table(records) -> Table:
+    table = Table(title="Summary (whole run)")
+    for col in ("scenario", "variant", "controller", "status", "3-D RMSE [m]", "RMSE psi [rad]",
+                "TV u_m [N]", "CI u_phi [N m]", "peak Omega [rad/s]"):
+        table.add_column(col)
+    for r in records:
+        s = r.summary
+        table.add_row(s["scenario"], s["variant"], s["controller"], s["status"],
+                      *(f"{s[k]:.4g}" for k in ("rmse_pos", "rmse_psi", "tv_u_m", "ci_u_phi",
+                                                "peak_omega")))
+    return table
+
+
+
+@app.command()
+def reproduce(
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
+        "quadrobust-reproduce"),
+    overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
+    fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat")] = "csv",
+    export_every: Annotated[int, typer.Option(
+        help="write every N-th 1 ms sample of each run's time series (metrics use all)")] = 10,
+    tuned: Annotated[bool, typer.Option(
+        help="also fly every controller at its shipped tuned gains and compare")] = False,
+    gains: Annotated[list[str] | None, typer.Option(
+        help="CONTROLLER=FILE gains used instead of the defaults (repeatable)")] = None,
+) -> None:
+    """Re-run the chapter: both scenarios x BsC, SMC, PIDSMC, the sensitivity variants, figures,
+    metrics tables and the report with the findings."""
+    from quadrobust.experiments.reproduce import CONTROLLERS, run_reproduce
+    from quadrobust.experiments.study import parse_gains
+    from quadrobust.io.folder import check_target
+
+    with G.guard(out_dir):
+        formats = formats_option(fmt)
+        G.whole("--export-every", export_every, 1, G.MAX_EVERY)
+        gain_models = parse_gains(gains, CONTROLLERS)
+        inputs = G.input_files(gains)
+        check_target(out_dir, overwrite, inputs)
+        bar, update = progress_bar()
+        t0 = time.perf_counter()
+        with bar:
+            records = run_reproduce(out_dir, overwrite, formats, progress=update,
+                                    export_every=export_every, tuned=tuned, gains=gain_models,
+                                    inputs=inputs)
+    out.print(_study_table(records))
+    out.print(f"wrote {out_dir} (report: {out_dir / 'report.html'}) in "
+              f"{time.perf_counter() - t0:.1f} s")
+
+
+@app.command()
+def compare(
+    scenario: Annotated[str, typer.Argument(help="built-in scenario name or scenario TOML path")],
+    controllers: Annotated[str, typer.Option(help="comma-separated controllers")] = "bsc,smc,pidsmc",
+    gains: Annotated[list[str] | None, typer.Option(
+        help="CONTROLLER=FILE gains override (repeatable)")] = None,
+    vehicle: Annotated[str | None, typer.Option(help="plant vehicle preset or file")] = None,
+    duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
+        "quadrobust-compare"),
+    overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
+    fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat")] = "csv",
+    export_every: Annotated[int, typer.Option(
+        help="write every N-th 1 ms sample of each run's time series (metrics use all)")] = 1,
+    plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
+) -> None:
+    """Compare controllers on one scenario: runs, figures, metrics and report."""
+    from quadrobust.experiments.reproduce import run_compare
+    from quadrobust.experiments.study import parse_controllers, parse_gains
+    from quadrobust.io.folder import check_target
+    from quadrobust.model.vehicle import load_vehicle
+    from quadrobust.scenario.config import load_scenario
+
+    with G.guard(out_dir):
+        plugins(plugin)
+        formats = formats_option(fmt)
+        G.whole("--export-every", export_every, 1, G.MAX_EVERY)
+        G.positive_duration(duration)
+        names = parse_controllers(controllers)
+        gain_models = parse_gains(gains, names)
+        plant = load_vehicle(vehicle, source="--vehicle") if vehicle else None
+        load_scenario(scenario, duration=duration)
+        inputs = G.input_files(scenario, gains, vehicle, plugin)
+        check_target(out_dir, overwrite, inputs)
+        bar, update = progress_bar()
+        with bar:
+            records = run_compare(scenario, names, out_dir, gain_models, plant, duration,
+                                  overwrite, formats, update, export_every, inputs=inputs)
+    out.print(_study_table(records))
+    out.print(f"wrote {out_dir} (report: {out_dir / 'report.html'})")
