@@ -427,3 +427,155 @@ def test_signals_on_run_clean_up_and_exit_with_the_documented_code(tmp_path, sig
     assert proc.returncode == code, stderr
     assert "nothing was written" in stderr
     assert list(tmp_path.iterdir()) == []  # no partial folder, no lock file, no output
+
+
+# --- found by the hostile review of this round ---------------------------------------------
+
+
+def test_a_user_file_at_the_lock_name_is_kept_and_refused(tmp_path):
+    lock = tmp_path / ".r.lock"
+    lock.write_text("my own notes")
+    res = _run(["run", *QUICK, "--out", str(tmp_path / "r")])
+    assert res.exit_code == 2 and "in the way of the output's lock" in _flat(res)
+    assert lock.read_text() == "my own notes" and not (tmp_path / "r").exists()
+
+
+def test_an_empty_folder_of_the_user_blocks_overwrite(tmp_path):
+    out = tmp_path / "r"
+    assert _run(["run", *QUICK, "--out", str(out)]).exit_code == 0
+    (out / "mysub").mkdir()
+    res = _run(["run", *QUICK, "--out", str(out), "--overwrite"])
+    assert res.exit_code == 2 and "mysub/" in _flat(res) and (out / "mysub").is_dir()
+
+
+def test_a_vehicle_file_named_in_the_scenario_is_an_input(tmp_path):
+    from quadrobust.scenario.config import builtin_dir
+
+    out = tmp_path / "r"
+    assert _run(["run", *QUICK, "--out", str(out)]).exit_code == 0
+    scen = tmp_path / "s.toml"
+    scen.write_text((builtin_dir() / "scenario2.toml").read_text()
+                    .replace('vehicle = "A"', f'vehicle = "{out / "vehicle.toml"}"'))
+    res = _run(["run", str(scen), "-c", "bsc", "--duration", "0.2", "--out", str(out),
+                "--overwrite"])
+    assert res.exit_code == 2 and "holds an input" in _flat(res)
+
+
+def test_a_target_that_changes_during_an_overwrite_keeps_the_result(tmp_path):
+    from quadrobust.errors import PublishError
+    from quadrobust.experiments.reproduce import run_compare
+
+    out = tmp_path / "cmp"
+    run_compare("scenario2", ["bsc"], out, {}, None, 0.2)
+
+    def meddle(done, total, what):
+        if done == 0:
+            (out / "mine.txt").write_text("mine")
+
+    with pytest.raises(PublishError) as info:
+        run_compare("scenario2", ["bsc"], out, {}, None, 0.2, overwrite=True, progress=meddle)
+    kept = Path(str(info.value).split("kept at ")[1].split(";")[0].strip())
+    assert (kept / "COMPLETE").is_file() and (out / "mine.txt").read_text() == "mine"
+
+
+def test_an_edited_input_of_a_partial_job_is_refused(tmp_path):
+    out = tmp_path / "mc"
+    _interrupted_mc(tmp_path, out)
+    saved = partial_folder(out) / "scenario.toml"
+    saved.write_text(saved.read_text().replace("duration = 0.5", "duration = 0.6"))
+    res = _run(["montecarlo", "--resume", str(out)])
+    assert res.exit_code == 2 and "scenario.toml" in _flat(res) and "changed" in _flat(res)
+    job = partial_folder(out) / "job.json"
+    data = json.loads(job.read_text())
+    del data["inputs"]
+    job.write_text(json.dumps(data))
+    res = _run(["montecarlo", "--resume", str(out)])
+    assert res.exit_code == 2 and "records no inputs" in _flat(res)
+
+
+def test_resume_needs_the_same_plugin_code(tmp_path):
+    example = Path(__file__).resolve().parents[1] / "examples" / "pd_controller.py"
+    plugin = tmp_path / "pd.py"
+    plugin.write_text(example.read_text())
+    _interrupted_plugin_mc(tmp_path / "cut", plugin)
+    plugin.write_text(example.read_text().replace("4.0", "9.0"))
+    res = _run(["montecarlo", "--resume", str(tmp_path / "cut"), "--plugin", str(plugin)])
+    assert res.exit_code == 2 and "--plugin" in _flat(res) and "same" in _flat(res)
+    plugin.write_text(example.read_text())  # the same code again: the job goes on
+    res = _run(["montecarlo", "--resume", str(tmp_path / "cut"), "--plugin", str(plugin)])
+    assert res.exit_code == 0, res.output
+
+
+def _interrupted_plugin_mc(out: Path, plugin: Path) -> None:
+    from quadrobust.analysis.study_config import Study
+    from quadrobust.control.contract import load_plugin
+    from quadrobust.experiments.montecarlo import run_montecarlo
+    from quadrobust.scenario.config import load_scenario
+
+    load_plugin(str(plugin))
+
+    def stop(done, total, what):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_montecarlo(load_scenario("scenario2", duration=0.2), ["pd"], 4, 0, Study(), "study",
+                       out, chunk=2, progress=stop, plugins=(str(plugin),))
+
+
+@pytest.mark.parametrize("field, value", [("chunk", -1), ("chunk", 0), ("seed", -1),
+                                          ("seed", 2**200), ("controllers", []),
+                                          ("controllers", ["bsc", "bsc"]), ("runs", 0)])
+def test_job_values_a_new_job_would_refuse_are_refused_on_resume(tmp_path, field, value):
+    out = tmp_path / "mc"
+    _interrupted_mc(tmp_path, out)
+    job = partial_folder(out) / "job.json"
+    job.write_text(json.dumps({**json.loads(job.read_text()), field: value}))
+    res = runner.invoke(app, ["montecarlo", "--resume", str(out)])
+    assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
+    assert res.exit_code == 2 and "job.json" in _flat(res), res.output
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("label, change", [
+    ("bool run id", {"run": False}), ("huge int metric", {"rmse_pos": 10**400}),
+    ("odd status", {"status": "fine\x1b[2J"}), ("long status", {"status": "x" * 5000}),
+    ("int t_stop", {"t_stop": 1})])
+def test_chunk_rows_are_checked_cell_by_cell(tmp_path, label, change):
+    out = tmp_path / "mc"
+    _interrupted_mc(tmp_path, out)
+    chunk = sorted((partial_folder(out) / "chunks").glob("*.json"))[0]
+    rows = json.loads(chunk.read_text())
+    chunk.write_text(json.dumps([{**rows[0], **change}, *rows[1:]]))
+    res = runner.invoke(app, ["montecarlo", "--resume", str(out)])
+    assert res.exit_code == 2 and chunk.name in _flat(res), (label, res.output)
+
+
+def test_a_grid_too_large_is_refused_before_it_is_built(tmp_path):
+    t0 = time.monotonic()
+    res = _run(["sweep", "scenario2", "--param", "mass=0.5:1.5:100000", "--param",
+                "disturbance_scale=0:1:100000", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "grid points" in _flat(res)
+    assert time.monotonic() - t0 < 5 and list(tmp_path.iterdir()) == []
+
+
+def test_a_name_too_long_for_the_file_system_is_refused_up_front(tmp_path):
+    for cmd in (["run", *QUICK], ["montecarlo", "scenario2", "--runs", "2"]):
+        res = _run([*cmd, "--out", str(tmp_path / ("n" * 250))])
+        assert res.exit_code == 2 and "bytes long" in _flat(res), res.output
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_late_bad_input_leaves_no_created_folders(tmp_path):
+    for extra in (["-c", "nosuch"], ["-c", "bsc", "--gains", str(tmp_path / "none.toml")]):
+        res = _run(["run", "scenario2", *extra, "--out", str(tmp_path / "a" / "b" / "c")])
+        assert res.exit_code == 2, res.output
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_names_are_printed_with_control_characters_escaped(tmp_path, make_scenario):
+    scen = make_scenario(name="s", duration=0.2)
+    scen.write_text(scen.read_text().replace('name = "s"', 'name = "evil\\u001b[2J\\u2028x"'))
+    res = _run(["run", str(scen), "-c", "bsc", "--out", str(tmp_path / "r")])
+    assert res.exit_code == 0, res.output
+    assert "\x1b" not in res.output and "\u2028" not in res.output
+    assert "\\x1b[2J" in res.output

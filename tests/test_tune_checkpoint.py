@@ -124,6 +124,14 @@ def _edit_f(d):
     f.reverse()
 
 
+def _scale_f(d):
+    d["generations"][0]["f"] = [v * 0.01 for v in d["generations"][0]["f"]]  # same ranking
+
+
+def _last_f(d):
+    d["generations"][-1]["f"][0] = 1e-4  # the last generation steers nothing on replay
+
+
 def _wrong_dimension(d):
     d["generations"][0]["x"][0].append(0.0)
 
@@ -154,7 +162,7 @@ def _boolean(d):
     d["generations"][0]["x"][0][0] = True
 
 
-@pytest.mark.parametrize("edit", [_edit_x, _edit_f, _wrong_dimension, _not_a_list, _nan,
+@pytest.mark.parametrize("edit", [_edit_x, _edit_f, _scale_f, _last_f, _wrong_dimension, _not_a_list, _nan,
                                   _too_many, _count, _other_seed, _boolean, "truncated",
                                   "not json", "deep"])
 def test_a_tampered_checkpoint_exits_2_and_keeps_the_partial_folder(cut, edit):

@@ -276,6 +276,26 @@ def _read_checkpoint(path: Path, head: dict[str, Any]) -> list[tuple[np.ndarray,
     return out
 
 
+def _check_recorded_values(path: Path, f_batch: Callable[[np.ndarray], np.ndarray],
+                           recorded: list[tuple[np.ndarray, np.ndarray]], track: Any) -> None:
+    """The replay checks the populations; the objective values it cannot check without
+    flying them again. Fly again the last recorded generation and the best point so far (one
+    generation's work at most, plus one point): an edited value there, which would steer the
+    rest of the run or become the "tuned" gains, is caught. The objective is deterministic, so
+    the values must be equal bit for bit."""
+    x_last, f_last = recorded[-1]
+    points = np.vstack([x_last, track.best_x[None, :]])
+    rng = np.random.get_state()
+    fresh = np.asarray(f_batch(points), dtype=float)
+    np.random.set_state(rng)
+    if fresh[:-1].tobytes() != np.asarray(f_last, dtype=float).tobytes():
+        raise _bad_checkpoint(path, f"the objective values of generation {len(recorded)} are "
+                              "not those its points give when flown again")
+    if fresh[-1] != track.best_f:
+        raise _bad_checkpoint(path, "the best objective value recorded is not the one its "
+                              "point gives when flown again")
+
+
 def cmaes(f_batch: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, lower: np.ndarray,
           upper: np.ndarray, budget: int, seed: int, sigma0: float = 0.5,
           popsize: int | None = None, progress: Callable[[int, int, str], None] | None = None,
@@ -317,6 +337,8 @@ def cmaes(f_batch: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, lower: np
                 raise _bad_checkpoint(path, f"generation {k}'s population is not the one "
                                       "the optimiser asks for on replay")
             track.step(es, pop, fv)
+        if recorded:
+            _check_recorded_values(path, f_batch, recorded, track)
     while not es.stop() and track.evals < budget:
         pop = np.array(es.ask())
         if track.evals + len(pop) > budget:

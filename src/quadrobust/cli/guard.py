@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import signal
 import sys
+import unicodedata
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,7 @@ from rich.console import Console
 from rich.text import Text
 
 from quadrobust.errors import ConfigError, PublishError, QuadrobustError
+from quadrobust.io.folder import PUBLISHED
 
 # markup off: messages carry paths, TOML table names and extras like "quadrobust[parquet]"
 out = Console(width=None if sys.stdout.isatty() else 150, markup=False)
@@ -38,12 +40,14 @@ EXIT_PUBLISH_CONFLICT = 75
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143
 
-MAX_SEED = 2**63 - 1
-MAX_RUNS = 100_000_000
-MAX_CHUNK = 1_000_000
-MAX_PLANTS = 100_000
-MAX_BUDGET = 10_000_000
-MAX_EVERY = 1_000_000_000
+from quadrobust.limits import (  # noqa: E402, F401  (re-exported for the commands)
+    MAX_BUDGET,
+    MAX_CHUNK,
+    MAX_EVERY,
+    MAX_PLANTS,
+    MAX_RUNS,
+    MAX_SEED,
+)
 
 
 class Terminated(KeyboardInterrupt):
@@ -54,8 +58,21 @@ def _on_sigterm(signum: int, frame: Any) -> None:  # noqa: ARG001
     raise Terminated
 
 
+def printable(text: object) -> str:
+    """Text for the terminal: control and format characters (ESC, NUL, newlines inside a name,
+    U+2028 ...) shown as escapes, so a name from a file cannot drive the terminal."""
+    out = []
+    for ch in str(text):
+        if unicodedata.category(ch) in ("Cc", "Cf", "Zl", "Zp", "Cs") and ch != "\n":
+            out.append(ch.encode("unicode_escape", "backslashreplace").decode("ascii"))
+        else:
+            out.append(ch)
+    return "".join(out)
+
+
 def say_error(text: str) -> None:
-    err.print(Text("error: ", style="bold red") + Text(text), highlight=False, soft_wrap=True)
+    err.print(Text("error: ", style="bold red") + Text(printable(text)), highlight=False,
+              soft_wrap=True)
 
 
 def fail(exc: Exception) -> None:
@@ -76,6 +93,8 @@ def _interrupted(code: int, out_dir: Path | None, resumable: bool) -> None:
                       f"--resume {out_dir}")
         else:
             err.print(f"{what}: nothing was kept")
+    elif out_dir is not None and Path(out_dir).absolute() in PUBLISHED:
+        err.print(f"{what} after the result was published: {out_dir} is complete")
     else:
         err.print(f"{what}: nothing was written (the unfinished output was removed)")
     raise typer.Exit(code)
@@ -103,8 +122,9 @@ def guard(out_dir: Path | None = None, resumable: bool = False) -> Iterator[None
         if resumable and out_dir is not None:
             from quadrobust.io.resumable import partial_folder
 
-            if partial_folder(out_dir).is_dir():
-                kept = f"; finished chunks are kept in {partial_folder(out_dir)}"
+            with contextlib.suppress(OSError):
+                if partial_folder(out_dir).is_dir():
+                    kept = f"; finished chunks are kept in {partial_folder(out_dir)}"
         say_error(f"could not write the output{where}: {exc.strerror or exc}; nothing was "
                   f"published{kept}")
         raise typer.Exit(EXIT_WRITE_FAILED) from None
@@ -151,6 +171,14 @@ def input_files(*items: Any) -> tuple[str, ...]:
             if Path(path).exists():
                 found.append(path)
     return tuple(found)
+
+
+def scenario_inputs(*loaded: Any) -> tuple[str, ...]:
+    """Files a loaded scenario read besides itself (its vehicle file, when not a preset)."""
+    from quadrobust.model.vehicle import vehicle_presets
+
+    return tuple(s.config.scenario.vehicle for s in loaded
+                 if s.config.scenario.vehicle not in vehicle_presets())
 
 
 def given_options(ctx: typer.Context) -> set[str]:

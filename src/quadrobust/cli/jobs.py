@@ -71,7 +71,8 @@ def montecarlo(
                     gains, job_controllers(resume)).items()},
                 "out_dir": lambda: out_dir})
             return lambda update: run_montecarlo(None, [], 0, 0, None, "", resume,
-                                                 threads=threads, progress=update, resume=True)
+                                                 threads=threads, progress=update, resume=True,
+                                                 plugins=tuple(plugin or ()))
         if scenario is None:
             raise ConfigError("SCENARIO", "give a scenario, or --resume DIR")
         names = parse_controllers(controllers)
@@ -85,11 +86,11 @@ def montecarlo(
         loaded = load_scenario(scenario, duration=duration)
         st = load_study(study)
         check_physical(st, loaded.vehicle, study or "study")
-        inputs = G.input_files(scenario, study, gains, plugin)
+        inputs = G.input_files(scenario, study, gains, plugin, *G.scenario_inputs(loaded))
         return lambda update: run_montecarlo(
             loaded, names, runs, seed, st, study or "study", out_dir, overwrite, threads,
             chunk=chunk, progress=update, command=command_line(), gains=gain_models,
-            parquet=parquet, inputs=inputs)
+            parquet=parquet, inputs=inputs, plugins=tuple(plugin or ()))
 
     t0 = time.perf_counter()
     rows, summary = job(target, prepare)
@@ -104,13 +105,14 @@ def montecarlo(
         table.add_column(col)
     for r in summary:
         if r["metric"] in ("rmse_pos", "tv_u_m", "peak_omega"):
-            table.add_row(r["controller"], str(r["completed"]), str(r["diverged"]),
+            table.add_row(G.printable(r["controller"]), str(r["completed"]), str(r["diverged"]),
                           r["metric"], *(f"{r[k]:.4g}" for k in ("mean", "median", "p95",
                                                                  "cvar10")),
                           f"{r['failure_rate']:.1%}")
     out.print(table)
     diverged = sum(r["status"] != "ok" for r in rows)
-    out.print(f"wrote {out_dir} ({len(rows)} runs in {elapsed:.1f} s; {diverged} diverged)")
+    out.print(f"wrote {G.printable(out_dir)} ({len(rows)} runs in {elapsed:.1f} s; {diverged} "
+              "diverged)")
 
 
 @app.command()
@@ -160,7 +162,7 @@ def sweep(
             require_parquet()
         loaded = load_scenario(scenario, duration=duration)
         sweep_plan(loaded, names, axes)  # validate before anything is written
-        inputs = G.input_files(scenario)
+        inputs = G.input_files(scenario, *G.scenario_inputs(loaded))
         return lambda update: run_sweep(loaded, names, axes, metric, out_dir, overwrite,
                                         threads, update, command_line(), parquet=parquet,
                                         inputs=inputs)
@@ -168,7 +170,7 @@ def sweep(
     rows = job(target, prepare)
     out_dir = target
     diverged = sum(r["status"] != "ok" for r in rows)
-    out.print(f"wrote {out_dir} ({len(rows)} points; {diverged} diverged)")
+    out.print(f"wrote {G.printable(out_dir)} ({len(rows)} points; {diverged} diverged)")
 
 
 @app.command()
@@ -225,7 +227,7 @@ def tune(
         loaded = [load_scenario(s, duration=duration) for s in scenario]
         obj = load_objective(objective)
         st = load_study(study) if study else load_study(None)
-        inputs = G.input_files(scenario, objective, study)
+        inputs = G.input_files(scenario, objective, study, *G.scenario_inputs(*loaded))
         return lambda update: run_tune(controller, loaded, obj, budget, seed, st, plants,
                                        out_dir, overwrite, update, command_line(), popsize,
                                        inputs=inputs)

@@ -28,7 +28,7 @@ def _metrics_table(rows: list[tuple[str, str, str, dict[str, float]]]) -> Table:
                 "RMSE psi [rad]", "RMSE 3D [m]", "TV u_m [N]", "peak Omega [rad/s]"):
         table.add_column(col, justify="right" if "[" in col else "left")
     for scen, ctrl, status, m in rows:
-        table.add_row(scen, ctrl, status, *(f"{m[k]:.4g}" for k in (
+        table.add_row(*map(G.printable, (scen, ctrl, status)), *(f"{m[k]:.4g}" for k in (
             "rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rmse_pos", "tv_u_m", "peak_omega")))
     return table
 
@@ -48,6 +48,7 @@ def run(
     plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
 ) -> None:
     """Fly one controller through one scenario and write its results folder."""
+    from quadrobust.control.contract import get_controller
     from quadrobust.engine.simulate import simulate
     from quadrobust.io.folder import check_target, output_lock
     from quadrobust.io.run_folder import write_run
@@ -59,21 +60,24 @@ def run(
         G.whole("--log-every", log_every, 1, G.MAX_EVERY)
         G.positive_duration(duration)
         formats = formats_option(fmt)
-        inputs = G.input_files(scenario, gains, vehicle, plugin)
-        check_target(out_dir, overwrite, inputs)
         loaded = load_scenario(scenario, duration=duration)
         G.whole("--log-every", log_every, 1, max(1, loaded.config.simulation.n_steps))
+        ctrl = get_controller(controller)
+        gain_model = ctrl.load_gains(gains) if gains and ctrl.load_gains else gains
         plant = load_vehicle(vehicle, source="--vehicle") if vehicle else None
+        inputs = G.input_files(scenario, gains, vehicle, plugin, *G.scenario_inputs(loaded))
+        check_target(out_dir, overwrite, inputs)
         with output_lock(out_dir):  # one writer per output, from the run to its publication
             t0 = time.perf_counter()
-            result = simulate(loaded, controller, gains, plant=plant, log_every=log_every)
+            result = simulate(loaded, ctrl, gain_model, plant=plant, log_every=log_every)
             elapsed = time.perf_counter() - t0
             write_run(result, out_dir, formats, overwrite, command_line(), inputs=inputs,
                       locked=True)
-    out.print(_metrics_table([(result.scenario, result.controller, result.status, result.metrics)]))
-    out.print(f"wrote {out_dir} ({elapsed:.2f} s simulation)")
+        out.print(_metrics_table([(result.scenario, result.controller, result.status,
+                                   result.metrics)]))
+        out.print(f"wrote {G.printable(out_dir)} ({elapsed:.2f} s simulation)")
     if not result.ok:
-        err.print(Text("run diverged: ", style="bold red") + Text(str(result.status)))
+        err.print(Text("run diverged: ", style="bold red") + Text(G.printable(result.status)))
         raise typer.Exit(G.EXIT_DIVERGED)
 
 
@@ -138,6 +142,6 @@ def rerun(
         with bar:
             report = check(folder, DEFAULT_RUNS if runs is None else runs, progress=update)
     for line in report.lines():
-        out.print(line, soft_wrap=True, highlight=False)
+        out.print(G.printable(line), soft_wrap=True, highlight=False)
     if report.code:
         raise typer.Exit(report.code)

@@ -28,7 +28,7 @@ def _study_table(records) -> Table:
         table.add_column(col)
     for r in records:
         s = r.summary
-        table.add_row(s["scenario"], s["variant"], s["controller"], s["status"],
+        table.add_row(*(G.printable(s[k]) for k in ("scenario", "variant", "controller", "status")),
                       *(f"{s[k]:.4g}" for k in ("rmse_pos", "rmse_psi", "tv_u_m", "ci_u_phi",
                                                 "peak_omega")))
     return table
@@ -66,9 +66,9 @@ def reproduce(
             records = run_reproduce(out_dir, overwrite, formats, progress=update,
                                     export_every=export_every, tuned=tuned, gains=gain_models,
                                     inputs=inputs)
-    out.print(_study_table(records))
-    out.print(f"wrote {out_dir} (report: {out_dir / 'report.html'}) in "
-              f"{time.perf_counter() - t0:.1f} s")
+        out.print(_study_table(records))
+        out.print(f"wrote {G.printable(out_dir)} (report: {out_dir / 'report.html'}) in "
+                  f"{time.perf_counter() - t0:.1f} s")
 
 
 @app.command()
@@ -102,12 +102,12 @@ def compare(
         names = parse_controllers(controllers)
         gain_models = parse_gains(gains, names)
         plant = load_vehicle(vehicle, source="--vehicle") if vehicle else None
-        load_scenario(scenario, duration=duration)
-        inputs = G.input_files(scenario, gains, vehicle, plugin)
+        loaded = load_scenario(scenario, duration=duration)
+        inputs = G.input_files(scenario, gains, vehicle, plugin, *G.scenario_inputs(loaded))
         check_target(out_dir, overwrite, inputs)
         bar, update = progress_bar()
         with bar:
             records = run_compare(scenario, names, out_dir, gain_models, plant, duration,
                                   overwrite, formats, update, export_every, inputs=inputs)
-    out.print(_study_table(records))
-    out.print(f"wrote {out_dir} (report: {out_dir / 'report.html'})")
+        out.print(_study_table(records))
+        out.print(f"wrote {G.printable(out_dir)} (report: {out_dir / 'report.html'})")

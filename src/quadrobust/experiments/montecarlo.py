@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydantic import ConfigDict
+from pydantic import ConfigDict, Field, model_validator
 
 from quadrobust.analysis.statistics import summarise
 from quadrobust.analysis.study_config import Study, check_physical, sample_runs
@@ -24,6 +24,7 @@ from quadrobust.io.names import safe_name
 from quadrobust.io.resumable import ResumableJob
 from quadrobust.io.run_folder import load_saved_scenario, save_scenario, versions
 from quadrobust.io.tables import write_rows, write_rows_parquet
+from quadrobust.limits import MAX_CHUNK, MAX_GRID, MAX_RUNS, MAX_SEED
 from quadrobust.scenario.compile import check_memory, compile_scenario
 from quadrobust.scenario.config import LoadedScenario
 
@@ -42,6 +43,17 @@ class BatchPlan:
     gains: dict[str, list[Any]] | None = None  # per controller, per run (sweeps over gains)
 
 
+def _status_ok(status: object) -> bool:
+    """'ok' or a divergence status as status_text writes it (text, then ' at t = ... s')."""
+    from quadrobust.engine import layout as E
+
+    if status == "ok":
+        return True
+    if not isinstance(status, str) or len(status) > 200 or not status.isprintable():
+        return False
+    return any(status.startswith(text + " at t = ") for text in E.STATUS_TEXT.values())
+
+
 def _chunk_check(name: str, a: int, plan: BatchPlan, metrics: list[str]):
     """A saved chunk must be the rows this job would write: runs a.. of `name`, the same
     columns and sampled values as the plan, numbers where numbers belong."""
@@ -55,11 +67,14 @@ def _chunk_check(name: str, a: int, plan: BatchPlan, metrics: list[str]):
                 raise ValueError(f"row {i} does not have the columns of a run row")
             if r["run"] != a + i or r["controller"] != name:
                 raise ValueError(f"row {i} is not run {a + i} of controller '{name}'")
-            if not isinstance(r["status"], str) or any(r[k] != v for k, v in labels.items()):
-                raise ValueError(f"row {i}: its status or sampled values differ from the job's")
+            if type(r["run"]) is not int or any(type(r[k]) is not float or r[k] != v
+                                                 for k, v in labels.items()):
+                raise ValueError(f"row {i}: its run id or sampled values differ from the job's")
+            if not _status_ok(r["status"]):
+                raise ValueError(f"row {i}: 'status' is not a status quadrobust writes")
             for k in ("t_stop", *metrics):
-                if isinstance(r[k], bool) or not isinstance(r[k], int | float):
-                    raise ValueError(f"row {i}: '{k}' is not a number")
+                if type(r[k]) is not float:  # JSON floats read back as float, NaN included
+                    raise ValueError(f"row {i}: '{k}' is not a floating-point number")
     return check
 
 
@@ -111,19 +126,44 @@ def _clean(rows: list[dict]) -> list[dict]:
             for r in rows]
 
 
+def plugin_digests(paths: tuple[str, ...]) -> list[str]:
+    """SHA-256 of the plugin files a job flies (sorted): a resume must load the same code."""
+    from quadrobust.io.folder import sha256
+
+    return sorted(sha256(Path(p)) for p in paths)
+
+
+def check_plugins(recorded: list[str], given: tuple[str, ...], where: str) -> None:
+    if plugin_digests(given) != sorted(recorded):
+        raise ConfigError("--plugin", f"the plugin files given ({len(given)}) are not the ones "
+                          f"the job was started with ({len(recorded)}, recorded by SHA-256 in "
+                          f"{where}); a resumed job must fly the same controller code: give "
+                          "the same --plugin files, unchanged")
+
+
+def _unique_controllers(job: Any) -> Any:
+    if len(set(job.controllers)) != len(job.controllers):
+        raise ValueError("a controller is named twice")
+    return job
+
+
 class MonteCarloJob(StrictModel):
     """job.json of a Monte Carlo job (validated before a resume uses it)."""
 
-    controllers: list[str]
-    runs: int
-    seed: int
-    chunk: int
+    controllers: list[str] = Field(min_length=1)
+    runs: int = Field(ge=1, le=MAX_RUNS)
+    seed: int = Field(ge=0, le=MAX_SEED)
+    chunk: int = Field(ge=1, le=MAX_CHUNK)
     study: dict[str, Any]
     study_source: str
     command: str
     parquet: bool
     gains: dict[str, dict[str, Any]]
     overwrite: bool
+    inputs: dict[str, str] = {}
+    plugins: list[str] = []
+
+    _unique = model_validator(mode="after")(lambda self: _unique_controllers(self))
 
 
 def _write_nominal(folder: Path, base: Any) -> None:
@@ -137,7 +177,8 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
                    overwrite: bool = False, threads: int | None = None, chunk: int = CHUNK,
                    progress: Any = None, command: str = "", gains: dict[str, Any] | None = None,
                    resume: bool = False, parquet: bool = False,
-                   inputs: tuple[str, ...] = ()) -> tuple[list[dict], list[dict]]:
+                   inputs: tuple[str, ...] = (), plugins: tuple[str, ...] = ()
+                   ) -> tuple[list[dict], list[dict]]:
     """The Monte Carlo job. resume=True continues the interrupted job kept next to out_dir
     (everything else is then read from its partial folder, nothing from elsewhere)."""
     from quadrobust.config import validate
@@ -153,7 +194,7 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
                      f"{runs} runs x {len(controllers)} controllers (per-run rows and plants)")
         spec = {"kind": "montecarlo", "controllers": controllers, "runs": runs, "seed": seed,
                 "chunk": chunk, "study": study.model_dump(), "study_source": study_source,
-                "command": command, "parquet": parquet,
+                "command": command, "parquet": parquet, "plugins": plugin_digests(plugins),
                 "gains": {c: g.model_dump() for c, g in (gains or {}).items()}}
         job = ResumableJob(out_dir, spec, overwrite, inputs=inputs)
     with job:
@@ -167,8 +208,10 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
             study = validate(Study, spec["study"], where, prefix="study")
             gains = {c: validate(get_controller(c).gains_model, d, where, prefix=f"gains.{c}")
                      for c, d in spec["gains"].items()}
+            check_plugins(job.job.get("plugins", []), plugins, where)
         else:
             save_scenario(job.partial, loaded)
+            job.record_inputs(["scenario.toml", "vehicle.toml"])
         assert loaded is not None and study is not None
         comp = compile_scenario(loaded)
         plants, x0s, scales, labels, base = sample_runs(study, loaded.vehicle, comp.x0, runs, seed)
@@ -201,7 +244,6 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
     return rows, summary
 
 
-MAX_GRID = 100_000
 
 
 def run_metrics_names() -> list[str]:
@@ -259,9 +301,10 @@ def sweep_plan(loaded: LoadedScenario, controllers: list[str],
         raise ConfigError("--param", "give one or two --param axes")
     if len({name for name, _ in axes}) != len(axes):
         raise ConfigError("--param", f"parameter '{axes[0][0]}' is given twice")
+    size = math.prod(v.size for _, v in axes)
+    if size > MAX_GRID or size < 1:  # before the grid is built
+        raise ConfigError("--param", f"{size} grid points; give 1 to {MAX_GRID}")
     grid = list(np.array(np.meshgrid(*[v for _, v in axes], indexing="ij")).reshape(len(axes), -1).T)
-    if len(grid) > MAX_GRID:
-        raise ConfigError("--param", f"{len(grid)} grid points, more than {MAX_GRID}")
     comp = compile_scenario(loaded)
     n = len(grid)
     plants = np.tile(loaded.vehicle.pack(), (n, 1))
@@ -308,12 +351,15 @@ class SweepJob(StrictModel):
 
     model_config = ConfigDict(**{**StrictModel.model_config, "strict": False})
 
-    controllers: list[str]
+    controllers: list[str] = Field(min_length=1)
     metric: str
     command: str
-    axes: list[tuple[str, list[float]]]
+    axes: list[tuple[str, list[float]]] = Field(min_length=1, max_length=2)
     parquet: bool
     overwrite: bool
+    inputs: dict[str, str] = {}
+
+    _unique = model_validator(mode="after")(lambda self: _unique_controllers(self))
 
 
 def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
@@ -348,6 +394,7 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
             plan = sweep_plan(loaded, controllers, axes)
         else:
             save_scenario(job.partial, loaded)
+            job.record_inputs(["scenario.toml", "vehicle.toml"])
         assert loaded is not None
         rows = run_plan(loaded, controllers, plan, loaded.vehicle.pack(), CHUNK, threads,
                         progress, job)

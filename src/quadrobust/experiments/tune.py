@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import Field
 
 from quadrobust import __version__
 from quadrobust.analysis.study_config import Study, check_physical, sample_runs
@@ -27,6 +28,7 @@ from quadrobust.io import tomlw
 from quadrobust.io.folder import write_json
 from quadrobust.io.resumable import ResumableJob
 from quadrobust.io.run_folder import load_saved_scenario, save_scenario, versions
+from quadrobust.limits import MAX_BUDGET, MAX_PLANTS, MAX_SCENARIOS, MAX_SEED
 from quadrobust.model import layout as L
 from quadrobust.scenario.compile import compile_scenario
 from quadrobust.scenario.config import LoadedScenario
@@ -115,15 +117,16 @@ class TuneJob(StrictModel):
     """job.json of a tuning job (validated before a resume uses it)."""
 
     controller: str
-    budget: int
-    seed: int
-    plants: int
-    popsize: int | None
+    budget: int = Field(ge=2, le=MAX_BUDGET)
+    seed: int = Field(ge=0, le=MAX_SEED)
+    plants: int = Field(ge=1, le=MAX_PLANTS)
+    popsize: int | None = Field(ge=2)
     command: str
     objective: dict[str, Any]
     study: dict[str, Any]
-    n_scenarios: int
+    n_scenarios: int = Field(ge=1, le=MAX_SCENARIOS)
     overwrite: bool
+    inputs: dict[str, str] = {}
 
 
 def check_tune_options(controller: str, budget: int, popsize: int | None, plants: int) -> None:
@@ -169,13 +172,13 @@ def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Object
             check_tune_options(controller, budget, popsize, plants)
             objective = validate(Objective, spec["objective"], where, prefix="objective")
             study = validate(Study, spec["study"], where, prefix="study")
-            if not 1 <= spec["n_scenarios"] <= 100:
-                raise ConfigError(where, "expected 1 to 100 scenarios", key="n_scenarios")
             scenarios = [load_saved_scenario(job.partial, f"case{k}_")
                          for k in range(spec["n_scenarios"])]
         else:
             for k, s in enumerate(scenarios):
                 save_scenario(job.partial, s, f"case{k}_")
+            job.record_inputs([f"case{k}_{f}" for k in range(len(scenarios))
+                               for f in ("scenario.toml", "vehicle.toml")])
         summary = _tune(job, controller, scenarios, objective, budget, seed, study, plants,
                         progress, command, popsize)
         job.finish()

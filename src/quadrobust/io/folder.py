@@ -27,6 +27,7 @@ import hashlib
 import json
 import os
 import shutil
+import stat
 import tempfile
 import time
 from collections.abc import Iterable, Iterator
@@ -38,6 +39,7 @@ from quadrobust.errors import OutputExistsError, PublishError, QuadrobustError
 COMPLETE_MARKER = "COMPLETE"
 MANIFEST = "MANIFEST.json"
 _BOOKKEEPING = {COMPLETE_MARKER, MANIFEST}
+MAX_OUT_NAME = 200  # bytes: names beside it add up to 40 (".NAME.partial-XXXXXXXX", ".kept-...")
 
 
 # --- the start check ----------------------------------------------------------------------
@@ -55,6 +57,10 @@ def check_target(folder: Path, overwrite: bool, inputs: Iterable[str | Path] = (
         state = "" if folder.exists() else ", which does not exist"
         raise OutputExistsError(f"{folder}: is a symbolic link (to {target}{state}); give a "
                                 "real folder as the output")
+    if len(os.fsencode(folder.name)) > MAX_OUT_NAME:
+        raise OutputExistsError(f"{folder}: the folder name is {len(os.fsencode(folder.name))} "
+                                f"bytes long; at most {MAX_OUT_NAME} leaves room for the "
+                                "temporary and lock names beside it")
     where = folder.resolve()
     cwd = Path.cwd().resolve()
     if _contains(where, cwd):
@@ -103,6 +109,8 @@ def check_replaceable(folder: Path) -> None:
             f"{COMPLETE_MARKER} marker or no {MANIFEST}); --overwrite only replaces those. "
             "Move or delete it yourself, or choose another --out")
     extra = sorted(p for p in files_under(folder) if p not in listed and p not in _BOOKKEEPING)
+    needed = {parent.as_posix() for rel in listed for parent in Path(rel).parents}
+    extra += sorted(d + "/" for d in _folders_under(folder) if d not in needed)
     if extra:
         shown = ", ".join(extra[:5]) + (f" and {len(extra) - 5} more" if len(extra) > 5 else "")
         raise OutputExistsError(f"{folder}: not replaced: it holds files quadrobust did not "
@@ -128,6 +136,14 @@ def files_under(folder: Path) -> list[str]:
         for name in files + [d for d in dirs if (base / d).is_symlink()]:
             out.append((base / name).relative_to(folder).as_posix())
     return sorted(out)
+
+
+def _folders_under(folder: Path) -> list[str]:
+    out = []
+    for root, dirs, _files in os.walk(folder):
+        out += [(Path(root) / d).relative_to(folder).as_posix() for d in dirs
+                if not (Path(root) / d).is_symlink()]
+    return out
 
 
 def sha256(path: Path) -> str:
@@ -177,6 +193,7 @@ def output_lock(folder: Path) -> Iterator[None]:
     from filelock import FileLock, Timeout
 
     path = lock_file(folder)
+    _check_lock_file(path)
     made = [p for p in [path.parent, *path.parent.parents] if not p.exists()]
     path.parent.mkdir(parents=True, exist_ok=True)
     lock = FileLock(str(path), timeout=0)
@@ -190,14 +207,28 @@ def output_lock(folder: Path) -> Iterator[None]:
         try:
             yield
         finally:
-            # unlink while holding: a process waiting on the old file sees it unlinked, retries
+            # unlink while holding (a process waiting on the old file sees it unlinked and
+            # retries), and only an empty regular file: the lock files quadrobust makes
             with contextlib.suppress(OSError):
-                path.unlink()
+                st = path.lstat()
+                if stat.S_ISREG(st.st_mode) and st.st_size == 0:
+                    path.unlink()
             lock.release()
     finally:
         for parent in made:  # folders made for the output and left empty go again
             with contextlib.suppress(OSError):
                 parent.rmdir()
+
+
+def _check_lock_file(path: Path) -> None:
+    """A lock file quadrobust made is an empty regular file (one left by a killed job is reused);
+    anything else at that name is the user's and is neither used nor removed."""
+    if os.path.lexists(path):
+        st = path.lstat()
+        if not stat.S_ISREG(st.st_mode) or st.st_size != 0:
+            raise OutputExistsError(f"{path}: is in the way of the output's lock file (it is not "
+                                    "an empty file quadrobust made); move it, or choose another "
+                                    "--out")
 
 
 class OutputBusyError(OutputExistsError):
@@ -232,11 +263,19 @@ def rename_noreplace(src: Path, dst: Path) -> None:
     os.rename(src, dst)
 
 
+PUBLISHED: list[Path] = []  # outputs this process published (the CLI's messages read it)
+
+
 def publish(tmp: Path, folder: Path, overwrite: bool) -> None:
     """Move a complete `tmp` to `folder`; replace only a folder `check_replaceable` accepts."""
     old = None
     if overwrite and os.path.lexists(folder):
-        check_replaceable(folder)
+        try:
+            check_replaceable(folder)  # again: it may have changed while the job ran
+        except OutputExistsError as exc:
+            kept = _keep_aside(tmp, folder)
+            raise PublishError(f"{exc}; it changed while this job was running, so this job's "
+                               f"complete result was kept at {kept}") from None
         old = folder.with_name(f".{folder.name}.old-{os.getpid()}")
         rename_noreplace(folder, old)
     try:
@@ -252,6 +291,7 @@ def publish(tmp: Path, folder: Path, overwrite: bool) -> None:
         raise PublishError(f"{folder}: appeared while this job was running and was left "
                            f"untouched; this job's complete result was kept at {kept}{note}"
                            ) from None
+    PUBLISHED.append(Path(folder).absolute())
     if old is not None:
         remove_written(old)
 

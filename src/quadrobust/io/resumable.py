@@ -22,7 +22,7 @@ from pydantic import BaseModel
 
 from quadrobust import __version__
 from quadrobust.errors import ConfigError, OutputExistsError, PublishError, QuadrobustError
-from quadrobust.io.folder import check_target, finish_folder, output_lock, publish
+from quadrobust.io.folder import check_target, finish_folder, output_lock, publish, sha256
 
 JOB_FILE = "job.json"
 MAX_CHUNK_BYTES = 256 * 1024 * 1024
@@ -115,6 +115,7 @@ class ResumableJob:
             body = {k: v for k, v in job.items() if k not in ("kind", "quadrobust_version")}
             job = {**job, **validate(self._schema, body, str(job_file)).model_dump()}
         self.job = job
+        self._verify_inputs(job_file)
         self.overwrite = bool(job.get("overwrite", False))
         check_target(self.out_dir, self.overwrite)  # the output may have appeared meanwhile
         if not self.chunks.is_dir():
@@ -137,8 +138,33 @@ class ResumableJob:
         self.job = {**self._spec, "overwrite": self.overwrite, "quadrobust_version": __version__}
         _atomic_write(self.partial / JOB_FILE, json.dumps(self.job, indent=1))
 
+    def record_inputs(self, names: list[str]) -> None:
+        """Seal the inputs saved in the partial folder: their SHA-256 go into job.json, and a
+        resume refuses a partial whose inputs were edited since (its chunks would belong to
+        another study)."""
+        self.job["inputs"] = {n: sha256(self.partial / n) for n in names}
+        _atomic_write(self.partial / JOB_FILE, json.dumps(self.job, indent=1))
+
+    def _verify_inputs(self, job_file: Path) -> None:
+        inputs = self.job.get("inputs")
+        if not isinstance(inputs, dict) or not inputs:
+            raise ConfigError(str(job_file), "the job records no inputs; the partial job was "
+                              "damaged or edited: start again with --overwrite", key="inputs")
+        for name, digest in inputs.items():
+            path = self.partial / str(name)
+            if (not isinstance(name, str) or "/" in name or name.startswith(".")
+                    or not path.is_file() or path.is_symlink() or sha256(path) != digest):
+                raise ConfigError(str(path), "this input of the interrupted job is missing or "
+                                  "was changed after the job started; its finished chunks "
+                                  "would not belong to the same study: start again with "
+                                  "--overwrite")
+
     def done(self, name: str) -> bool:
-        return (self.chunks / f"{name}.json").is_file()
+        path = self.chunks / f"{name}.json"
+        if os.path.lexists(path) and (path.is_symlink() or not path.is_file()):
+            raise ConfigError(str(path), "a finished chunk must be a plain file; the partial "
+                              "job was damaged or edited: start again with --overwrite")
+        return path.is_file()
 
     def save(self, name: str, data: Any) -> None:
         _atomic_write(self.chunks / f"{name}.json", json.dumps(data))
