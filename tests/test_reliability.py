@@ -46,7 +46,9 @@ def test_rerun_names_the_versions_when_they_differ(tmp_path):
     run_toml.write_text(text.replace(f'quadrobust_version = "{__version__}"',
                                      'quadrobust_version = "0.0.1"'))
     res = runner.invoke(app, ["rerun", str(out)])
-    assert res.exit_code == 0  # same numbers: the version alone is no difference
+    flat = " ".join(res.output.split())
+    # the numbers are the same, but run.toml was edited after it was written: the manifest says so
+    assert res.exit_code == 1 and "run.toml" in flat and "changed since it was written" in flat
     _tamper(out / "timeseries.csv", 50, 2)
     res = runner.invoke(app, ["rerun", str(out)])
     flat = " ".join(res.output.split())

@@ -203,12 +203,14 @@ def test_manifest_lists_are_checked(copy):
     res = _rerun(folder)
     assert res.exit_code == 0, res.output
     assert "MANIFEST.json: identical" in res.output
-    # a changed input with the same numbers is reported, and is no difference
+    # a changed input, even with the same numbers, is a folder that is not as written
+    original = (folder / "vehicle.toml").read_text()
     with open(folder / "vehicle.toml", "a") as fh:
         fh.write("# a comment\n")
     res = _rerun(folder)
-    assert res.exit_code == 0, res.output
+    assert res.exit_code == 1, res.output
     assert "changed since it was written" in _line(res, "vehicle.toml")
+    (folder / "vehicle.toml").write_text(original)
     # a file the manifest lists is gone: not fully checked
     (folder / "timeseries.mat").unlink()
     res = _rerun(folder)

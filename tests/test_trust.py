@@ -528,8 +528,14 @@ def _interrupted_plugin_mc(out: Path, plugin: Path) -> None:
 def test_job_values_a_new_job_would_refuse_are_refused_on_resume(tmp_path, field, value):
     out = tmp_path / "mc"
     _interrupted_mc(tmp_path, out)
+    from quadrobust.io.resumable import _seal
+
     job = partial_folder(out) / "job.json"
-    job.write_text(json.dumps({**json.loads(job.read_text()), field: value}))
+    data = {**json.loads(job.read_text()), field: value}
+    job.write_text(json.dumps(data))
+    res = runner.invoke(app, ["montecarlo", "--resume", str(out)])
+    assert res.exit_code == 2 and "seal" in _flat(res)  # an edited job.json is noticed
+    job.write_text(json.dumps({**data, "sealed": _seal(data)}))  # and resealed, it is checked
     res = runner.invoke(app, ["montecarlo", "--resume", str(out)])
     assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
     assert res.exit_code == 2 and "job.json" in _flat(res), res.output
@@ -579,3 +585,83 @@ def test_names_are_printed_with_control_characters_escaped(tmp_path, make_scenar
     assert res.exit_code == 0, res.output
     assert "\x1b" not in res.output and "\u2028" not in res.output
     assert "\\x1b[2J" in res.output
+
+
+# --- found by the second hostile review ----------------------------------------------------
+
+
+def test_overwrite_never_removes_a_partial_folder_quadrobust_did_not_write(tmp_path):
+    part = tmp_path / ".o.partial"
+    part.mkdir()
+    (part / "precious.txt").write_text("mine")
+    res = _run(["montecarlo", "scenario2", "--controllers", "bsc", "--runs", "2", "--duration",
+                "0.1", "--out", str(tmp_path / "o"), "--overwrite"])
+    assert res.exit_code == 2 and "not replaced" in _flat(res)
+    assert (part / "precious.txt").read_text() == "mine"
+    out = tmp_path / "mc"  # a real partial job with a file of the user's in it
+    _interrupted_mc(tmp_path, out)
+    (partial_folder(out) / "notes.txt").write_text("mine")
+    res = _run(["montecarlo", "scenario2", "--out", str(out), "--overwrite"])
+    assert res.exit_code == 2 and "notes.txt" in _flat(res)
+    assert (partial_folder(out) / "notes.txt").is_file()
+
+
+def test_an_edited_job_record_is_refused(tmp_path):
+    out = tmp_path / "mc"
+    _interrupted_mc(tmp_path, out)
+    job = partial_folder(out) / "job.json"
+    data = json.loads(job.read_text())
+    data["study"]["failure"]["max_rmse_pos"] = 99.0
+    job.write_text(json.dumps(data))
+    res = _run(["montecarlo", "--resume", str(out)])
+    assert res.exit_code == 2 and "seal" in _flat(res)
+
+
+def _run_folder(tmp_path, fmt="csv") -> Path:
+    out = tmp_path / f"r-{fmt.replace(',', '-')}"
+    assert _run(["run", *QUICK, "--format", fmt, "--out", str(out)]).exit_code == 0
+    return out
+
+
+def test_rerun_never_says_identical_for_these_folders(tmp_path):
+    # no manifest: whether files were removed cannot be told
+    out = _run_folder(tmp_path)
+    (out / "MANIFEST.json").unlink()
+    res = _run(["rerun", str(out)])
+    assert res.exit_code == 3 and "MANIFEST.json" in _flat(res)
+    # a renamed column is a difference, not a traceback
+    out = _run_folder(tmp_path / "b")
+    lines = (out / "timeseries.csv").read_text().splitlines()
+    lines[0] = lines[0].replace(",x,", ",xx,", 1)
+    (out / "timeseries.csv").write_text("\n".join(lines) + "\n")
+    res = runner.invoke(app, ["rerun", str(out)])
+    assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
+    assert res.exit_code == 1 and "timeseries.csv" in _flat(res)
+
+
+def test_rerun_refuses_complex_mat_signals_and_netcdf_without_its_status(tmp_path):
+    import xarray as xr
+    from scipy.io import loadmat, savemat
+
+    out = _run_folder(tmp_path, "mat")
+    m = loadmat(out / "timeseries.mat", simplify_cells=True)
+    m["signals"]["x"] = m["signals"]["x"] + 1j
+    savemat(out / "timeseries.mat", {k: v for k, v in m.items() if not k.startswith("__")})
+    assert _run(["rerun", str(out)]).exit_code != 0
+    out = _run_folder(tmp_path, "netcdf")
+    with xr.open_dataset(out / "timeseries.nc") as ds:
+        ds = ds.load()
+    del ds.attrs["run"]
+    ds.to_netcdf(out / "timeseries.nc")
+    res = _run(["rerun", str(out)])
+    assert res.exit_code != 0 and "timeseries.nc" in _flat(res)
+
+
+def test_rerun_does_not_block_on_a_fifo(tmp_path):
+    out = _run_folder(tmp_path)
+    (out / "metrics.json").unlink()
+    os.mkfifo(out / "metrics.json")
+    t0 = time.monotonic()
+    res = _run(["rerun", str(out)])
+    assert res.exit_code in (1, 3) and "metrics.json" in _flat(res)
+    assert time.monotonic() - t0 < 60

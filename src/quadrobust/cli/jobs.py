@@ -59,6 +59,13 @@ def montecarlo(
     target = resume or out_dir
 
     def prepare():
+        if resume is not None:  # the plugin code must be the job's before it is run
+            from quadrobust.experiments.montecarlo import check_plugins
+            from quadrobust.experiments.resume_args import recorded_job
+
+            recorded = recorded_job(resume).get("plugins", [])
+            check_plugins(recorded if isinstance(recorded, list) else [], tuple(plugin or ()),
+                          f"the job of {resume}")
         plugins(plugin)
         G.threads(threads)
         if resume is not None:

@@ -134,7 +134,10 @@ def plugin_digests(paths: tuple[str, ...]) -> list[str]:
 
 
 def check_plugins(recorded: list[str], given: tuple[str, ...], where: str) -> None:
-    if plugin_digests(given) != sorted(recorded):
+    for p in given:
+        if not Path(p).is_file():
+            raise ConfigError("--plugin", f"{p}: expected an existing Python file (.py)")
+    if plugin_digests(given) != sorted(str(r) for r in recorded):
         raise ConfigError("--plugin", f"the plugin files given ({len(given)}) are not the ones "
                           f"the job was started with ({len(recorded)}, recorded by SHA-256 in "
                           f"{where}); a resumed job must fly the same controller code: give "
@@ -162,6 +165,7 @@ class MonteCarloJob(StrictModel):
     overwrite: bool
     inputs: dict[str, str] = {}
     plugins: list[str] = []
+    sealed: str = ""
 
     _unique = model_validator(mode="after")(lambda self: _unique_controllers(self))
 
@@ -358,6 +362,7 @@ class SweepJob(StrictModel):
     parquet: bool
     overwrite: bool
     inputs: dict[str, str] = {}
+    sealed: str = ""
 
     _unique = model_validator(mode="after")(lambda self: _unique_controllers(self))
 

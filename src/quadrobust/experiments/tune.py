@@ -127,6 +127,7 @@ class TuneJob(StrictModel):
     n_scenarios: int = Field(ge=1, le=MAX_SCENARIOS)
     overwrite: bool
     inputs: dict[str, str] = {}
+    sealed: str = ""
 
 
 def check_tune_options(controller: str, budget: int, popsize: int | None, plants: int) -> None:

@@ -332,18 +332,28 @@ def atomic_folder(folder: Path, overwrite: bool = False,
     with contextlib.nullcontext() if locked else output_lock(folder):
         check_target(folder, overwrite, inputs)  # again, under the lock
         folder.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.partial-", dir=folder.parent))
-        umask = os.umask(0)
-        os.umask(umask)
-        tmp.chmod(0o777 & ~umask)
+        tmp = None
         try:
+            # a plain mkdir (mode 0o777 less the umask, as any folder the user makes) inside
+            # the try, so a signal right after it still removes the folder
+            for k in range(1000):
+                candidate = folder.with_name(f".{folder.name}.partial-{os.getpid()}-{k}")
+                try:
+                    os.mkdir(candidate)
+                except FileExistsError:
+                    continue
+                tmp = candidate
+                break
+            if tmp is None:
+                raise OutputExistsError(f"{folder}: no free temporary name beside it")
             yield tmp
             finish_folder(tmp)
             publish(tmp, folder, overwrite)
         except PublishError:  # the complete result was kept aside, under the name it gives
             raise
         except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
+            if tmp is not None:
+                shutil.rmtree(tmp, ignore_errors=True)
             raise
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import shutil
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -109,13 +110,14 @@ class ResumableJob:
                 f"this is {__version__}; its finished chunks and the new ones would not be "
                 f"one study (CHANGELOG.md). Finish it with quadrobust {started}, or start "
                 "again with --overwrite")
+        raw = job
+        self._verify_inputs(job_file, raw)  # first: an edited job.json is named as such
         if self._schema is not None:
             from quadrobust.config import validate
 
             body = {k: v for k, v in job.items() if k not in ("kind", "quadrobust_version")}
             job = {**job, **validate(self._schema, body, str(job_file)).model_dump()}
         self.job = job
-        self._verify_inputs(job_file)
         self.overwrite = bool(job.get("overwrite", False))
         check_target(self.out_dir, self.overwrite)  # the output may have appeared meanwhile
         if not self.chunks.is_dir():
@@ -129,8 +131,7 @@ class ResumableJob:
                 raise OutputExistsError(f"{self.out_dir}: an interrupted job is kept at "
                                         f"{self.partial}; continue it with --resume "
                                         f"{self.out_dir}, or pass --overwrite to start again")
-            if self.partial.is_symlink() or not self.partial.is_dir():
-                raise OutputExistsError(f"{self.partial}: is not a partial job folder; move it")
+            _check_partial_is_ours(self.partial)
             shutil.rmtree(self.partial)
         assert self._spec is not None
         self.chunks.mkdir(parents=True)
@@ -143,13 +144,23 @@ class ResumableJob:
         resume refuses a partial whose inputs were edited since (its chunks would belong to
         another study)."""
         self.job["inputs"] = {n: sha256(self.partial / n) for n in names}
+        self.job["sealed"] = _seal(self.job)
         _atomic_write(self.partial / JOB_FILE, json.dumps(self.job, indent=1))
 
-    def _verify_inputs(self, job_file: Path) -> None:
-        inputs = self.job.get("inputs")
+    def _verify_inputs(self, job_file: Path, raw: dict[str, Any]) -> None:
+        inputs = raw.get("inputs")
         if not isinstance(inputs, dict) or not inputs:
             raise ConfigError(str(job_file), "the job records no inputs; the partial job was "
                               "damaged or edited: start again with --overwrite", key="inputs")
+        if raw.get("sealed") != _seal(raw):
+            raise ConfigError(str(job_file), "its contents are not those the job was started "
+                              "with (the seal recorded in it does not match); the partial job "
+                              "was edited: start again with --overwrite", key="sealed")
+        saved = {p.name for p in self.partial.iterdir() if _INPUT.match(p.name)}
+        if saved - set(inputs):
+            raise ConfigError(str(job_file), f"the saved inputs {sorted(saved - set(inputs))} "
+                              "are not sealed in it; the partial job was edited: start again "
+                              "with --overwrite", key="inputs")
         for name, digest in inputs.items():
             path = self.partial / str(name)
             if (not isinstance(name, str) or "/" in name or name.startswith(".")
@@ -202,6 +213,41 @@ class ResumableJob:
             shutil.rmtree(self.partial, ignore_errors=True)  # the result was kept aside
             raise
         shutil.rmtree(self.partial, ignore_errors=True)
+
+
+_PARTIAL_ENTRY = re.compile(r"^(job\.json|chunks|result|(case\d+_)?(scenario|vehicle)\.toml"
+                            r"|\.job\.json\.tmp-\d+)$")
+_INPUT = re.compile(r"^(case\d+_)?(scenario|vehicle)\.toml$")
+
+
+def _seal(job: dict[str, Any]) -> str:
+    """SHA-256 of the job's record (all but the seal), to notice a job.json edited after the
+    start. Not a signature: whoever edits the file can compute it again; it catches edits by
+    hand and by other tools, and every value is still validated."""
+    import hashlib
+
+    body = {k: v for k, v in job.items() if k != "sealed"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
+_CHUNK_ENTRY = re.compile(r"^(\.?[A-Za-z0-9_-]+\.json(\.tmp-\d+)?)$")
+
+
+def _check_partial_is_ours(partial: Path) -> None:
+    """`--overwrite` removes a partial job folder only if it is one: job.json, chunks/ with
+    chunk files, the saved inputs, result/. Anything else there is someone's, and stays."""
+    if partial.is_symlink() or not partial.is_dir() or not (partial / JOB_FILE).is_file():
+        raise OutputExistsError(f"{partial}: not replaced: it is not a partial job quadrobust "
+                                "wrote (no job.json); move it, or choose another --out")
+    strange = [p.name for p in partial.iterdir() if not _PARTIAL_ENTRY.match(p.name)
+               or (p.is_symlink())]
+    chunks = partial / "chunks"
+    if chunks.is_dir() and not chunks.is_symlink():
+        strange += [f"chunks/{p.name}" for p in chunks.iterdir()
+                    if not _CHUNK_ENTRY.match(p.name) or not p.is_file() or p.is_symlink()]
+    if strange:
+        raise OutputExistsError(f"{partial}: not replaced: it holds files quadrobust did not "
+                                f"write ({', '.join(sorted(strange)[:5])}); move them away first")
 
 
 def _atomic_write(path: Path, text: str) -> None:

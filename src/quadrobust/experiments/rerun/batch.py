@@ -186,6 +186,12 @@ def rerun_montecarlo(folder: Path, report: Report, wanted: int, changed: set[str
     run = read_run(folder)
     seed = need(run, "seed", int, src)
     n = need(run, "runs", int, src)
+    from quadrobust.limits import MAX_RUNS, MAX_SEED
+
+    for key, value, high in (("seed", seed, MAX_SEED), ("runs", n, MAX_RUNS)):
+        if not (0 if key == "seed" else 1) <= value <= high:
+            raise ConfigError(src, f"out of range ({value}); quadrobust writes values up to "
+                              f"{high}", key=f"run.{key}")
     if n < 1:
         raise ConfigError(src, f"expected a number of runs >= 1, got {n}", key="run.runs")
     controllers = _controllers(run, src)

@@ -7,6 +7,8 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -84,7 +86,11 @@ class Tally:
                 self.value(a, b, f"{where}[{i}].")
             return
         if _is_num(stored) and _is_num(fresh):
-            self.numbers(float(stored), float(fresh))
+            try:
+                self.numbers(float(stored), float(fresh))
+            except OverflowError:  # an integer beyond float range stands where a number was
+                self.compared += 1
+                self.differ += 1
             return
         self.compared += 1
         if type(stored) is type(fresh) and stored == fresh:
@@ -255,8 +261,24 @@ def parquet_table(path: Path) -> Table:
 # --- JSON -----------------------------------------------------------------------------------
 
 
+MAX_READ = 16 * 1024**3  # bytes: far above any folder quadrobust writes
+
+
+def require_regular(path: Path) -> None:
+    """Read only regular files of bounded size (a FIFO would block, /dev/zero never end)."""
+    st = os.lstat(path)
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError("not a regular file")
+    if st.st_size > MAX_READ:
+        raise ValueError(f"{st.st_size} bytes, more than a results file holds")
+
+
 def read_json(path: Path) -> Any:
-    return json.loads(path.read_text(encoding="utf-8"))
+    require_regular(path)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except RecursionError:
+        raise ValueError("nested too deeply") from None
 
 
 def as_written(data: Any) -> Any:
@@ -275,6 +297,7 @@ def clean_nan(rows: list[dict]) -> list[dict]:
 
 def read_series(path: Path, fmt: str) -> tuple[list[str], dict[str, np.ndarray], dict[str, Any]]:
     """(column names in file order, name -> values, the run attributes the file carries)."""
+    require_regular(path)
     if fmt == "csv":
         from quadrobust.io.writers import read_csv
 
@@ -290,24 +313,42 @@ def read_series(path: Path, fmt: str) -> tuple[list[str], dict[str, np.ndarray],
         with xr.open_dataset(path, decode_times=False, decode_timedelta=False) as ds:
             ds.load()
             names = ["t"] + [str(v) for v in ds.data_vars]
-            cols = {"t": np.asarray(ds["time"].values, dtype=np.float64)}
+            cols = {"t": _real(ds["time"].values, "time")}
             for v in ds.data_vars:
-                cols[str(v)] = np.asarray(ds[v].values, dtype=np.float64)
+                key = str(v) if str(v) != "t" else "t (a variable)"  # never replaces time
+                cols[key] = _real(ds[v].values, str(v))
+            for c in ds.coords:
+                if str(c) != "time":
+                    cols[f"coordinate {c}"] = _real(ds[c].values, str(c))
             attrs = dict(ds.attrs)
         run = attrs.get("run")
-        return names, cols, json.loads(run) if isinstance(run, str) else {}
+        if not isinstance(run, str):
+            raise ValueError("the file's 'run' attribute (its status) is missing")
+        return names, cols, json.loads(run)
     from scipy.io import loadmat
 
     m = loadmat(path, simplify_cells=True)
     signals = m["signals"]
     names = [str(c) for c in np.atleast_1d(m["columns"])]
-    cols = {str(k): np.atleast_1d(np.asarray(v, dtype=np.float64)) for k, v in signals.items()}
+    cols = {str(k): np.atleast_1d(_real(v, str(k))) for k, v in signals.items()}
+    if sorted(names) != sorted(cols):
+        raise ValueError("its 'columns' list does not name its signals")
     config = m.get("config")
-    attrs = json.loads(config).get("run", {}) if isinstance(config, str) else {}
-    return names, cols, attrs
+    if not isinstance(config, str):
+        raise ValueError("its 'config' (the run's status) is missing")
+    return names, cols, json.loads(config).get("run", {})
 
 
-def compare_series(tally: Tally, names: list[str], cols: dict[str, np.ndarray],
+def _real(values: Any, name: str) -> np.ndarray:
+    """Float64 values of a stored signal; complex or non-numeric values are refused, not cast
+    (a cast would drop an imaginary part silently)."""
+    a = np.asarray(values)
+    if a.dtype.kind not in "fiu":
+        raise ValueError(f"'{name}' holds {a.dtype} values, not real numbers")
+    return a.astype(np.float64)
+
+
+def compare_series(tally: Tally, stored_names: list[str], cols: dict[str, np.ndarray],
                    fresh_names: tuple[str, ...], fresh: np.ndarray, ordered: bool) -> None:
     missing = [c for c in fresh_names if c not in cols]
     extra = [c for c in cols if c not in fresh_names]
@@ -315,7 +356,7 @@ def compare_series(tally: Tally, names: list[str], cols: dict[str, np.ndarray],
         tally.structure.append(f"column(s) missing: {names(missing)}")
     if extra:
         tally.structure.append(f"column(s) not in the re-run: {names(extra)}")
-    if ordered and not missing and not extra and tuple(names) != tuple(fresh_names):
+    if ordered and not missing and not extra and tuple(stored_names) != tuple(fresh_names):
         tally.structure.append("columns in another order")
     lengths = []
     for j, c in enumerate(fresh_names):
@@ -343,7 +384,7 @@ def compare_table_files(report: Any, stored: Path, fresh: Path, names: list[str]
                 compare_tables(tally, read_table(stored / name), read_table(fresh / name))
             else:
                 tally.value(read_json(stored / name), read_json(fresh / name))
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, TypeError, OverflowError, RecursionError) as exc:
             report.unchecked(name, f"unreadable ({why(exc)})")
             continue
         if tally.differs:

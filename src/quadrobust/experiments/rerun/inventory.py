@@ -3,7 +3,7 @@ files no re-run knows (never taken as identical), and what is not a numeric arte
 
 from __future__ import annotations
 
-import json
+import os
 from collections.abc import Callable
 from pathlib import Path, PurePosixPath
 
@@ -61,10 +61,14 @@ def check_manifest(folder: Path, report: Report, roles: Roles, prefix: str = "")
     Returns the relative paths of the listed files that changed."""
     path = folder / MANIFEST
     what = prefix + MANIFEST
-    if not path.exists():
+    if not os.path.lexists(path):
+        report.unchecked(what, "missing: without it, a file removed or edited since the folder "
+                         "was written cannot be told (folders of quadrobust 0.2 have none)")
         return set()
     try:
-        files = json.loads(path.read_text(encoding="utf-8"))["files"]
+        from quadrobust.experiments.rerun.compare import read_json
+
+        files = read_json(path)["files"]
         if not isinstance(files, dict):
             raise TypeError("'files' is not a table")
     except (OSError, ValueError, KeyError, TypeError) as exc:
@@ -98,7 +102,8 @@ def check_manifest(folder: Path, report: Report, roles: Roles, prefix: str = "")
             role = roles(rel)
             tail = {"compared": "its numbers are compared on their own",
                     "input": "the re-run used it as it is now"}.get(role or "", "not compared")
-            report.note(prefix + rel, f"changed since it was written ({MANIFEST}: {how}); {tail}")
+            report.differs(prefix + rel, f"changed since it was written ({MANIFEST}: {how}); "
+                           f"{tail}")
     for gone, count in gone_folders.items():
         report.unchecked(prefix + gone + "/", f"missing: {MANIFEST} lists {count} file(s) in it")
     listed = set(files)
@@ -106,11 +111,13 @@ def check_manifest(folder: Path, report: Report, roles: Roles, prefix: str = "")
         if rel in listed or is_bookkeeping(rel):
             continue
         if roles(rel) is not None:
-            report.note(prefix + rel, f"not listed in {MANIFEST} (quadrobust did not write it "
-                        "there, or wrote it later)")
+            report.unchecked(prefix + rel, f"not listed in {MANIFEST} (quadrobust did not "
+                             "write it there, or wrote it later)")
     n = len(files)
-    if changed or missing:
-        report.note(what, f"{n} files listed: {len(changed)} changed, {missing} missing")
+    if changed:
+        report.differs(what, f"{n} files listed: {len(changed)} changed, {missing} missing")
+    elif missing:
+        report.unchecked(what, f"{n} files listed: {missing} missing")
     else:
         report.same(what, f"{n} listed files present, with the sizes and SHA-256 it records")
     return changed
