@@ -165,7 +165,7 @@ def report_blocks(title: str, records: list[RunRecord], cases: list[Any],
                   figures: dict[str, list[Path]]) -> list[Block]:
     blocks: list[Block] = [("h", 1, title),
                            ("p", f"quadrobust {__version__}. Model, laws and errata: "
-                            "shared/spec/model.md and docs/equations.md.")]
+                            "docs/equations.md of the quadrobust repository.")]
     blocks += findings_blocks(records)
     blocks += tuned_blocks(records)
     blocks += setup_blocks(records, cases)
