@@ -172,21 +172,27 @@ def format_cell(v: Any) -> str:
     return str(v)
 
 
+def column_structure(tally: Tally, stored: list[str], fresh: list[str],
+                     order: list[str] | None) -> None:
+    """Columns missing from the stored file, columns the re-run does not have, and, when the
+    stored `order` matters, the same columns in another order."""
+    missing = [c for c in fresh if c not in stored]
+    extra = [c for c in stored if c not in fresh]
+    if missing:
+        tally.structure.append(f"column(s) missing: {names(missing)}")
+    if extra:
+        tally.structure.append(f"column(s) not in the re-run: {names(extra)}")
+    if order is not None and not missing and not extra and order != fresh:
+        tally.structure.append("columns in another order")
+
+
 def compare_tables(tally: Tally, stored: Table, fresh: Table,
                    key: tuple[str, ...] | None = None, label: str = "row") -> None:
     """Cell by cell. With `key`, each fresh row is matched to the stored row with the same key
     columns (stored rows without a fresh row are not compared); without, row by row."""
     sh, srows = stored
     fh, frows = fresh
-    if sh != fh:
-        missing = [c for c in fh if c not in sh]
-        extra = [c for c in sh if c not in fh]
-        if missing:
-            tally.structure.append(f"column(s) missing: {names(missing)}")
-        if extra:
-            tally.structure.append(f"column(s) not in the re-run: {names(extra)}")
-        if not missing and not extra:
-            tally.structure.append("columns in another order")
+    column_structure(tally, list(sh), list(fh), list(sh))
     cols = [c for c in fh if c in sh]
     sdicts = _dicts(tally, sh, srows)
     fdicts = [dict(zip(fh, r, strict=False)) for r in frows]
@@ -350,14 +356,8 @@ def _real(values: Any, name: str) -> np.ndarray:
 
 def compare_series(tally: Tally, stored_names: list[str], cols: dict[str, np.ndarray],
                    fresh_names: tuple[str, ...], fresh: np.ndarray, ordered: bool) -> None:
-    missing = [c for c in fresh_names if c not in cols]
-    extra = [c for c in cols if c not in fresh_names]
-    if missing:
-        tally.structure.append(f"column(s) missing: {names(missing)}")
-    if extra:
-        tally.structure.append(f"column(s) not in the re-run: {names(extra)}")
-    if ordered and not missing and not extra and tuple(stored_names) != tuple(fresh_names):
-        tally.structure.append("columns in another order")
+    column_structure(tally, list(cols), list(fresh_names),
+                     list(stored_names) if ordered else None)
     lengths = []
     for j, c in enumerate(fresh_names):
         if c not in cols:

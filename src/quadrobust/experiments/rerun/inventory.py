@@ -123,13 +123,6 @@ def check_manifest(folder: Path, report: Report, roles: Roles, prefix: str = "")
     return changed
 
 
-def safe_part(text: str) -> str:
-    """A name as `io.names.safe_name` puts it in a file name."""
-    import re
-
-    return re.sub(r"[^A-Za-z0-9_-]", "_", str(text))[:80] or "_"
-
-
 def _gone_folder(folder: Path, rel: str) -> str | None:
     """The outermost folder of `rel` that does not exist (None: its folder exists)."""
     parts = PurePosixPath(rel).parts[:-1]

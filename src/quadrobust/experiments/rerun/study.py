@@ -8,9 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from quadrobust.experiments.rerun.compare import compare_table_files, read_table
-from quadrobust.experiments.rerun.inventory import safe_part
 from quadrobust.experiments.rerun.report import Report
 from quadrobust.experiments.rerun.single import SERIES, Rerun, rerun_folder, run_roles
+from quadrobust.experiments.study import run_folder_name
+from quadrobust.io.names import safe_name as safe_part
 
 TABLES = ("metrics.csv", "metrics.json", "events.csv", "windows.json")
 
@@ -97,7 +98,7 @@ def _tables(folder: Path, report: Report, done: list[Rerun | None]) -> bool:
     have = {(r.variant, r.scenario, r.controller) for r in records}
     lost = [key for key in order if key not in have]
     for variant, scenario, ctrl in lost:
-        folder_name = "__".join(safe_part(x) for x in (scenario, variant, ctrl))
+        folder_name = run_folder_name(scenario, variant, ctrl)
         report.unchecked(f"runs/{folder_name}/", "missing: metrics.csv has "
                          "a row for this run, but no run folder holds it")
     if lost:
