@@ -54,12 +54,12 @@ def _status_ok(status: object) -> bool:
     return any(status.startswith(text + " at t = ") for text in E.STATUS_TEXT.values())
 
 
-def _chunk_check(name: str, a: int, plan: BatchPlan, metrics: list[str]):
-    """A saved chunk must be the rows this job would write: runs a.. of `name`, the same
+def _chunk_check(name: str, a: int, b: int, plan: BatchPlan, metrics: list[str]):
+    """A saved chunk must be the rows this job would write: runs a..b-1 of `name`, the same
     columns and sampled values as the plan, numbers where numbers belong."""
     def check(rows: object) -> None:
-        if not isinstance(rows, list) or not 1 <= len(rows) <= plan.plants.shape[0] - a:
-            raise ValueError("expected a list of run rows")
+        if not isinstance(rows, list) or len(rows) != b - a:
+            raise ValueError(f"expected a list of {b - a} run rows")
         for i, r in enumerate(rows):
             labels = plan.labels[a + i]
             want = {"run", "controller", "status", "t_stop", *labels, *metrics}
@@ -95,11 +95,7 @@ def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, no
             b = min(n, a + chunk)
             key = f"{safe_name(name)}__{a:09d}"  # a plugin's name never chooses the path
             if job is not None and job.done(key):
-                saved = job.load(key, _chunk_check(name, a, plan, metrics))
-                if len(saved) != b - a:
-                    raise ConfigError(str(job.chunks / f"{key}.json"), f"malformed chunk: "
-                                      f"{len(saved)} rows, expected {b - a}")
-                rows.extend(saved)
+                rows.extend(job.load(key, _chunk_check(name, a, b, plan, metrics)))
                 done += b - a
                 continue
             first = len(rows)
