@@ -665,3 +665,14 @@ def test_rerun_does_not_block_on_a_fifo(tmp_path):
     res = _run(["rerun", str(out)])
     assert res.exit_code in (1, 3) and "metrics.json" in _flat(res)
     assert time.monotonic() - t0 < 60
+
+
+def test_a_symlinked_partial_job_is_not_resumed(tmp_path):
+    out = tmp_path / "mc"
+    _interrupted_mc(tmp_path, out)
+    moved = tmp_path / "moved"
+    partial_folder(out).rename(moved)
+    partial_folder(out).symlink_to(moved)
+    res = _run(["montecarlo", "--resume", str(out)])
+    assert res.exit_code == 2 and "symbolic link" in _flat(res)
+    assert (moved / "job.json").is_file() and not out.exists()

@@ -93,6 +93,9 @@ class ResumableJob:
             self._lock.__exit__(exc_type, exc, tb)
 
     def _open(self) -> None:
+        if self.partial.is_symlink():
+            raise ConfigError(str(self.partial), "is a symbolic link; a partial job is resumed "
+                              "only where it was written (move the folder itself)")
         job_file = self.partial / JOB_FILE
         if not job_file.is_file():
             raise QuadrobustError(f"{self.out_dir}: nothing to resume (no interrupted job at "
