@@ -1,17 +1,26 @@
 """Engine throughput: one warm 80 s run of scenario 1 at 1 kHz, and batches with both cores.
 
-Run:  python benchmarks/engine_throughput.py [--runs 1000]
+Run:  python benchmarks/engine_throughput.py [--runs 1000] [--plant chapter|rigid_body]
+      python benchmarks/engine_throughput.py --compare-with ../v020 [--rounds 3] [--runs 200]
 Prints steps per second (single run, best of 20) and vehicle-steps per second (batch, best of
---repeats) and the batch's peak resident memory, for each of the three chapter controllers. Not
-part of the test suite.
+--repeats) and the batch's peak resident memory, for each of the three chapter controllers.
+--compare-with TREE runs this measurement and TREE's own benchmarks/engine_throughput.py (e.g. a
+worktree of 0.2.0) in alternating subprocesses, --rounds times each, and prints the ratios of the
+medians (new / TREE), side by side on the same machine and minutes. Not part of the test suite.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
+import re
 import resource
+import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -19,66 +28,111 @@ import numpy as np
 from quadrobust.control.contract import get_controller
 from quadrobust.engine import kernel
 from quadrobust.engine import layout as E
-from quadrobust.engine.simulate import simulate_batch
+from quadrobust.engine.simulate import simulate_batch, single_run_arguments
+from quadrobust.model.actuators import apply_actuators
+from quadrobust.model.parts import get_plant
 from quadrobust.model.vehicle import load_vehicle
 from quadrobust.scenario.compile import compile_scenario
 from quadrobust.scenario.config import load_scenario
 
+LINE = re.compile(r"^(\w+)\s+single run:\s+([\d.]+) M steps/s.*batch of \d+:\s+([\d.]+) M")
 
-def single(name: str, repeats: int = 20, duration: float = 80.0) -> float:
-    """Best-of-`repeats` steps per second of one warm run of scenario 1."""
+
+def single(name: str, plant: str = "chapter", repeats: int = 20, duration: float = 80.0) -> float:
+    """Best-of-`repeats` steps per second of one warm run of scenario 1 (no log)."""
     loaded = load_scenario("scenario1", duration=duration)
     c = compile_scenario(loaded)
     ctrl = get_controller(name)
-    g = ctrl.pack(ctrl.default_gains)
-    p = loaded.vehicle.pack()
-    a, b, cc = (np.ascontiguousarray(x) for x in (c.tableau.a, c.tableau.b, c.tableau.c))
-    log = np.zeros((0, E.N_LOG_BASE + len(ctrl.diagnostics)))
-    acc, st, work = np.zeros(E.N_ACCUMULATORS), np.zeros(E.N_STATUS), np.zeros(kernel.work_size(4))
+    p = apply_actuators(loaded.vehicle.pack(), loaded.config.actuators)
     best = np.inf
     for _ in range(repeats):
-        mem = ctrl.init_memory(ctrl.default_gains, c.t)
+        args = single_run_arguments(c, ctrl, ctrl.default_gains, get_plant(plant), p, p,
+                                    log_every=0)
         t0 = time.perf_counter()
-        kernel.simulate_one(ctrl.step, c.x0.copy(), p, p, g, mem, c.reference,
-                            c.disturbance_stages, c.disturbance_samples, np.ones(6),
-                            c.control_period, 1, a, b, cc, 1e4, 1e3, 1, log, acc, st, work)
+        kernel.simulate_one(*args.values())
         best = min(best, time.perf_counter() - t0)
+        st = args["status"]
         if st[0] != E.STATUS_OK or st[1] != c.n_steps:  # a stopped run would time too little
             raise RuntimeError(f"{name}: the benchmark run stopped early: {st}")
     return c.n_steps / best
 
 
-def batch(name: str, runs: int, repeats: int = 3) -> tuple[float, float]:
+def batch(name: str, runs: int, repeats: int = 3, plant: str = "chapter") -> tuple[float, float]:
     """Best-of-`repeats` vehicle-steps per second of a batch of `runs` flights of scenario 1
     (sampled masses, metrics only, all threads); the minimum time, as for the single run, since
     this shared VM's noise only ever adds time."""
     loaded = load_scenario("scenario1")
     rng = np.random.default_rng(0)
     plants = [load_vehicle("A", {"mass": float(m)}) for m in rng.uniform(0.44, 0.53, runs)]
-    simulate_batch(loaded, name, plants=plants[:2], nominals=[loaded.vehicle] * 2)  # warm
+    simulate_batch(loaded, name, plants=plants[:2], nominals=[loaded.vehicle] * 2,
+                   plant_model=plant)  # warm
     best = np.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
-        res = simulate_batch(loaded, name, plants=plants, nominals=[loaded.vehicle] * runs)
+        res = simulate_batch(loaded, name, plants=plants, nominals=[loaded.vehicle] * runs,
+                             plant_model=plant)
         best = min(best, time.perf_counter() - t0)
         assert np.all(res.status[:, 0] == 0)
     return runs * 80_000 / best, best
+
+
+def measure(runs: int, repeats: int, plant: str) -> None:
+    print(f"machine: {platform.processor() or platform.machine()}, {numba.config.NUMBA_NUM_THREADS}"
+          f" threads, numba {numba.__version__}, python {platform.python_version()}; plant {plant}")
+    for name in ("bsc", "smc", "pidsmc"):
+        sps = single(name, plant)
+        vps, dt = batch(name, runs, repeats, plant)
+        print(f"{name:7s} single run: {sps / 1e6:6.2f} M steps/s ({80_000 / sps * 1e3:5.1f} ms per"
+              f" 80 s run); batch of {runs}: {vps / 1e6:6.2f} M vehicle-steps/s ({dt:.1f} s)",
+              flush=True)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"peak resident memory of this process: {peak:.0f} MiB (metrics only, no logs)")
+
+
+def _run_tree(tree: Path, runs: int, repeats: int) -> dict[str, tuple[float, float]]:
+    env = dict(os.environ, PYTHONPATH=str(tree / "src"))
+    out = subprocess.run([sys.executable, str(tree / "benchmarks" / "engine_throughput.py"),
+                          "--runs", str(runs), "--repeats", str(repeats)], env=env,
+                         capture_output=True, text=True, check=True).stdout
+    found = {}
+    for line in out.splitlines():
+        m = LINE.match(line.strip())
+        if m:
+            found[m.group(1)] = (float(m.group(2)), float(m.group(3)))
+    return found
+
+
+def compare(other: Path, rounds: int, runs: int, repeats: int) -> None:
+    here = Path(__file__).resolve().parents[1]
+    results: dict[str, list[dict[str, tuple[float, float]]]] = {"new": [], "old": []}
+    for r in range(rounds):  # alternate, so that both see the same minutes of this shared VM
+        for key, tree in (("new", here), ("old", other)):
+            results[key].append(_run_tree(tree, runs, repeats))
+            print(f"round {r + 1} {key} ({tree}): {results[key][-1]}", flush=True)
+    print(f"medians over {rounds} rounds, M steps/s (single) and M vehicle-steps/s (batch of "
+          f"{runs}); ratio = new / old")
+    for name in ("bsc", "smc", "pidsmc"):
+        cols = []
+        for i, what in enumerate(("single", "batch")):
+            new = statistics.median(x[name][i] for x in results["new"])
+            old = statistics.median(x[name][i] for x in results["old"])
+            cols.append(f"{what} {new:5.2f} vs {old:5.2f} ({new / old:5.3f})")
+        print(f"{name:7s} " + "; ".join(cols))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=1000)
     ap.add_argument("--repeats", type=int, default=3, help="batches timed per controller (best)")
+    ap.add_argument("--plant", default="chapter", help="chapter or rigid_body")
+    ap.add_argument("--compare-with", type=Path, default=None,
+                    help="a source tree (worktree) of another version to measure side by side")
+    ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, {numba.config.NUMBA_NUM_THREADS}"
-          f" threads, numba {numba.__version__}, python {platform.python_version()}")
-    for name in ("bsc", "smc", "pidsmc"):
-        sps = single(name)
-        vps, dt = batch(name, args.runs, args.repeats)
-        print(f"{name:7s} single run: {sps / 1e6:6.2f} M steps/s ({80_000 / sps * 1e3:5.1f} ms per"
-              f" 80 s run); batch of {args.runs}: {vps / 1e6:6.2f} M vehicle-steps/s ({dt:.1f} s)")
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak resident memory of this process: {peak:.0f} MiB (metrics only, no logs)")
+    if args.compare_with is not None:
+        compare(args.compare_with.resolve(), args.rounds, args.runs, args.repeats)
+    else:
+        measure(args.runs, args.repeats, args.plant)
 
 
 if __name__ == "__main__":

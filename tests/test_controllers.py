@@ -57,6 +57,7 @@ def _spec_law(name, gm, state, ref, varpi, v, integ, att):
 @pytest.mark.parametrize("name", ["bsc", "smc", "pidsmc"])
 def test_law_equals_spec_formula_on_random_states(name):
     from quadrobust.control import chapter as ch
+    from quadrobust.control import pidsmc
 
     ctrl = get_controller(name)
     v = load_vehicle("A")
@@ -67,12 +68,13 @@ def test_law_equals_spec_formula_on_random_states(name):
         state = rng.normal(scale=0.5, size=12)
         ref = rng.normal(scale=0.5, size=12)
         varpi = rng.normal(scale=100)
-        mem = np.zeros(ch.N_MEMORY)
-        mem[ch.M_STARTED] = 1.0
+        mem = ctrl.init_memory(ctrl.default_gains, np.zeros(2))
+        mem[ch.M.started] = 1.0
         filt = rng.normal(scale=0.2, size=4)  # phi_c, dphi_c, theta_c, dtheta_c
-        mem[ch.M_FILTER : ch.M_FILTER + 4] = filt
+        mem[ch.M.filter : ch.M.filter + 4] = filt
         integ = rng.normal(scale=0.1, size=6)
-        mem[ch.M_INTEGRAL : ch.M_INTEGRAL + 6] = integ
+        if name == "pidsmc":  # the law's own memory follows the cascade's
+            mem[ch.N_MEMORY + pidsmc.LM.integral : ch.N_MEMORY + pidsmc.LM.integral + 6] = integ
         u, cmd, diag = np.zeros(4), np.zeros(2), np.zeros(64)
         ctrl.step(0.0, 1e-3, state, ref, np.zeros(6), varpi, mem, g, p, u, cmd, diag)
         # the filter acceleration is evaluated with the fresh commands: recompute them first
@@ -178,6 +180,7 @@ def test_disturbance_feedforward_oracle_is_flagged(tmp_path):
 def test_pidsmc_antiwindup_freezes_integrals_while_saturated():
     """Spec §3.5 step 6/8: I <- I + e Ts, except while the (nominal) rotor limits are hit."""
     from quadrobust.control import chapter as ch
+    from quadrobust.control import pidsmc
     from quadrobust.control.contract import FLAG_SATURATED
 
     ctrl = get_controller("pidsmc")
@@ -190,12 +193,12 @@ def test_pidsmc_antiwindup_freezes_integrals_while_saturated():
         gm = ctrl.default_gains.model_copy(
             update={"options": ctrl.default_gains.options.model_copy(
                 update={"antiwindup": antiwindup})})
-        mem = np.zeros(ch.N_MEMORY)
+        mem = ctrl.init_memory(ctrl.default_gains, np.zeros(2))
         u, cmd, diag = np.zeros(4), np.zeros(2), np.zeros(64)
         flags = ctrl.step(0.0, 1e-3, state, ref, np.zeros(6), 0.0, mem, ctrl.pack(gm),
                           vehicle.pack(), u, cmd, diag)
         assert bool(flags & FLAG_SATURATED) == (vehicle is limited)
-        integral_z = mem[ch.M_INTEGRAL + 2]
+        integral_z = mem[ch.N_MEMORY + pidsmc.LM.integral + 2]
         assert integral_z == (0.0 if frozen else -2.0 * 1e-3)
 
 

@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from quadrobust.engine import layout as E
 from quadrobust.engine.simulate import simulate, simulate_batch
-from quadrobust.engine.tableau import TABLEAUX
+from quadrobust.model import layout as L
+from quadrobust.model.tableau import TABLEAUX
 from quadrobust.model.vehicle import load_vehicle
 from quadrobust.scenario.compile import compile_scenario
 from quadrobust.scenario.config import load_scenario
@@ -30,7 +32,7 @@ def test_hover_equilibrium_is_exact(make_scenario, tmp_path):
     assert r.ok
     pos = np.stack([r["x"], r["y"], r["z"]], axis=1)
     assert np.max(np.abs(pos - [1, 2, 3])) < 1e-10
-    assert np.max(np.abs(r.data[:, 7:13])) < 1e-12  # all rates
+    assert np.max(np.abs(r.data[:, E.C.state + L.V.dq : E.LOG.span("state").stop])) < 1e-12  # all rates
     assert np.all(r["psi"] == 0.3)
 
 
@@ -55,7 +57,7 @@ def test_rk4_observed_order_is_four(make_scenario, tmp_path):
         scen = make_scenario(name=f"order{n}", duration=2.0, disturbance=dist,
                              simulation=f"control_period = 0.05\nsubsteps = {n}")
         r = simulate(str(scen), "openloop", gains)
-        finals[n] = r.data[-1, 1:13]
+        finals[n] = r.data[-1, E.LOG.span("state")]
     errs = [np.max(np.abs(finals[n] - finals[64])) for n in (1, 2, 4)]
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all(np.abs(orders - 4.0) < 0.3), orders
@@ -112,30 +114,27 @@ def test_divergence_stops_with_status(make_scenario, tmp_path):
     assert not r.ok and "pi/2" in r.status
     assert 0 < r.t_stop < 10.0
     assert r.data.shape[0] == int(round(r.t_stop / 1e-3))  # data kept up to the stop
-    assert np.all(np.isfinite(r.data[:, :13]))  # state up to the stop
+    assert np.all(np.isfinite(r.data[:, : E.LOG.span("state").stop]))  # state up to the stop
 
 
 def test_classic_rk4_path_equals_the_generic_tableau_loop_bit_for_bit():
     """The written-out RK4 (the common case) must give the generic loop's bits exactly."""
     from quadrobust.control.contract import get_controller
     from quadrobust.engine import kernel
-    from quadrobust.engine import layout as E
 
     loaded = load_scenario("scenario2", duration=3.0)
     c = compile_scenario(loaded)
     ctrl = get_controller("pidsmc")
     p = loaded.vehicle.pack()
-    g = ctrl.pack(ctrl.default_gains)
-    a, b, cc = (np.ascontiguousarray(x) for x in (c.tableau.a, c.tableau.b, c.tableau.c))
+    from quadrobust.engine.simulate import single_run_arguments
+    from quadrobust.model.parts import get_plant
+
     logs = []
-    for tab_c in (cc, np.array([0.0, 0.5, 0.5, 0.999])):  # c only selects the path
-        log = np.zeros((c.n_steps + 1, E.N_LOG_BASE + len(ctrl.diagnostics)))
-        kernel.simulate_one(ctrl.step, c.x0.copy(), p, p, g, ctrl.init_memory(None, c.t),
-                            c.reference, c.disturbance_stages, c.disturbance_samples,
-                            np.ones(6), c.control_period, 1, a, b, tab_c, 1e4, 1e3, 1, log,
-                            np.zeros(E.N_ACCUMULATORS), np.zeros(E.N_STATUS),
-                            np.zeros(kernel.work_size(4)))
-        logs.append(log)
+    for tab_c in (c.tableau.c, np.array([0.0, 0.5, 0.5, 0.999])):  # c only selects the path
+        args = single_run_arguments(c, ctrl, ctrl.default_gains, get_plant("chapter"), p, p)
+        args["tab_c"] = np.ascontiguousarray(tab_c)
+        kernel.simulate_one(*args.values())
+        logs.append(args["log"])
     assert np.array_equal(logs[0], logs[1])
 
 
@@ -154,30 +153,30 @@ def test_sub_steps_outside_the_call_free_trigonometry_are_still_rk4(make_scenari
     assert np.max(np.abs(r["dpsi"])) > 30.0  # far beyond 20 rad/s: many redone sub-steps
     v = load_vehicle("A")
     h = 1e-3
-    X = to_spec(r.data[0, 1:13])
+    X = to_spec(r.data[0, E.LOG.span("state")])
     zero = np.zeros(6)
     for k in range(r.data.shape[0] - 1):
-        u = r.data[k, 19:23]
-        varpi = r.data[k, 23]
+        u = r.data[k, E.LOG.span("u")]
+        varpi = r.data[k, E.C.omega_r]
         k1 = numpy_plant(X, u, zero, varpi, v)
         k2 = numpy_plant(X + 0.5 * h * k1, u, zero, varpi, v)
         k3 = numpy_plant(X + 0.5 * h * k2, u, zero, varpi, v)
         k4 = numpy_plant(X + h * k3, u, zero, varpi, v)
         X = X + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        np.testing.assert_allclose(to_spec(r.data[k + 1, 1:13]), X, rtol=1e-11, atol=1e-9)
+        np.testing.assert_allclose(to_spec(r.data[k + 1, E.LOG.span("state")]), X, rtol=1e-11, atol=1e-9)
 
 
 def test_stage_trigonometry_reports_when_it_is_out_of_range():
     """The switch to the libm redo: stage 0 needs |angle| <= 1e5, later stages offsets <= 0.02."""
     from numba import njit
 
-    from quadrobust.engine import kernel
+    from quadrobust.model.plants import chapter as chapter_plant
 
     @njit(cache=False)
     def in_range(s, state, stage, p):
         out = np.zeros(12)
         trig0 = (0.0, 1.0, 0.0, 1.0, 0.0, 1.0)
-        _, ok = kernel._stage_derivative(s, stage, state, trig0, np.zeros(4), np.zeros(6), 0.0,
+        _, ok = chapter_plant._stage_derivative(s, stage, state, trig0, np.zeros(4), np.zeros(6), 0.0,
                                          p, out, False)
         return ok
 

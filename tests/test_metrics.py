@@ -91,7 +91,7 @@ def test_window_metrics_energy_and_feasibility():
     m = M.window_metrics(sig, DT, np.ones(T.size, bool), mass_gravity=4.0, omega_max=282.0)
     assert m["energy_u_m"] == pytest.approx(1.0 * 20, rel=1e-9)
     assert m["energy_u_m_raw"] == pytest.approx(25.0 * 20, rel=1e-9)
-    assert m["saturation_time"] == pytest.approx(5.0, abs=2 * DT)
+    assert m["infeasible_time"] == pytest.approx(5.0, abs=2 * DT)
     assert m["peak_omega"] == 300.0
     assert m["rmse_pos"] == 0.0
 
@@ -109,4 +109,4 @@ def test_in_kernel_metrics_equal_the_logged_signal_metrics(controller):
     for key in ("rmse_x", "rmse_psi", "iae_y", "itae_z", "emax_psi", "rmse_pos", "tv_u_m",
                 "energy_u_phi", "energy_u_m", "umax_u_theta", "peak_omega", "max_tilt"):
         assert r.metrics[key] == pytest.approx(full[key], rel=1e-9), key
-    assert r.metrics["negative_omega_sq_time"] <= r.metrics["saturation_time"]
+    assert r.metrics["negative_omega_sq_time"] <= r.metrics["infeasible_time"]

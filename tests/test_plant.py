@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadrobust.model.mixer import actuate, mix, residual_speed, unmix
+from quadrobust.model.actuators import actuate_rotors
+from quadrobust.model.mixer import mix, residual_speed, unmix
 from quadrobust.model.plant import derivative
 from quadrobust.model.vehicle import load_vehicle
 
@@ -89,11 +90,12 @@ def test_hover_inputs_give_hover_speed_and_zero_varpi():
     v = load_vehicle("A")
     p = v.pack()
     u = np.array([v.mass * v.gravity, 0, 0, 0])
-    w2, w, ua, s = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
-    varpi, sat = actuate(u, p, w2, w, ua, s)
+    w2, w, ua, rotors = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
+    varpi = actuate_rotors(u, p, rotors, w, w2, ua)
     np.testing.assert_allclose(w, v.hover_speed, rtol=1e-12)
+    np.testing.assert_array_equal(rotors, w)  # no motor dynamics: the rotors take the command
     assert v.hover_speed == pytest.approx(199.9, abs=0.05)  # spec §5
-    assert varpi == pytest.approx(0.0, abs=1e-9) and not sat
+    assert varpi == pytest.approx(0.0, abs=1e-9)
 
 
 def test_rotor_limits_clip_and_forward_mix():
@@ -101,12 +103,12 @@ def test_rotor_limits_clip_and_forward_mix():
     p = v.pack()
     assert v.omega_max == pytest.approx(np.sqrt(2) * v.hover_speed)
     u = np.array([4 * v.mass * v.gravity, 0.0, 0.0, 0.0])  # T/W = 4 asked, 2 available
-    w2, w, ua, s = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
-    _, sat = actuate(u, p, w2, w, ua, s)
-    assert sat
+    w2, w, ua, rotors = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
+    actuate_rotors(u, p, rotors, w, w2, ua)
+    assert np.all(w2 > v.omega_max**2)  # the commanded squares, unclipped
     np.testing.assert_allclose(w, v.omega_max)
     assert ua[0] == pytest.approx(2 * v.mass * v.gravity, rel=1e-12)
     # without limits the commanded inputs are applied unmodified
     p_free = load_vehicle("A").pack()
-    _, sat = actuate(u, p_free, w2, w, ua, s)
-    assert not sat and np.array_equal(ua, u)
+    actuate_rotors(u, p_free, rotors, w, w2, ua)
+    assert np.array_equal(ua, u)

@@ -118,7 +118,7 @@ def test_kill_9_then_resume_from_the_command_line(tmp_path):
 def test_sigterm_ends_cleanly_with_a_message(tmp_path):
     out = tmp_path / "mc"
     cmd = [sys.executable, "-m", "quadrobust.cli", "montecarlo", "scenario1", "--controllers",
-           "bsc", "--runs", "60", "--chunk", "2", "--duration", "20", "--threads", "1", "--out",
+           "bsc", "--runs", "400", "--chunk", "2", "--duration", "20", "--threads", "1", "--out",
            str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     chunks = partial_folder(out) / "chunks"

@@ -154,10 +154,13 @@ def window_metrics(sig: dict[str, np.ndarray], dt: float, mask: np.ndarray,
         m[f"umax_{name}"] = float(np.max(np.abs(u)))
     m["energy_u_m_raw"] = float(dt * np.sum(sig["u_m"][mask] ** 2))
     rotors = np.stack([sig[f"w{i}"][mask] for i in range(1, 5)])
-    sq = np.stack([sig[f"w{i}_sq"][mask] for i in range(1, 5)]) if "w1_sq" in sig else rotors**2
+    # the commanded squared speeds (signed: w_cmd |w_cmd|); logs without them: the applied ones
+    cmd = [f"w{i}_cmd" if f"w{i}_cmd" in sig else f"w{i}" for i in range(1, 5)]
+    sq = np.stack([sig[c][mask] * np.abs(sig[c][mask]) for c in cmd])
+    rotors = np.abs(rotors)
     over = np.any((sq > omega_max**2) | (sq < 0), axis=0)
-    m["saturation_time"] = float(dt * np.count_nonzero(over))
-    m["saturation_fraction"] = m["saturation_time"] / dur if dur else float("nan")
+    m["infeasible_time"] = float(dt * np.count_nonzero(over))
+    m["infeasible_fraction"] = m["infeasible_time"] / dur if dur else float("nan")
     m["peak_omega"] = float(rotors.max())
     m["peak_omega_ratio"] = m["peak_omega"] / omega_max
     m["max_tilt"] = float(np.max(np.hypot(sig["phi"][mask], sig["theta"][mask])))

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 KEY_METRICS = ("rmse_pos", "rmse_psi", "emax_x", "tv_u_m", "energy_u_phi", "umax_u_phi",
-               "peak_omega", "saturation_time", "max_tilt")
+               "peak_omega", "infeasible_time", "max_tilt")
 
 
 def cvar(values: np.ndarray, worst: float = 0.10) -> float:

@@ -21,12 +21,12 @@ from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
 from quadrobust.model.vehicle import Vehicle, derive
 
-# vehicle parameters a study may vary: name -> index in the parameter vector
+# vehicle parameters a study may vary: vehicle field -> index in the parameter vector
+_ENTRY = {"thrust_factor": "thrust", "drag_factor": "drag"}  # field names the vector shortens
 VEHICLE_PARAMETERS = {
-    "mass": L.P_MASS, "Ixx": L.P_IXX, "Iyy": L.P_IYY, "Izz": L.P_IZZ, "Jr": L.P_JR,
-    "thrust_factor": L.P_THRUST, "drag_factor": L.P_DRAG, "k_dx": L.P_KDX, "k_dy": L.P_KDX + 1,
-    "k_dz": L.P_KDX + 2, "k_dphi": L.P_KDPHI, "k_dtheta": L.P_KDPHI + 1,
-    "k_dpsi": L.P_KDPHI + 2,
+    name: L.PARAMS.names.index(_ENTRY.get(name, name))
+    for name in ("mass", "Ixx", "Iyy", "Izz", "Jr", "thrust_factor", "drag_factor", "k_dx",
+                 "k_dy", "k_dz", "k_dphi", "k_dtheta", "k_dpsi", "rotor_drag")
 }
 MUST_BE_POSITIVE = {"mass", "Ixx", "Iyy", "Izz", "thrust_factor", "drag_factor"}
 STATE_NAMES = L.STATE_NAMES

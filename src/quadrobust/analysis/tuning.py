@@ -56,7 +56,7 @@ def terms(m: dict[str, float], ok: bool, duration: float) -> dict[str, float]:
         "yaw_itae": m["itae_psi"],
         "position_rmse": m["rmse_pos"],
         "input_tv": [m["tv_u_m"], m["tv_u_phi"], m["tv_u_theta"], m["tv_u_psi"]],
-        "feasibility": m["saturation_time"] / duration,
+        "feasibility": m["infeasible_time"] / duration,
         "diverged": 0.0 if ok else 1.0,
     }
 

@@ -86,3 +86,17 @@ def job_controllers(resume: Path) -> list[str]:
 
     names = recorded_job(resume).get("controllers")
     return [str(n) for n in names] if isinstance(names, list) else []
+
+
+PLANT_HELP = ("plant model: chapter (the chapter's Euler-angle equations) or rigid_body "
+              "(Newton-Euler with a unit quaternion); default: the scenario's [plant] model")
+
+
+def plant_overrides(name: str | None) -> dict:
+    """The scenario override that selects --plant (checked against the registered plants)."""
+    if name is None:
+        return {}
+    from quadrobust.model.parts import get_plant
+
+    get_plant(name, "--plant")
+    return {"plant": {"model": name}}

@@ -12,12 +12,14 @@ from rich.table import Table
 from quadrobust.cli import guard as G
 from quadrobust.cli.common import (
     OVERWRITE_HELP,
+    PLANT_HELP,
     PLUGIN_HELP,
     ParquetFlag,
     app,
     command_line,
     job,
     job_controllers,
+    plant_overrides,
     plugins,
     resume_check,
 )
@@ -35,6 +37,8 @@ def montecarlo(
     seed: Annotated[int, typer.Option(help="root seed; per-run seeds are spawned from it")] = 0,
     study: Annotated[str | None, typer.Option(help="study TOML file (what varies and how)")] = None,
     duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
+    plant_model: Annotated[str | None, typer.Option(
+        "--plant", help=PLANT_HELP + " (not with --resume)")] = None,
     threads: Annotated[int | None, typer.Option(help="Numba threads (default: all)")] = None,
     chunk: Annotated[int, typer.Option(
         help="runs per kernel call and per saved chunk (results do not depend on it)")] = 256,
@@ -59,6 +63,9 @@ def montecarlo(
     target = resume or out_dir
 
     def prepare():
+        if resume is not None and plant_model is not None:
+            raise ConfigError("--plant", "not with --resume: the job's saved scenario records its "
+                              "plant model")
         if resume is not None:  # the plugin code must be the job's before it is run
             from quadrobust.experiments.montecarlo import check_plugins
             from quadrobust.experiments.resume_args import recorded_job
@@ -90,7 +97,8 @@ def montecarlo(
         G.positive_duration(duration)
         if parquet:
             require_parquet()
-        loaded = load_scenario(scenario, duration=duration)
+        loaded = load_scenario(scenario, duration=duration,
+                               overrides=plant_overrides(plant_model))
         st = load_study(study)
         check_physical(st, loaded.vehicle, study or "study")
         inputs = G.input_files(scenario, study, gains, plugin, *G.scenario_inputs(loaded))
@@ -131,6 +139,8 @@ def sweep(
     controllers: Annotated[str, typer.Option(help="comma-separated controllers")] = "bsc,smc,pidsmc",
     metric: Annotated[str, typer.Option(help="metric mapped in the figures")] = "rmse_pos",
     duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
+    plant_model: Annotated[str | None, typer.Option(
+        "--plant", help=PLANT_HELP + " (not with --resume)")] = None,
     threads: Annotated[int | None, typer.Option(help="Numba threads (default: all)")] = None,
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
         "quadrobust-sweep"),
@@ -149,6 +159,9 @@ def sweep(
     target = resume or out_dir
 
     def prepare():
+        if resume is not None and plant_model is not None:
+            raise ConfigError("--plant", "not with --resume: the job's saved scenario records its "
+                              "plant model")
         G.threads(threads)
         if resume is not None:
             resume_check(ctx, "sweep", resume, {
@@ -167,7 +180,8 @@ def sweep(
         G.positive_duration(duration)
         if parquet:
             require_parquet()
-        loaded = load_scenario(scenario, duration=duration)
+        loaded = load_scenario(scenario, duration=duration,
+                               overrides=plant_overrides(plant_model))
         sweep_plan(loaded, names, axes)  # validate before anything is written
         inputs = G.input_files(scenario, *G.scenario_inputs(loaded))
         return lambda update: run_sweep(loaded, names, axes, metric, out_dir, overwrite,
@@ -194,6 +208,8 @@ def tune(
     study: Annotated[str | None, typer.Option(help="study TOML for the plant sample")] = None,
     popsize: Annotated[int | None, typer.Option(help="CMA-ES population (default 4+3 ln n)")] = None,
     duration: Annotated[float | None, typer.Option(help="override the scenario duration")] = None,
+    plant_model: Annotated[str | None, typer.Option(
+        "--plant", help=PLANT_HELP + " (not with --resume)")] = None,
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
         "quadrobust-tune"),
     overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
@@ -211,6 +227,9 @@ def tune(
     target = resume or out_dir
 
     def prepare():
+        if resume is not None and plant_model is not None:
+            raise ConfigError("--plant", "not with --resume: the job's saved scenario records its "
+                              "plant model")
         if resume is not None:
             resume_check(ctx, "tune", resume, {
                 "controller": lambda: controller, "scenario": lambda: list(scenario or []),
@@ -231,7 +250,8 @@ def tune(
         check_tune_options(controller, budget, popsize, plants)
         if plants == 1 and study:
             raise ConfigError("--study", "a study needs --plants > 1 (robust tuning)")
-        loaded = [load_scenario(s, duration=duration) for s in scenario]
+        loaded = [load_scenario(s, duration=duration, overrides=plant_overrides(plant_model))
+                  for s in scenario]
         obj = load_objective(objective)
         st = load_study(study) if study else load_study(None)
         inputs = G.input_files(scenario, objective, study, *G.scenario_inputs(*loaded))

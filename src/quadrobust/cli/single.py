@@ -12,10 +12,12 @@ from rich.text import Text
 
 from quadrobust.cli import guard as G
 from quadrobust.cli.common import (
+    PLANT_HELP,
     PLUGIN_HELP,
     app,
     command_line,
     formats_option,
+    plant_overrides,
     plugins,
     progress_bar,
 )
@@ -40,6 +42,7 @@ def run(
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder (must not exist)")],
     gains: Annotated[str | None, typer.Option(help="gains TOML file (overrides defaults)")] = None,
     vehicle: Annotated[str | None, typer.Option(help="plant vehicle preset or file")] = None,
+    plant_model: Annotated[str | None, typer.Option("--plant", help=PLANT_HELP)] = None,
     duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
     log_every: Annotated[int, typer.Option(help="log one control sample in N")] = 1,
     fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat (comma-separated)")] = "csv",
@@ -60,7 +63,7 @@ def run(
         G.whole("--log-every", log_every, 1, G.MAX_EVERY)
         G.positive_duration(duration)
         formats = formats_option(fmt)
-        loaded = load_scenario(scenario, duration=duration)
+        loaded = load_scenario(scenario, duration=duration, overrides=plant_overrides(plant_model))
         G.whole("--log-every", log_every, 1, max(1, loaded.config.simulation.n_steps))
         ctrl = get_controller(controller)
         gain_model = ctrl.load_gains(gains) if gains and ctrl.load_gains else gains

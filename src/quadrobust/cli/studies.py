@@ -12,9 +12,11 @@ from rich.table import Table
 from quadrobust.cli import guard as G
 from quadrobust.cli.common import (
     OVERWRITE_HELP,
+    PLANT_HELP,
     PLUGIN_HELP,
     app,
     formats_option,
+    plant_overrides,
     plugins,
     progress_bar,
 )
@@ -78,6 +80,7 @@ def compare(
     gains: Annotated[list[str] | None, typer.Option(
         help="CONTROLLER=FILE gains override (repeatable)")] = None,
     vehicle: Annotated[str | None, typer.Option(help="plant vehicle preset or file")] = None,
+    plant_model: Annotated[str | None, typer.Option("--plant", help=PLANT_HELP)] = None,
     duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
         "quadrobust-compare"),
@@ -102,12 +105,14 @@ def compare(
         names = parse_controllers(controllers)
         gain_models = parse_gains(gains, names)
         plant = load_vehicle(vehicle, source="--vehicle") if vehicle else None
-        loaded = load_scenario(scenario, duration=duration)
+        overrides = plant_overrides(plant_model)
+        loaded = load_scenario(scenario, duration=duration, overrides=overrides)
         inputs = G.input_files(scenario, gains, vehicle, plugin, *G.scenario_inputs(loaded))
         check_target(out_dir, overwrite, inputs)
         bar, update = progress_bar()
         with bar:
             records = run_compare(scenario, names, out_dir, gain_models, plant, duration,
-                                  overwrite, formats, update, export_every, inputs=inputs)
+                                  overwrite, formats, update, export_every, inputs=inputs,
+                                  overrides=overrides)
         out.print(_study_table(records))
         out.print(f"wrote {G.printable(out_dir)} (report: {out_dir / 'report.html'})")

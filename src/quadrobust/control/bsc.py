@@ -9,12 +9,17 @@ from __future__ import annotations
 
 from numba import njit
 
+from quadrobust.control.chapter import cascade_step, no_memory
+from quadrobust.control.contract import STEP_SIGNATURE
+from quadrobust.layouts import Layout
+
 GAIN_NAMES = ("c1", "c2")
+MEMORY = Layout("NoMemory", [])  # no memory of its own
 DERIVED_NAMES = ()
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def feedback(gains, off, switch, e_tilde, de_tilde, integral):
+def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
     """Returns (w, e1, V) for one channel; w enters mu = g^-1 (-f + ddr + w).
 
     e_tilde = q - r (the engine-wide error); BsC's own error is e = r - q = -e_tilde.
@@ -26,3 +31,9 @@ def feedback(gains, off, switch, e_tilde, de_tilde, integral):
     e1 = de + c1 * e  # Eq. (4); for x, y (Sec. 2b) E7 and for theta, psi E9 fix the sign of c1
     w = c1 * de + e + c2 * e1  # Eq. (3); Eqs. (11)-(12) with E8 (e instead of de1)
     return w, e1, 0.5 * (e * e + e1 * e1)
+
+
+@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+    return cascade_step(feedback, no_memory, t, dt, state, ref, dist, omega_r_prev, mem, gains,
+                        nominal, u, cmd, diag)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -62,7 +63,8 @@ class PidsmcChannel(StrictModel):
     zeta: Divisor
 
 
-def _per_channel(name: str, channel: type) -> type:
+def per_channel(name: str, channel: type) -> type:
+    """A gains model with one `channel` table for each of x, y, z, phi, theta, psi."""
     return create_model(name, __base__=StrictModel, **{c: (channel, ...) for c in L.CHANNELS})
 
 
@@ -78,14 +80,14 @@ class PidsmcOptions(StrictModel):
 
 class BscGains(StrictModel):
     controller: ControllerHeader
-    gains: _per_channel("BscChannels", BscChannel)  # type: ignore[valid-type]
+    gains: per_channel("BscChannels", BscChannel)  # type: ignore[valid-type]
     cascade: Cascade = Cascade()
 
 
 class SmcGains(StrictModel):
     controller: ControllerHeader
     options: SmcOptions = SmcOptions()
-    gains: _per_channel("SmcChannels", SmcChannel)  # type: ignore[valid-type]
+    gains: per_channel("SmcChannels", SmcChannel)  # type: ignore[valid-type]
     cascade: Cascade = Cascade()
 
     @model_validator(mode="after")
@@ -101,7 +103,7 @@ class SmcGains(StrictModel):
 class PidsmcGains(StrictModel):
     controller: ControllerHeader
     options: PidsmcOptions = PidsmcOptions()
-    gains: _per_channel("PidsmcChannels", PidsmcChannel)  # type: ignore[valid-type]
+    gains: per_channel("PidsmcChannels", PidsmcChannel)  # type: ignore[valid-type]
     cascade: Cascade = Cascade()
 
 
@@ -146,15 +148,15 @@ def _pack_cascade(switch: str, cascade: Cascade, antiwindup: bool,
     """The gains vector of chapter.py; `derived` names the law's entries after its gains:
     "1/X" is the reciprocal of gain X (the kernels multiply instead of dividing)."""
     g = np.zeros(ch.N_GAINS)
-    g[ch.G_SWITCH] = SWITCH_NAMES.index(switch)
-    g[ch.G_FILTER] = 1.0 if cascade.command_filter else 0.0
-    g[ch.G_OMEGA_F] = cascade.omega_f
-    g[ch.G_ZETA_F] = cascade.zeta_f
-    g[ch.G_FEEDFORWARD] = 1.0 if cascade.disturbance_feedforward else 0.0
-    g[ch.G_ANTIWINDUP] = 1.0 if antiwindup else 0.0
+    g[ch.G.switch] = SWITCH_NAMES.index(switch)
+    g[ch.G.filter] = 1.0 if cascade.command_filter else 0.0
+    g[ch.G.omega_f] = cascade.omega_f
+    g[ch.G.zeta_f] = cascade.zeta_f
+    g[ch.G.feedforward] = 1.0 if cascade.disturbance_feedforward else 0.0
+    g[ch.G.antiwindup] = 1.0 if antiwindup else 0.0
     for j, c in enumerate(L.CHANNELS):
         block = getattr(channels, c)
-        off = ch.G_CHANNELS + ch.GAINS_PER_CHANNEL * j
+        off = ch.G.size + ch.GAINS_PER_CHANNEL * j
         for i, n in enumerate(names):
             g[off + i] = getattr(block, n)
         for i, n in enumerate(derived):  # finite: the field is a Divisor
@@ -162,8 +164,9 @@ def _pack_cascade(switch: str, cascade: Cascade, antiwindup: bool,
     return g
 
 
-def _cascade_memory(gains: Any, t: np.ndarray) -> np.ndarray:
-    return np.zeros(ch.N_MEMORY)
+def cascade_memory(law: Any) -> Callable[[Any, np.ndarray], np.ndarray]:
+    """init_memory of a cascade law: zeros, the cascade's memory and then the law's."""
+    return lambda gains, t: np.zeros(ch.memory_size(law))
 
 
 @njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
@@ -191,32 +194,43 @@ def _openloop_memory(gains: OpenLoopGains, t: np.ndarray) -> np.ndarray:
     return mem
 
 
+def cascade_controller(name: str, title: str, law: Any, gains_model: type, default_gains: Any,
+                       options: Callable[[Any], tuple[str, bool]],
+                       load_gains: Callable[[str | None], Any] | None = None) -> Controller:
+    """A Controller for a law of the cascade (control/chapter.py): `law` is its module (or any
+    object) with GAIN_NAMES, DERIVED_NAMES, MEMORY and the compiled `step`; the gains model has
+    `gains` (one table per channel), `cascade` (Cascade); options(gains) -> (switching function
+    name, anti-windup on). A plugin's law registers through this as the built-in ones do."""
+    if len(law.GAIN_NAMES) + len(law.DERIVED_NAMES) > ch.GAINS_PER_CHANNEL:
+        raise ValueError(f"controller '{name}': {len(law.GAIN_NAMES) + len(law.DERIVED_NAMES)} "
+                         f"gains per channel, more than the cascade's {ch.GAINS_PER_CHANNEL}")
+
+    def pack(gm: Any) -> np.ndarray:
+        switch, antiwindup = options(gm)
+        return _pack_cascade(switch, gm.cascade, antiwindup, gm.gains, law.GAIN_NAMES,
+                             law.DERIVED_NAMES)
+
+    return Controller(
+        name=name, title=title, step=law.step, gains_model=gains_model,
+        default_gains=default_gains, pack=pack, init_memory=cascade_memory(law),
+        memory_from_packed=cascade_memory(law), diagnostics=ch.DIAGNOSTICS,
+        load_gains=load_gains, oracle=lambda gm: gm.cascade.disturbance_feedforward,
+    )
+
+
 def _register() -> None:
     from quadrobust.control import bsc, pidsmc, smc
 
     specs = [
-        ("bsc", "Backstepping (spec §3.2)", BscGains, bsc, ch.bsc_step,
-         lambda gm: ("sign", True)),
-        ("smc", "Classical sliding mode (spec §3.3)", SmcGains, smc, ch.smc_step,
+        ("bsc", "Backstepping (spec §3.2)", BscGains, bsc, lambda gm: ("sign", True)),
+        ("smc", "Classical sliding mode (spec §3.3)", SmcGains, smc,
          lambda gm: (gm.options.switching, True)),
-        ("pidsmc", "PID sliding mode (spec §3.4)", PidsmcGains, pidsmc, ch.pidsmc_step,
+        ("pidsmc", "PID sliding mode (spec §3.4)", PidsmcGains, pidsmc,
          lambda gm: (gm.options.switching, gm.options.antiwindup)),
     ]
-    for name, title, model, law, step, opts in specs:
+    for name, title, model, law, opts in specs:
         load = gains_loader(name, model)
-        assert len(law.GAIN_NAMES) + len(law.DERIVED_NAMES) <= ch.GAINS_PER_CHANNEL
-
-        def pack(gm: Any, law: Any = law, opts: Any = opts) -> np.ndarray:
-            switch, antiwindup = opts(gm)
-            return _pack_cascade(switch, gm.cascade, antiwindup, gm.gains, law.GAIN_NAMES,
-                                 law.DERIVED_NAMES)
-
-        register_controller(Controller(
-            name=name, title=title, step=step, gains_model=model,
-            default_gains=load(None), pack=pack, init_memory=_cascade_memory,
-            diagnostics=ch.DIAGNOSTICS, load_gains=load,
-            oracle=lambda gm: gm.cascade.disturbance_feedforward,
-        ))
+        register_controller(cascade_controller(name, title, law, model, load(None), opts, load))
     load = gains_loader("openloop", OpenLoopGains)
     register_controller(Controller(
         name="openloop", title="Open loop: inputs as functions of time", step=openloop_step,

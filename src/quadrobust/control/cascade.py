@@ -44,8 +44,8 @@ def switching(kind, s, inv_width):
 def attitude_from_virtual(vx, vy, vz, psi, p):
     """Spec §1.2 (E5, E31): virtual accelerations and the measured yaw -> (u_m, phi_d, theta_d,
     clamped). Exact inversion of Eq. (1b) for psi* = psi; v_z is clamped at -0.9 g."""
-    g = p[L.P_GRAVITY]
-    m = p[L.P_MASS]
+    g = p[L.P.gravity]
+    m = p[L.P.mass]
     clamped = False
     if vz < -VZ_CLAMP_RATIO * g:
         vz = -VZ_CLAMP_RATIO * g

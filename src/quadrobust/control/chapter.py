@@ -1,58 +1,61 @@
-"""The cascade of the chapter's three controllers (spec §3.5), written once for all of them.
+"""The cascade of spec §3.5, written once for every law of the channel template.
 
 Every channel j has q''_j = f_j + g_j mu_j + d_j (spec §3.1), and every law of the chapter,
 once corrected, has the form mu_j = g_j^-1 (-f_j + ddr_j + w_j): the laws differ only in the
-feedback w_j (bsc.py, smc.py, pidsmc.py). One step therefore serves BsC, SMC and PIDSMC:
+feedback w_j and in the memory they keep (bsc.py, smc.py, pidsmc.py). `cascade_step` takes the
+law's two functions as compile-time arguments, so one cascade serves the built-in laws and a
+plugin's alike:
 
     reference sample -> outer loop (x, y, z) -> attitude extraction (§1.2) -> command filter
-    -> inner loop (phi, theta, psi) -> nominal mixer check (anti-windup) -> memory update
+    -> inner loop (phi, theta, psi) -> nominal mixer check (anti-windup) -> law memory update
+
+A law module provides GAIN_NAMES, DERIVED_NAMES, MEMORY (a Layout of its own memory) and
+    feedback(gains, off, switch, e, de, law_memory, j) -> (w_j, s_j, V_j)
+    update_memory(law_memory, e, dt, hold, gains)     (hold: anti-windup asks to freeze)
+with `off` the first index of channel j's gains and e the six channel errors q - r.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 from numba import njit
 
-from quadrobust.control import bsc, pidsmc, smc
 from quadrobust.control.cascade import (
     attitude_from_virtual,
     filter_accel,
     filter_discretise,
     wrap_angle,
 )
-from quadrobust.control.contract import FLAG_CLAMPED, FLAG_SATURATED, STEP_SIGNATURE
+from quadrobust.control.contract import FLAG_CLAMPED, FLAG_SATURATED
+from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
 from quadrobust.model.mixer import unmix
 from quadrobust.model.plant import drift, input_gain_inverse
 
-LAW_BSC = 0
-LAW_SMC = 1
-LAW_PIDSMC = 2
-
-# gains vector: header, then GAINS_PER_CHANNEL entries for each channel x..psi. Slot 0 is
-# unused: the law is a compile-time constant of each controller's step.
-G_SWITCH = 1
-G_FILTER = 2  # 1: command filter; 0: raw phi_d, theta_d with zero derivatives
-G_OMEGA_F = 3
-G_ZETA_F = 4
-G_FEEDFORWARD = 5  # chapter-literal oracle: w -= d (Eqs. 44-45 as printed, E25)
-G_ANTIWINDUP = 6
-G_CHANNELS = 8
+# gains vector: the cascade's header, then GAINS_PER_CHANNEL entries for each channel x..psi
+GAINS = Layout("CascadeGains", ["switch", "filter", "omega_f", "zeta_f", "feedforward",
+                                "antiwindup"])
+G = GAINS.at  # filter: 1 command filter, 0 raw phi_d, theta_d; feedforward: the chapter-literal
+# oracle w -= d (Eqs. 44-45 as printed, E25)
 GAINS_PER_CHANNEL = 7  # a law's gains, then its derived entries (bsc.py, smc.py, pidsmc.py)
-N_GAINS = G_CHANNELS + 6 * GAINS_PER_CHANNEL
+N_GAINS = G.size + L.N_CHANNELS * GAINS_PER_CHANNEL
 
-# memory: filter state, integrals, then work space
-M_STARTED = 0
-M_FILTER = 1  # phi_c, dphi_c, theta_c, dtheta_c
-M_INTEGRAL = 5  # six integrals of e (PIDSMC)
-M_R = 11  # work: r, dr, ddr of the six channels (18), f (6), 1/g (6), e (6), rotor squares (4)
-M_DR = M_R + 6
-M_DDR = M_R + 12
-M_F = M_R + 18
-M_G = M_R + 24
-M_E = M_R + 30
-M_W = M_R + 36
-M_FD = M_W + 4  # the filter's discrete-time coefficients (Phi, Gamma), set on the first call
-N_MEMORY = M_FD + 6
+# memory: the cascade's (filter state and work space), then the law's own (law.MEMORY)
+MEMORY = Layout("CascadeMemory", [
+    "started", ("filter", ("phi_c", "dphi_c", "theta_c", "dtheta_c")),
+    ("r", L.N_CHANNELS), ("dr", L.N_CHANNELS), ("ddr", L.N_CHANNELS),  # the six channels' r
+    ("f", L.N_CHANNELS), ("g", L.N_CHANNELS), ("e", L.N_CHANNELS),  # drift, 1/g, errors
+    ("wsq", 4),  # nominal squared rotor speeds (anti-windup)
+    ("fd", 6),  # the filter's discrete-time coefficients (Phi, Gamma), set on the first call
+])
+M = MEMORY.at
+N_MEMORY = MEMORY.size  # the cascade's part; a law's memory follows it
+
+
+def memory_size(law: Any) -> int:
+    return N_MEMORY + law.MEMORY.size
+
 
 DIAGNOSTICS = (
     tuple(f"s_{c}" for c in L.CHANNELS)
@@ -63,121 +66,102 @@ N_DIAG = len(DIAGNOSTICS)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def channel_feedback(law, gains, off, switch, e, de, integral):
-    if law == LAW_BSC:
-        return bsc.feedback(gains, off, switch, e, de, integral)
-    if law == LAW_SMC:
-        return smc.feedback(gains, off, switch, e, de, integral)
-    return pidsmc.feedback(gains, off, switch, e, de, integral)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def channel_input(law, j, state, dist, mem, gains, diag):
+def channel_input(feedback, j, state, dist, mem, gains, diag):
     """mu_j = g_j^-1 (-f_j + ddr_j + w_j) for channel j (spec §3.2-§3.4); logs s_j and V_j.
-    mem[M_G + j] holds g_j^-1."""
-    e = state[j] - mem[M_R + j]
+    mem[M.g + j] holds g_j^-1."""
+    e = state[L.V.q + j] - mem[M.r + j]
     if j == L.PSI:
         e = wrap_angle(e)  # spec §3.5: yaw error in (-pi, pi]
-    de = state[6 + j] - mem[M_DR + j]
-    mem[M_E + j] = e
-    off = G_CHANNELS + GAINS_PER_CHANNEL * j
-    w, s, v = channel_feedback(law, gains, off, int(gains[G_SWITCH]), e, de, mem[M_INTEGRAL + j])
-    # oracle ablation only (gains[G_FEEDFORWARD] = 1): the chapter's "- d" of Eqs. (44)-(45);
+    de = state[L.V.dq + j] - mem[M.dr + j]
+    mem[M.e + j] = e
+    off = G.size + GAINS_PER_CHANNEL * j
+    w, s, v = feedback(gains, off, int(gains[G.switch]), e, de, mem[N_MEMORY:], j)
+    # oracle ablation only (gains[G.feedforward] = 1): the chapter's "- d" of Eqs. (44)-(45);
     # written without a branch, which is ~15x faster here than `if ...: w -= d`
-    w -= gains[G_FEEDFORWARD] * dist[j]
+    w -= gains[G.feedforward] * dist[j]
     diag[j] = s
-    diag[6 + j] = v
-    return (-mem[M_F + j] + mem[M_DDR + j] + w) * mem[M_G + j]
+    diag[L.N_CHANNELS + j] = v
+    return (-mem[M.f + j] + mem[M.ddr + j] + w) * mem[M.g + j]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def cascade_step(law, t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
-    """The cascade for one law; `law` is a compile-time constant in each controller's step, so
-    the compiled step contains only its own law (a runtime switch costs ~5x per step)."""
+def cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev, mem, gains,
+                 nominal, u, cmd, diag):
+    """The cascade for one law; `feedback` and `update_memory` are compile-time arguments, so
+    each law's compiled step contains only its own law (a runtime switch costs ~5x per step)."""
     flags = 0
-    drift(state, omega_r_prev, nominal, mem[M_F : M_F + 6])  # nominal model, varpi_{k-1} (§1.3)
-    input_gain_inverse(nominal, mem[M_G : M_G + 6])
+    drift(state, omega_r_prev, nominal, mem[M.f : M.f + 6])  # nominal model, varpi_{k-1} (§1.3)
+    input_gain_inverse(nominal, mem[M.g : M.g + 6])
     for j in range(3):  # reference of x, y, z
-        mem[M_R + j] = ref[j]
-        mem[M_DR + j] = ref[4 + j]
-        mem[M_DDR + j] = ref[8 + j]
-    mem[M_R + 5] = ref[3]  # psi
-    mem[M_DR + 5] = ref[7]
-    mem[M_DDR + 5] = ref[11]
-    vx = channel_input(law, 0, state, dist, mem, gains, diag)  # outer loop: virtual accelerations
-    vy = channel_input(law, 1, state, dist, mem, gains, diag)
-    vz = channel_input(law, 2, state, dist, mem, gains, diag)
-    u_m, phi_d, theta_d, clamped = attitude_from_virtual(vx, vy, vz, state[5], nominal)
+        mem[M.r + j] = ref[L.R.r + j]
+        mem[M.dr + j] = ref[L.R.dr + j]
+        mem[M.ddr + j] = ref[L.R.ddr + j]
+    mem[M.r + L.PSI] = ref[L.R.r + 3]  # psi
+    mem[M.dr + L.PSI] = ref[L.R.dr + 3]
+    mem[M.ddr + L.PSI] = ref[L.R.ddr + 3]
+    vx = channel_input(feedback, 0, state, dist, mem, gains, diag)  # outer loop
+    vy = channel_input(feedback, 1, state, dist, mem, gains, diag)
+    vz = channel_input(feedback, 2, state, dist, mem, gains, diag)
+    u_m, phi_d, theta_d, clamped = attitude_from_virtual(vx, vy, vz, state[L.V.q + L.PSI],
+                                                         nominal)
     if clamped:
         flags |= FLAG_CLAMPED
     cmd[0] = phi_d
     cmd[1] = theta_d
-    if mem[M_STARTED] == 0.0:  # filter initialised at (q_d(t0), 0) (spec §3.5 step 4)
-        mem[M_FILTER] = phi_d
-        mem[M_FILTER + 1] = 0.0
-        mem[M_FILTER + 2] = theta_d
-        mem[M_FILTER + 3] = 0.0
-        filter_discretise(gains[G_OMEGA_F], gains[G_ZETA_F], dt, mem[M_FD : M_FD + 6])
-        mem[M_STARTED] = 1.0
-    omega_f = gains[G_OMEGA_F]
-    zeta_f = gains[G_ZETA_F]
+    if mem[M.started] == 0.0:  # filter initialised at (q_d(t0), 0) (spec §3.5 step 4)
+        mem[M.filter] = phi_d
+        mem[M.filter + 1] = 0.0
+        mem[M.filter + 2] = theta_d
+        mem[M.filter + 3] = 0.0
+        filter_discretise(gains[G.omega_f], gains[G.zeta_f], dt, mem[M.fd : M.fd + 6])
+        mem[M.started] = 1.0
+    omega_f = gains[G.omega_f]
+    zeta_f = gains[G.zeta_f]
+    n_diag_law = 2 * L.N_CHANNELS
     for i in range(2):
         q_d = phi_d if i == 0 else theta_d
-        if gains[G_FILTER] != 0.0:
-            q_c = mem[M_FILTER + 2 * i]
-            dq_c = mem[M_FILTER + 2 * i + 1]
+        if gains[G.filter] != 0.0:
+            q_c = mem[M.filter + 2 * i]
+            dq_c = mem[M.filter + 2 * i + 1]
             ddq_c = filter_accel(q_d, q_c, dq_c, omega_f, zeta_f)
         else:
             q_c = q_d
             dq_c = 0.0
             ddq_c = 0.0
-        mem[M_R + 3 + i] = q_c
-        mem[M_DR + 3 + i] = dq_c
-        mem[M_DDR + 3 + i] = ddq_c
-        diag[12 + i] = q_c
-        diag[14 + i] = dq_c
-        diag[16 + i] = ddq_c
+        mem[M.r + L.PHI + i] = q_c
+        mem[M.dr + L.PHI + i] = dq_c
+        mem[M.ddr + L.PHI + i] = ddq_c
+        diag[n_diag_law + i] = q_c
+        diag[n_diag_law + 2 + i] = dq_c
+        diag[n_diag_law + 4 + i] = ddq_c
     u[0] = u_m
     for j in range(3, 6):  # inner loop: torques
-        u[j - 2] = channel_input(law, j, state, dist, mem, gains, diag)
+        u[j - 2] = channel_input(feedback, j, state, dist, mem, gains, diag)
     saturated = False
-    if nominal[L.P_LIMITS_ON] != 0.0:  # the controller's own view of its rotor limits
-        wsq = mem[M_W : M_W + 4]
+    if nominal[L.P.limits_on] != 0.0:  # the controller's own view of its rotor limits
+        wsq = mem[M.wsq : M.wsq + 4]
         unmix(u, nominal, wsq)
-        lo = nominal[L.P_OMEGA_MIN]
-        hi = nominal[L.P_OMEGA_MAX]
+        lo = nominal[L.P.omega_min]
+        hi = nominal[L.P.omega_max]
         for i in range(4):
             if wsq[i] > hi * hi or wsq[i] < lo * lo:
                 saturated = True
         if saturated:
             flags |= FLAG_SATURATED
-    if law == LAW_PIDSMC and not (saturated and gains[G_ANTIWINDUP] != 0.0):
-        for j in range(6):
-            mem[M_INTEGRAL + j] += mem[M_E + j] * dt  # spec §3.5 step 8
-    if gains[G_FILTER] != 0.0:  # exact ZOH update of the filter over the period
+    update_memory(mem[N_MEMORY:], mem[M.e : M.e + 6], dt,
+                  saturated and gains[G.antiwindup] != 0.0, gains)  # spec §3.5 step 8
+    if gains[G.filter] != 0.0:  # exact ZOH update of the filter over the period
         for i in range(2):
             q_d = phi_d if i == 0 else theta_d
-            q_c = mem[M_FILTER + 2 * i]
-            dq_c = mem[M_FILTER + 2 * i + 1]
-            mem[M_FILTER + 2 * i] = mem[M_FD] * q_c + mem[M_FD + 1] * dq_c + mem[M_FD + 4] * q_d
-            mem[M_FILTER + 2 * i + 1] = (mem[M_FD + 2] * q_c + mem[M_FD + 3] * dq_c
-                                         + mem[M_FD + 5] * q_d)
+            q_c = mem[M.filter + 2 * i]
+            dq_c = mem[M.filter + 2 * i + 1]
+            mem[M.filter + 2 * i] = mem[M.fd] * q_c + mem[M.fd + 1] * dq_c + mem[M.fd + 4] * q_d
+            mem[M.filter + 2 * i + 1] = (mem[M.fd + 2] * q_c + mem[M.fd + 3] * dq_c
+                                         + mem[M.fd + 5] * q_d)
     return flags
 
 
-@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def bsc_step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
-    return cascade_step(LAW_BSC, t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u,
-                        cmd, diag)
-
-
-@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def smc_step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
-    return cascade_step(LAW_SMC, t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u,
-                        cmd, diag)
-
-
-@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def pidsmc_step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
-    return cascade_step(LAW_PIDSMC, t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal,
-                        u, cmd, diag)
+@njit(cache=True, error_model="numpy", inline="always")
+def no_memory(law_memory, e, dt, hold, gains):
+    """update_memory of a law without memory of its own."""
+    pass

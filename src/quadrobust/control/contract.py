@@ -39,6 +39,7 @@ STEP_SIGNATURE = int64(float64, float64, _vec, _vec, _vec, float64, _vec, _vec, 
                        _vec)
 STEP_TYPE = types.FunctionType(STEP_SIGNATURE)
 
+MAX_DIAG = 64  # diagnostics a controller may write (the engine's buffer)
 FLAG_SATURATED = 1  # the controller's nominal rotor limits were hit (anti-windup active)
 FLAG_CLAMPED = 2  # the v_z >= -0.9 g safeguard of spec §1.2 was active
 
@@ -62,13 +63,37 @@ class Controller:
     diagnostics: tuple[str, ...] = ()
     load_gains: Callable[[str | None], Any] | None = None
     oracle: Callable[[Any], bool] = field(default=lambda g: False)
+    memory_from_packed: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
 
 
 _REGISTRY: dict[str, Controller] = {}
 
 
+def check_controller(c: Controller) -> None:
+    """Refuse what the engine cannot hold: more diagnostics than its buffer, repeated names, a
+    step of another signature, gains or memory that are not flat finite float vectors."""
+    if len(c.diagnostics) > MAX_DIAG:
+        raise ValueError(f"controller '{c.name}': {len(c.diagnostics)} diagnostics, more than "
+                         f"the {MAX_DIAG} the engine holds")
+    if len(set(c.diagnostics)) != len(c.diagnostics):
+        raise ValueError(f"controller '{c.name}': its diagnostics repeat a name")
+    sigs = getattr(c.step, "signatures", None)
+    if not sigs or STEP_SIGNATURE.args not in [tuple(s) for s in sigs]:
+        raise ValueError(f"controller '{c.name}': step must be compiled with "
+                         "numba.njit(STEP_SIGNATURE)")
+    g = c.pack(c.default_gains)
+    m = c.init_memory(c.default_gains, np.arange(3) * 1e-3)
+    for what, v in (("pack(default_gains)", g), ("init_memory(default_gains, t)", m)):
+        if not (isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype == np.float64
+                and v.size > 0 and np.all(np.isfinite(v))):
+            raise ValueError(f"controller '{c.name}': {what} must return a non-empty 1-D "
+                             "float64 array of finite values")
+
+
 def register_controller(controller: Controller, replace: bool = False) -> Controller:
-    """Add a controller to the registry under its name (a user's own registers the same way)."""
+    """Add a controller to the registry under its name (a user's own registers the same way),
+    after check_controller."""
+    check_controller(controller)
     if controller.name in _REGISTRY and not replace:
         raise ValueError(f"controller '{controller.name}' is already registered")
     _REGISTRY[controller.name] = controller

@@ -12,13 +12,19 @@ from __future__ import annotations
 from numba import njit
 
 from quadrobust.control.cascade import switching
+from quadrobust.control.chapter import cascade_step
+from quadrobust.control.contract import STEP_SIGNATURE
+from quadrobust.layouts import Layout
+from quadrobust.model import layout as L
 
 GAIN_NAMES = ("K_P", "K_I", "K_D", "eta", "zeta")
 DERIVED_NAMES = ("1/K_D", "1/zeta")  # filled by the packer after GAIN_NAMES (no division per step)
+MEMORY = Layout("PidsmcMemory", [("integral", tuple("I_" + c for c in L.CHANNELS))])
+LM = MEMORY.at
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def feedback(gains, off, switch, e_tilde, de_tilde, integral):
+def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
     """Returns (w, sigma, V) for one channel; w enters mu = g^-1 (-f + ddr + w)."""
     kp = gains[off]
     ki = gains[off + 1]
@@ -26,6 +32,21 @@ def feedback(gains, off, switch, e_tilde, de_tilde, integral):
     eta = gains[off + 3]
     inv_kd = gains[off + 5]
     inv_zeta = gains[off + 6]
-    sigma = kp * e_tilde + ki * integral + kd * de_tilde  # Eq. (40)
+    sigma = kp * e_tilde + ki * law_memory[LM.integral + j] + kd * de_tilde  # Eq. (40)
     w = -(kp * de_tilde + ki * e_tilde + eta * switching(switch, sigma, inv_zeta)) * inv_kd  # (44)
     return w, sigma, 0.5 * sigma * sigma
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def update_memory(law_memory, e, dt, hold, gains):
+    """I += e dt for the six channels (rectangle rule, spec §3.5 step 8), unless the nominal
+    rotor limits were hit with anti-windup on (hold)."""
+    if not hold:
+        for j in range(L.N_CHANNELS):
+            law_memory[LM.integral + j] += e[j] * dt
+
+
+@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+    return cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev, mem,
+                        gains, nominal, u, cmd, diag)

@@ -11,13 +11,17 @@ from __future__ import annotations
 from numba import njit
 
 from quadrobust.control.cascade import switching
+from quadrobust.control.chapter import cascade_step, no_memory
+from quadrobust.control.contract import STEP_SIGNATURE
+from quadrobust.layouts import Layout
 
 GAIN_NAMES = ("lam", "K", "k", "phi")
+MEMORY = Layout("NoMemory", [])  # no memory of its own
 DERIVED_NAMES = ("1/phi",)  # filled by the packer after GAIN_NAMES (no division per step)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def feedback(gains, off, switch, e_tilde, de_tilde, integral):
+def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
     """Returns (w, s, V) for one channel; w enters mu = g^-1 (-f + ddr + w)."""
     lam = gains[off]
     big_k = gains[off + 1]
@@ -26,3 +30,9 @@ def feedback(gains, off, switch, e_tilde, de_tilde, integral):
     s = de_tilde + lam * e_tilde  # Eq. (26)
     w = -lam * de_tilde - k * s - big_k * switching(switch, s, inv_width)  # Eqs. (33), (35)/(36)
     return w, s, 0.5 * s * s
+
+
+@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+    return cascade_step(feedback, no_memory, t, dt, state, ref, dist, omega_r_prev, mem, gains,
+                        nominal, u, cmd, diag)

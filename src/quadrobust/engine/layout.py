@@ -1,60 +1,50 @@
-"""Names of the logged columns, the in-kernel metric accumulators and the run status codes."""
+"""Layouts of the logged columns, the in-kernel metric accumulators, the engine's work array
+and the run status codes, each declared once (quadrobust/layouts.py)."""
 
 from __future__ import annotations
 
+from quadrobust.control.contract import MAX_DIAG
+from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
 
-# One logged row per control sample: state at t, references, inputs applied over the following
-# period, rotor speeds, disturbances at t, then the controller's diagnostics.
-LOG_COLUMNS = (
-    ("t",) + L.STATE_NAMES
-    + ("x_ref", "y_ref", "z_ref", "psi_ref", "phi_ref", "theta_ref")
-    + L.INPUT_NAMES + ("omega_r",) + L.ROTOR_NAMES
-    + tuple("d_" + c for c in L.CHANNELS)
-)
-C_T = 0
-C_STATE = 1
-C_REF = 13
-C_ATT_REF = 17
-C_U = 19
-C_OMEGA_R = 23
-C_ROTOR = 24
-C_DIST = 28
-N_LOG_BASE = 34
-assert len(LOG_COLUMNS) == N_LOG_BASE
+# One logged row per control sample: the true Euler view at t, references, inputs applied over
+# the following period, rotor speeds applied at t, disturbances at t, the commanded rotor
+# speeds; then the plant's own logged states, then the controller's diagnostics.
+LOG = Layout("Log", [
+    "t", ("state", L.STATE_NAMES), ("ref", ("x_ref", "y_ref", "z_ref", "psi_ref")),
+    ("att_ref", ("phi_ref", "theta_ref")), ("u", L.INPUT_NAMES), "omega_r",
+    ("rotor", L.ROTOR_NAMES), ("dist", tuple("d_" + c for c in L.CHANNELS)),
+    ("rotor_cmd", tuple(w + "_cmd" for w in L.ROTOR_NAMES)),
+])
+C = LOG.at
+LOG_COLUMNS = LOG.names
+N_LOG_BASE = LOG.size
 
 TRACKED = ("x", "y", "z", "psi")
 # in-kernel accumulators (whole run, rectangle rule over samples k = 0..N-1)
-ACCUMULATORS = (
-    tuple(f"ise_{c}" for c in TRACKED)
-    + tuple(f"iae_{c}" for c in TRACKED)
-    + tuple(f"itae_{c}" for c in TRACKED)
-    + tuple(f"emax_{c}" for c in TRACKED)
-    + ("sumsq_pos",)
-    + tuple(f"tv_{u}" for u in L.INPUT_NAMES)
-    + tuple(f"energy_{u}" for u in L.INPUT_NAMES)
-    + tuple(f"umax_{u}" for u in L.INPUT_NAMES)
-    + ("sat_samples", "negative_omega_sq_samples", "peak_omega", "max_tilt", "aero_energy",
-       "n_samples")
-)
-A_ISE = 0
-A_IAE = 4
-A_ITAE = 8
-A_EMAX = 12
-A_SUMSQ_POS = 16
-A_TV = 17
-A_ENERGY = 21
-A_UMAX = 25
-A_SAT = 29
-A_NEG = 30
-A_PEAK_OMEGA = 31
-A_MAX_TILT = 32
-A_AERO = 33
-A_N = 34
-N_ACCUMULATORS = len(ACCUMULATORS)
-assert N_ACCUMULATORS == A_N + 1
+ACC = Layout("Accumulators", [
+    ("ise", tuple(f"ise_{c}" for c in TRACKED)), ("iae", tuple(f"iae_{c}" for c in TRACKED)),
+    ("itae", tuple(f"itae_{c}" for c in TRACKED)), ("emax", tuple(f"emax_{c}" for c in TRACKED)),
+    "sumsq_pos", ("tv", tuple(f"tv_{u}" for u in L.INPUT_NAMES)),
+    ("energy", tuple(f"energy_{u}" for u in L.INPUT_NAMES)),
+    ("umax", tuple(f"umax_{u}" for u in L.INPUT_NAMES)),
+    ("infeasible", ("infeasible_samples",)), ("negative", ("negative_omega_sq_samples",)),
+    "peak_omega", "max_tilt", "aero_energy", ("n", ("n_samples",)),
+])
+A = ACC.at
+ACCUMULATORS = ACC.names
+N_ACCUMULATORS = ACC.size
+
+# the engine's own part of the work array; the plant's state and scratch follow it
+WORK = Layout("EngineWork", [
+    ("euler", L.N_STATE), ("measured", L.N_STATE), ("u", 4), ("u_applied", 4), ("u_prev", 4),
+    ("wsq", 4), ("w_cmd", 4), ("cmd", 2), ("diag", MAX_DIAG), ("d_now", 6),
+])
+W = WORK.at
 
 # status vector: [code, step index at stop, time at stop, logged rows]
+STATUS = Layout("Status", ["code", "k_stop", "t_stop", "rows"])
+N_STATUS = STATUS.size
 STATUS_OK = 0
 STATUS_NONFINITE = 1
 STATUS_TILT = 2
@@ -69,4 +59,3 @@ STATUS_TEXT = {
     STATUS_SPEED: "diverged: a speed beyond max_speed",
     STATUS_CONTROL_NONFINITE: "diverged: controller output not finite",
 }
-N_STATUS = 4

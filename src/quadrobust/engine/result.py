@@ -33,7 +33,7 @@ def metrics_from_accumulators(acc: np.ndarray, duration: float) -> dict[str, flo
     for key in a:
         if key.startswith(("tv_", "energy_", "umax_")):
             out[key] = a[key]
-    out["saturation_time"] = a["sat_samples"] * dt
+    out["infeasible_time"] = a["infeasible_samples"] * dt
     out["negative_omega_sq_time"] = a["negative_omega_sq_samples"] * dt
     out["peak_omega"] = a["peak_omega"]
     out["max_tilt"] = a["max_tilt"]
@@ -87,6 +87,7 @@ class BatchResult:
     duration: float
     columns: tuple[str, ...]
     logs: np.ndarray | None = None
+    plant_model: str = "chapter"
 
     def metrics(self, i: int) -> dict[str, float]:
         dur = min(self.duration, float(self.status[i, 2])) or self.duration

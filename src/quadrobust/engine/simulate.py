@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import numba
@@ -12,11 +13,14 @@ from quadrobust.engine import kernel
 from quadrobust.engine import layout as E
 from quadrobust.engine.result import BatchResult, Result, metrics_from_accumulators
 from quadrobust.errors import ConfigError
+from quadrobust.model.actuators import actuate_rotors, apply_actuators
+from quadrobust.model.parts import Measurement, Plant, get_measurement, get_plant
 from quadrobust.model.vehicle import Vehicle
 from quadrobust.scenario.compile import CompiledScenario, compile_scenario
 from quadrobust.scenario.config import LoadedScenario, load_scenario
 
 MAX_LOG_BYTES = 4 * 1024**3  # refuse to allocate more logs than this
+KERNEL_PARAMETERS = tuple(inspect.signature(kernel.simulate_one.py_func).parameters)
 
 
 def _scenario(scenario: str | LoadedScenario, duration: float | None) -> LoadedScenario:
@@ -41,6 +45,33 @@ def _gains(ctrl: Controller, gains: Any) -> Any:
     return ctrl.load_gains(str(gains))
 
 
+def _plant_part(loaded: LoadedScenario, plant_model: str | Plant | None) -> Plant:
+    if isinstance(plant_model, Plant):
+        return plant_model
+    return get_plant(plant_model or loaded.config.plant.model)
+
+
+def _parts(plant: Plant, measurement: Measurement) -> tuple[Any, ...]:
+    return plant.advance, plant.observe, measurement.measure, actuate_rotors
+
+
+def _sensing_state(sensing: Measurement, views: np.ndarray) -> np.ndarray:
+    if sensing.state.size == 0:
+        return np.zeros((views.shape[0], 0))
+    return np.stack([sensing.initial_state(np.zeros(0), v) for v in views])
+
+
+def log_columns(plant: Plant, ctrl: Controller) -> tuple[str, ...]:
+    """The columns of a run's log: the engine's, the plant's own logged states, the
+    controller's diagnostics."""
+    columns = E.LOG_COLUMNS + plant.log_names + tuple(ctrl.diagnostics)
+    if len(set(columns)) != len(columns):
+        clash = sorted({c for c in columns if columns.count(c) > 1})
+        raise ConfigError(f"controller {ctrl.name}", f"its diagnostics {clash} repeat log "
+                          f"columns of the engine or of plant '{plant.name}'")
+    return columns
+
+
 def _n_rows(n_steps: int, log_every: int) -> int:
     return 0 if log_every <= 0 else n_steps // log_every + 1
 
@@ -63,39 +94,54 @@ def _tableau(c: CompiledScenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.ascontiguousarray(tab.c))
 
 
+def single_run_arguments(comp: CompiledScenario, ctrl: Controller, gm: Any, part: Plant,
+                         p: np.ndarray, nominal: np.ndarray, log_every: int = 1,
+                         x0: np.ndarray | None = None) -> dict[str, Any]:
+    """The arguments of kernel.simulate_one for one run (packed plant p with its actuators,
+    packed nominal vehicle), by the kernel's parameter names, in its order."""
+    sensing = get_measurement("perfect")
+    view0 = comp.x0 if x0 is None else np.ascontiguousarray(x0, dtype=np.float64)
+    state0 = np.ascontiguousarray(part.initial_state(view0[None, :], p[None, :])[0])
+    columns = log_columns(part, ctrl)
+    rows = _n_rows(comp.n_steps, log_every)
+    _check_log_size(1, rows, len(columns))
+    a, b, c = _tableau(comp)
+    values = (ctrl.step, *_parts(part, sensing), state0, p, nominal, ctrl.pack(gm),
+            np.ascontiguousarray(ctrl.init_memory(gm, comp.t), dtype=np.float64), np.zeros(0),
+            _sensing_state(sensing, view0[None, :])[0], comp.reference, comp.disturbance_stages,
+            comp.disturbance_samples, np.ones(6), comp.control_period, comp.substeps, a, b, c,
+            comp.max_position, comp.max_speed, part.state.at.rotors, part.log_index,
+            max(log_every, 1), np.zeros((rows, len(columns))), np.zeros(E.N_ACCUMULATORS),
+            np.zeros(E.N_STATUS), np.zeros(kernel.work_size(part.state.size,
+                                                             part.work_size(b.size))))
+    return dict(zip(KERNEL_PARAMETERS, values, strict=True))
+
+
 def simulate(scenario: str | LoadedScenario, controller: str | Controller = "bsc",
              gains: Any = None, *, plant: Vehicle | None = None, nominal: Vehicle | None = None,
              duration: float | None = None, log_every: int = 1,
-             x0: np.ndarray | None = None) -> Result:
+             x0: np.ndarray | None = None, plant_model: str | Plant | None = None) -> Result:
     """Fly `controller` through `scenario` once.
 
     scenario: a built-in name, a path, or a LoadedScenario. gains: None (defaults), a path of a
     gains TOML file, or a validated gains model. plant: the true vehicle (default: the
     scenario's). nominal: the vehicle the controller believes in (default: the plant).
-    log_every: log one control sample in N (1 = every sample).
+    log_every: log one control sample in N (1 = every sample). x0: the initial Euler view (12,
+    default the scenario's). plant_model: the equations of motion (default the scenario's
+    [plant] model: "chapter" or "rigid_body").
     """
     loaded = _scenario(scenario, duration)
     ctrl = _controller(controller)
     gm = _gains(ctrl, gains)
-    comp = compile_scenario(loaded)
     plant_v = plant or loaded.vehicle
     nominal_v = nominal or plant_v
-    columns = E.LOG_COLUMNS + tuple(ctrl.diagnostics)
-    rows = _n_rows(comp.n_steps, log_every)
-    _check_log_size(1, rows, len(columns))
-    log = np.zeros((rows, len(columns)))
-    acc = np.zeros(E.N_ACCUMULATORS)
-    status = np.zeros(E.N_STATUS)
-    memory = np.ascontiguousarray(ctrl.init_memory(gm, comp.t), dtype=np.float64)
-    a, b, c = _tableau(comp)
-    work = np.zeros(kernel.work_size(b.size))
-    kernel.simulate_one(
-        ctrl.step, comp.x0.copy() if x0 is None else np.ascontiguousarray(x0, dtype=np.float64),
-        plant_v.pack(), nominal_v.pack(), ctrl.pack(gm), memory, comp.reference,
-        comp.disturbance_stages, comp.disturbance_samples, np.ones(6), comp.control_period,
-        comp.substeps, a, b, c, comp.max_position, comp.max_speed, max(log_every, 1), log, acc,
-        status, work,
-    )
+    comp = compile_scenario(loaded)
+    part = _plant_part(loaded, plant_model)
+    args = single_run_arguments(comp, ctrl, gm, part, apply_actuators(
+        plant_v.pack(), loaded.config.actuators), nominal_v.pack(), log_every, x0)
+    kernel.simulate_one(*args.values())
+    columns = log_columns(part, ctrl)
+    log, acc, status = args["log"], args["acc"], args["status"]
     n_logged = int(status[3])
     t_stop = float(status[2])
     dur = t_stop if status[0] != E.STATUS_OK else loaded.config.simulation.duration
@@ -104,7 +150,7 @@ def simulate(scenario: str | LoadedScenario, controller: str | Controller = "bsc
         status_code=int(status[0]), t_stop=t_stop,
         metrics=metrics_from_accumulators(acc, max(dur, comp.control_period)),
         config={"gains": gm, "plant": plant_v, "nominal": nominal_v, "scenario": loaded,
-                "log_every": log_every},
+                "log_every": log_every, "plant_model": part.name},
     )
 
 
@@ -114,13 +160,15 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
                    gains: list[Any] | np.ndarray | None = None,
                    x0: np.ndarray | None = None, dist_scale: np.ndarray | None = None,
                    n_runs: int | None = None, duration: float | None = None,
-                   log_every: int = 0, threads: int | None = None) -> BatchResult:
+                   log_every: int = 0, threads: int | None = None,
+                   plant_model: str | Plant | None = None) -> BatchResult:
     """N runs of one scenario in one parallel kernel call.
 
     Per-run inputs (each optional, broadcast from the scenario's defaults): plants and nominals
     as Vehicles or packed (N, N_PARAMS) arrays; gains as gains models or packed (N, G) arrays;
-    x0 (N, 12); dist_scale (N, 6) multiplies each disturbance channel. log_every = 0: no logs
-    (memory independent of the number of steps); N > 0: decimated logs.
+    x0 (N, 12) initial Euler views; dist_scale (N, 6) multiplies each disturbance channel.
+    log_every = 0: no logs (memory independent of the number of steps); N > 0: decimated logs.
+    The scenario's [actuators] settings apply to every plant.
     """
     loaded = _scenario(scenario, duration)
     ctrl = _controller(controller)
@@ -139,22 +187,33 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
             return np.ascontiguousarray(v, dtype=np.float64)
         return np.stack([x.pack() for x in v])
 
-    plant_arr = vehicles(plants, loaded.vehicle.pack())
-    nominal_arr = plant_arr.copy() if nominals is None else vehicles(nominals, plant_arr[0])
+    part = _plant_part(loaded, plant_model)
+    sensing = get_measurement("perfect")
+    plant_vehicles = vehicles(plants, loaded.vehicle.pack())
+    nominal_arr = plant_vehicles.copy() if nominals is None else vehicles(nominals,
+                                                                          plant_vehicles[0])
+    plant_arr = apply_actuators(plant_vehicles.copy(), loaded.config.actuators)
     gm0 = ctrl.default_gains
     if gains is None:
         gain_arr = np.tile(ctrl.pack(gm0), (n, 1))
-        gain_models = [gm0] * n
+        mem = np.tile(ctrl.init_memory(gm0, comp.t), (n, 1))
     elif isinstance(gains, np.ndarray):
         gain_arr = np.ascontiguousarray(gains, dtype=np.float64)
-        gain_models = [gm0] * n
+        if gain_arr.shape != (n, ctrl.pack(gm0).size):
+            raise ConfigError("gains", f"a packed gains array of {ctrl.name} must have shape "
+                              f"({n}, {ctrl.pack(gm0).size}), got {gain_arr.shape}")
+        if ctrl.memory_from_packed is None:
+            raise ConfigError("gains", f"controller '{ctrl.name}' builds its memory from its "
+                              "gains model, not from packed gains: pass gains models")
+        mem = np.stack([ctrl.memory_from_packed(g, comp.t) for g in gain_arr])
     else:
         gain_models = [_gains(ctrl, g) for g in gains]
         gain_arr = np.stack([ctrl.pack(g) for g in gain_models])
-    mem = np.stack([ctrl.init_memory(g, comp.t) for g in gain_models])
-    x0_arr = np.tile(comp.x0, (n, 1)) if x0 is None else np.ascontiguousarray(x0, dtype=np.float64)
+        mem = np.stack([ctrl.init_memory(g, comp.t) for g in gain_models])
+    view0 = np.tile(comp.x0, (n, 1)) if x0 is None else np.ascontiguousarray(x0, dtype=np.float64)
+    x0_arr = np.ascontiguousarray(part.initial_state(view0, plant_arr))
     ds = np.ones((n, 6)) if dist_scale is None else np.ascontiguousarray(dist_scale, dtype=np.float64)
-    columns = E.LOG_COLUMNS + tuple(ctrl.diagnostics)
+    columns = log_columns(part, ctrl)
     rows = _n_rows(comp.n_steps, log_every)
     _check_log_size(n, rows, len(columns))
     logs = np.zeros((n, rows, len(columns)))
@@ -166,13 +225,16 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
         numba.set_num_threads(threads)
     try:
         kernel.simulate_batch(
-            ctrl.step, x0_arr, plant_arr, nominal_arr, gain_arr, np.ascontiguousarray(mem),
+            ctrl.step, *_parts(part, sensing), x0_arr, plant_arr, nominal_arr, gain_arr,
+            np.ascontiguousarray(mem), np.zeros((n, 0)),
+            _sensing_state(sensing, view0),
             comp.reference, comp.disturbance_stages, comp.disturbance_samples, ds,
             comp.control_period, comp.substeps, a, b, c, comp.max_position, comp.max_speed,
-            max(log_every, 1), logs, acc, status, np.zeros((n, kernel.work_size(b.size))),
+            part.state.at.rotors, part.log_index, max(log_every, 1), logs, acc, status,
+            np.zeros((n, kernel.work_size(part.state.size, part.work_size(b.size)))),
         )
     finally:
         numba.set_num_threads(old)
     return BatchResult(scenario=loaded.name, controller=ctrl.name, status=status,
                        accumulators=acc, duration=loaded.config.simulation.duration,
-                       columns=columns, logs=logs if rows else None)
+                       columns=columns, logs=logs if rows else None, plant_model=part.name)

@@ -75,8 +75,10 @@ def run_reproduce(out_dir: Path, overwrite: bool = False, formats: tuple[str, ..
 def run_compare(scenario: str, controllers: list[str], out_dir: Path, gains: dict[str, Any],
                 plant: Vehicle | None, duration: float | None, overwrite: bool = False,
                 formats: tuple[str, ...] = ("csv",), progress: Any = None,
-                export_every: int = 1, inputs: tuple[str, ...] = ()) -> list[RunRecord]:
-    cases = [Case("baseline", scenario, "as given", "", duration=duration)]
+                export_every: int = 1, inputs: tuple[str, ...] = (),
+                overrides: dict[str, Any] | None = None) -> list[RunRecord]:
+    cases = [Case("baseline", scenario, "as given", "", overrides=dict(overrides or {}),
+                  duration=duration)]
     with atomic_folder(out_dir, overwrite, inputs) as tmp:
         records = run_cases(cases, controllers, gains, plant, progress)
         write_study(records, cases, tmp, formats, f"Comparison on {records[0].scenario}",

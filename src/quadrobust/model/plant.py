@@ -20,7 +20,7 @@ from quadrobust.model.elementary import sincos
 def angular_drag(p, rate, k):
     """Quadratic angular drag term k*rate^2 as printed (E4), or k*rate*|rate| (physical);
     written without a branch (p[P_DRAG_PHYSICAL] is 0 or 1)."""
-    phys = p[L.P_DRAG_PHYSICAL]
+    phys = p[L.P.drag_physical]
     return k * rate * (phys * abs(rate) + (1.0 - phys) * rate)
 
 
@@ -35,15 +35,15 @@ def drift(state, omega_r, p, f):
     The coefficients a1..c3 and k_d/m are the derived entries of p (model.vehicle.derive).
     """
     for j in range(3):
-        f[j] = -p[L.P_KDX_M + j] * state[6 + j]
+        f[j] = -p[L.P.k_d_m + j] * state[6 + j]
     dphi = state[9]
     dtheta = state[10]
     dpsi = state[11]
-    f[3] = p[L.P_A1] * dtheta * dpsi - p[L.P_A2] * omega_r * dtheta \
-        - angular_drag(p, dphi, p[L.P_A3])
-    f[4] = p[L.P_A1 + 1] * dphi * dpsi + p[L.P_A2 + 1] * omega_r * dphi \
-        - angular_drag(p, dtheta, p[L.P_A3 + 1])
-    f[5] = p[L.P_A1 + 2] * dphi * dtheta - angular_drag(p, dpsi, p[L.P_A3 + 2])
+    f[3] = p[L.P.a1] * dtheta * dpsi - p[L.P.a2] * omega_r * dtheta \
+        - angular_drag(p, dphi, p[L.P.a3])
+    f[4] = p[L.P.a1 + 1] * dphi * dpsi + p[L.P.a2 + 1] * omega_r * dphi \
+        - angular_drag(p, dtheta, p[L.P.a3 + 1])
+    f[5] = p[L.P.a1 + 2] * dphi * dtheta - angular_drag(p, dpsi, p[L.P.a3 + 2])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -53,9 +53,9 @@ def input_gain_inverse(p, g):
     g[0] = 1.0
     g[1] = 1.0
     g[2] = 1.0
-    g[3] = p[L.P_IXX]
-    g[4] = p[L.P_IXX + 1]
-    g[5] = p[L.P_IXX + 2]
+    g[3] = p[L.P.inertia]
+    g[4] = p[L.P.inertia + 1]
+    g[5] = p[L.P.inertia + 2]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -78,11 +78,11 @@ def derivative_trig(state, u, d, omega_r, p, out, sphi, cphi, sth, cth, spsi, cp
     for j in range(6):
         out[j] = state[6 + j]
     drift(state, omega_r, p, out[6:])
-    a = u[0] * p[L.P_INV_MASS]
+    a = u[0] * p[L.P.inv_mass]
     # Eq. (1a)/(38) with E1: R e3 u_m/m + d (d is an acceleration, not divided by m)
     out[6] += (cphi * sth * cpsi + sphi * spsi) * a + d[0]
     out[7] += (cphi * sth * spsi - sphi * cpsi) * a + d[1]
-    out[8] += cphi * cth * a - p[L.P_GRAVITY] + d[2]
-    out[9] += u[1] * p[L.P_INV_IXX] + d[3]
-    out[10] += u[2] * p[L.P_INV_IXX + 1] + d[4]
-    out[11] += u[3] * p[L.P_INV_IXX + 2] + d[5]
+    out[8] += cphi * cth * a - p[L.P.gravity] + d[2]
+    out[9] += u[1] * p[L.P.inv_inertia] + d[3]
+    out[10] += u[2] * p[L.P.inv_inertia + 1] + d[4]
+    out[11] += u[3] * p[L.P.inv_inertia + 2] + d[5]

@@ -19,6 +19,7 @@ UNITS = {
     "Izz": "kg m^2", "Jr": "kg m^2", "thrust_factor": "N s^2", "drag_factor": "N m s^2",
     "k_dx": "N s/m", "k_dy": "N s/m", "k_dz": "N s/m", "k_dphi": "N m s^2",
     "k_dtheta": "N m s^2", "k_dpsi": "N m s^2", "omega_min": "rad/s", "omega_max": "rad/s",
+    "rotor_drag": "N s/(m rad)",
 }
 
 
@@ -52,6 +53,7 @@ class Vehicle(StrictModel):
     k_dtheta: float = Field(ge=0.0)
     k_dpsi: float = Field(ge=0.0)
     angular_drag: Literal["chapter", "physical"] = "chapter"
+    rotor_drag: float = Field(0.0, ge=0.0)  # k_rd: H force -k_rd Omega_i v_air (rigid body)
     rotor_limits: RotorLimits = RotorLimits()
 
     @property
@@ -73,22 +75,24 @@ class Vehicle(StrictModel):
         return data
 
     def pack(self) -> np.ndarray:
-        """The float64 parameter vector the kernels read (layout in model/layout.py)."""
+        """The float64 parameter vector the kernels read (layout in model/layout.py), with
+        rotors that follow their command at once; model.actuators sets the motor model."""
         p = np.zeros(L.N_PARAMS)
-        p[L.P_MASS] = self.mass
-        p[L.P_GRAVITY] = self.gravity
-        p[L.P_ARM] = self.arm_length
-        p[L.P_IXX], p[L.P_IYY], p[L.P_IZZ] = self.Ixx, self.Iyy, self.Izz
-        p[L.P_JR] = self.Jr
-        p[L.P_THRUST] = self.thrust_factor
-        p[L.P_DRAG] = self.drag_factor
-        p[L.P_KDX : L.P_KDX + 3] = (self.k_dx, self.k_dy, self.k_dz)
-        p[L.P_KDPHI : L.P_KDPHI + 3] = (self.k_dphi, self.k_dtheta, self.k_dpsi)
-        p[L.P_DRAG_PHYSICAL] = 1.0 if self.angular_drag == "physical" else 0.0
-        p[L.P_LIMITS_ON] = 1.0 if self.rotor_limits.enabled else 0.0
-        p[L.P_OMEGA_MIN] = self.rotor_limits.omega_min
-        p[L.P_OMEGA_MAX] = self.omega_max
-        if p[L.P_OMEGA_MAX] <= p[L.P_OMEGA_MIN]:
+        p[L.P.mass] = self.mass
+        p[L.P.gravity] = self.gravity
+        p[L.P.arm] = self.arm_length
+        p[L.PARAMS.span("inertia")] = (self.Ixx, self.Iyy, self.Izz)
+        p[L.P.Jr] = self.Jr
+        p[L.P.thrust] = self.thrust_factor
+        p[L.P.drag] = self.drag_factor
+        p[L.PARAMS.span("k_d")] = (self.k_dx, self.k_dy, self.k_dz)
+        p[L.PARAMS.span("k_ang")] = (self.k_dphi, self.k_dtheta, self.k_dpsi)
+        p[L.P.drag_physical] = 1.0 if self.angular_drag == "physical" else 0.0
+        p[L.P.rotor_drag] = self.rotor_drag
+        p[L.P.limits_on] = 1.0 if self.rotor_limits.enabled else 0.0
+        p[L.P.omega_min] = self.rotor_limits.omega_min
+        p[L.P.omega_max] = self.omega_max
+        if p[L.P.omega_max] <= p[L.P.omega_min]:
             raise ConfigError(self.name, "rotor_limits: omega_max must exceed omega_min")
         return derive(p)
 
@@ -96,24 +100,26 @@ class Vehicle(StrictModel):
 def derive(p: np.ndarray) -> np.ndarray:
     """Fill the derived coefficients of a parameter vector (or an (N, N_PARAMS) array) in place
     from its primary entries (spec §1.1: a1..c3 and the reciprocals); returns it."""
-    ixx, iyy, izz = p[..., L.P_IXX], p[..., L.P_IYY], p[..., L.P_IZZ]
-    p[..., L.P_INV_MASS] = 1.0 / p[..., L.P_MASS]
-    p[..., L.P_INV_IXX] = 1.0 / ixx
-    p[..., L.P_INV_IXX + 1] = 1.0 / iyy
-    p[..., L.P_INV_IXX + 2] = 1.0 / izz
-    p[..., L.P_A1] = (iyy - izz) / ixx
-    p[..., L.P_A1 + 1] = (izz - ixx) / iyy
-    p[..., L.P_A1 + 2] = (ixx - iyy) / izz
-    p[..., L.P_A2] = p[..., L.P_JR] / ixx
-    p[..., L.P_A2 + 1] = p[..., L.P_JR] / iyy
-    p[..., L.P_A3] = p[..., L.P_KDPHI] / ixx
-    p[..., L.P_A3 + 1] = p[..., L.P_KDPHI + 1] / iyy
-    p[..., L.P_A3 + 2] = p[..., L.P_KDPHI + 2] / izz
-    for j in range(3):
-        p[..., L.P_KDX_M + j] = p[..., L.P_KDX + j] / p[..., L.P_MASS]
-    p[..., L.P_INV_4B] = 1.0 / (4.0 * p[..., L.P_THRUST])
-    p[..., L.P_INV_4D] = 1.0 / (4.0 * p[..., L.P_DRAG])
-    p[..., L.P_INV_2BL] = 1.0 / (2.0 * p[..., L.P_THRUST] * p[..., L.P_ARM])
+    P = L.P
+    ixx, iyy, izz = p[..., P.inertia], p[..., P.inertia + 1], p[..., P.inertia + 2]
+    p[..., P.inv_mass] = 1.0 / p[..., P.mass]
+    for j, inertia in enumerate((ixx, iyy, izz)):
+        p[..., P.inv_inertia + j] = 1.0 / inertia
+    p[..., P.a1] = (iyy - izz) / ixx
+    p[..., P.a1 + 1] = (izz - ixx) / iyy
+    p[..., P.a1 + 2] = (ixx - iyy) / izz
+    p[..., P.a2] = p[..., P.Jr] / ixx
+    p[..., P.a2 + 1] = p[..., P.Jr] / iyy
+    for j, inertia in enumerate((ixx, iyy, izz)):
+        p[..., P.a3 + j] = p[..., P.k_ang + j] / inertia
+        p[..., P.k_d_m + j] = p[..., P.k_d + j] / p[..., P.mass]
+    p[..., P.inv_4b] = 1.0 / (4.0 * p[..., P.thrust])
+    p[..., P.inv_4d] = 1.0 / (4.0 * p[..., P.drag])
+    p[..., P.inv_2bl] = 1.0 / (2.0 * p[..., P.thrust] * p[..., P.arm])
+    tau = p[..., P.motor_tau]
+    p[..., P.lag_on] = (tau > 0.0) * 1.0
+    p[..., P.inv_tau] = np.where(tau > 0.0, 1.0 / np.where(tau > 0.0, tau, 1.0), 0.0)
+    p[..., P.accel_on] = (p[..., P.accel_max] > 0.0) * 1.0
     return p
 
 

@@ -9,7 +9,7 @@ from quadrobust.plots.figures import _color, _label
 
 DIST_METRICS = (("rmse_pos", "3-D RMSE [m]"), ("rmse_psi", "yaw RMSE [rad]"),
                 ("tv_u_m", "TV u_m [N]"), ("peak_omega", "peak Omega [rad/s]"),
-                ("saturation_time", "infeasible time [s]"), ("max_tilt", "peak tilt [rad]"))
+                ("infeasible_time", "infeasible time [s]"), ("max_tilt", "peak tilt [rad]"))
 
 
 def distributions(rows: list[dict], controllers: list[str]) -> Figure:

@@ -41,7 +41,7 @@ SUMMARY_COLUMNS = [
     ("recovery_time_disturbance", "recovery [s]"), ("peak_deviation_disturbance", "peak dev. [m]"),
     ("mean_abs_ess_events", "mean |e_ss| [m]"), ("tv_u_m", "TV u_m [N]"),
     ("ci_u_phi", "CI u_phi [N m]"), ("umax_u_phi", "max |u_phi|"),
-    ("energy_u_phi", "energy u_phi"), ("saturation_fraction", "infeasible frac."),
+    ("energy_u_phi", "energy u_phi"), ("infeasible_fraction", "infeasible frac."),
     ("peak_omega", "peak Omega"),
 ]
 

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadrobust.engine.tableau import TABLEAUX, Tableau
 from quadrobust.errors import ConfigError, ExpressionError
 from quadrobust.model import layout as L
+from quadrobust.model.tableau import TABLEAUX, Tableau
 from quadrobust.scenario import expr as ex
 from quadrobust.scenario.config import LoadedScenario, Piece
 

@@ -17,6 +17,7 @@ from pydantic import Field, field_validator, model_validator
 
 from quadrobust.config import StrictModel, merge, read_toml, validate
 from quadrobust.errors import ConfigError, ExpressionError
+from quadrobust.model.actuator_config import Actuators
 from quadrobust.model.vehicle import Vehicle, load_vehicle
 from quadrobust.scenario import expr as ex
 
@@ -187,13 +188,46 @@ class Header(StrictModel):
     vehicle: str = "A"
 
 
+BUILTIN_PLANTS = ("chapter", "rigid_body")  # model/plants/; a plugin may register more
+
+
+class PlantSection(StrictModel):
+    """`[plant]`: which equations of motion fly (model/plants/)."""
+
+    model: str = Field("chapter", min_length=1, max_length=100)
+
+    @field_validator("model")
+    @classmethod
+    def _known(cls, v: str) -> str:
+        if v not in BUILTIN_PLANTS:
+            from quadrobust.model.parts import plant_names  # loads the plant kernels
+
+            if v not in plant_names():
+                raise ValueError(f"unknown plant model '{v}'; registered: "
+                                 f"{', '.join(plant_names())}")
+        return v
+
+
 class Scenario(StrictModel):
     scenario: Header
     vehicle_overrides: dict[str, Any] = {}
+    plant: PlantSection = PlantSection()
+    actuators: Actuators = Actuators()
     simulation: Simulation
     initial_state: InitialState = InitialState()
     reference: Reference
     disturbance: Disturbance = Disturbance()
+
+    @model_validator(mode="after")
+    def _stiffness(self) -> Scenario:
+        tau = self.actuators.motor_time_constant
+        h = self.simulation.control_period / self.simulation.substeps
+        if 0.0 < tau < h:  # explicit RK on dOmega/dt = -Omega/tau is unstable beyond h/tau ~ 2.8
+            raise ValueError(
+                f"actuators.motor_time_constant = {tau} s is shorter than the RK sub-step "
+                f"{h} s (control_period / substeps): the explicit integrator would be unstable "
+                "or inaccurate; raise simulation.substeps or give 0 for rotors without dynamics")
+        return self
 
     @model_validator(mode="after")
     def _cover(self) -> Scenario:

@@ -1,0 +1,60 @@
+"""Index layouts of the float64 arrays that cross into the kernels, each declared once.
+
+A layout is an ordered list of fields; a field is one entry (``"mass"``), a block of n entries
+(``("k_d", 3)``, entries ``k_d0..k_d2``) or a block with named entries
+(``("state", ("x", "y", ...))``). :class:`Layout` computes every field's first index and the
+total size; ``layout.at`` is a named tuple of those indices (plus ``size``) that the Numba
+kernels read as compile-time constants (``p[P.mass]``, ``log[row, C.state + i]``), and
+``layout.names`` the expanded entry names (log columns, metric names). No index is kept by hand.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+from collections.abc import Sequence
+from typing import Any
+
+Field = str | tuple[str, int] | tuple[str, Sequence[str]]
+
+
+class Layout:
+    """An index layout: `at` (named tuple of first indices and `size`), `names`, `size`."""
+
+    def __init__(self, typename: str, fields: Sequence[Field]):
+        offsets: dict[str, int] = {}
+        names: list[str] = []
+        for f in fields:
+            if isinstance(f, str):
+                key, entries = f, (f,)
+            else:
+                key, spec = f
+                entries = tuple(f"{key}{i}" for i in range(spec)) if isinstance(spec, int) \
+                    else tuple(spec)
+            if key in offsets or key == "size":
+                raise ValueError(f"layout {typename}: field '{key}' declared twice or reserved")
+            offsets[key] = len(names)
+            names.extend(entries)
+        if len(set(names)) != len(names):
+            raise ValueError(f"layout {typename}: entry names repeat")
+        self.typename = typename
+        self.fields = tuple(offsets)
+        self.names: tuple[str, ...] = tuple(names)
+        self.size = len(names)
+        self.at: Any = namedtuple(typename, [*offsets, "size"])(*offsets.values(), self.size)
+        self._ends = {k: (offsets[k], self._next(k, offsets)) for k in offsets}
+
+    def _next(self, key: str, offsets: dict[str, int]) -> int:
+        keys = list(offsets)
+        i = keys.index(key)
+        return offsets[keys[i + 1]] if i + 1 < len(keys) else len(self.names)
+
+    def span(self, key: str) -> slice:
+        """The slice of field `key`."""
+        start, stop = self._ends[key]
+        return slice(start, stop)
+
+    def entries(self, key: str) -> tuple[str, ...]:
+        return self.names[self.span(key)]
+
+    def __len__(self) -> int:
+        return self.size

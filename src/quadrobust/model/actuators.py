@@ -1,0 +1,113 @@
+"""The actuators: rotor-speed limits, first-order motors and an optional rotor acceleration limit.
+
+The commanded inputs u = [u_m, u_phi, u_theta, u_psi] become commanded squared rotor speeds by
+the inverse mix (spec §1.3). Then:
+
+- limits on: Omega_cmd = clip(sqrt(max(Omega^2, 0)), omega_min, omega_max);
+- limits off: Omega_cmd = sign(Omega^2) sqrt(|Omega^2|), a reversible rotor whose thrust is
+  b Omega |Omega|, so that the forward mix of the logged speeds gives what was applied even
+  when the command asks for a negative Omega^2 (infeasible, and counted as such);
+- no motor dynamics (motor_tau = 0): the rotors take Omega_cmd at the sample;
+- motor_tau > 0: each rotor follows dOmega/dt = (Omega_cmd - Omega) / tau, limited to
+  |dOmega/dt| <= accel_max when accel_max > 0; the rotor speeds are plant states, integrated
+  with the body in the same RK stages (rotor_rates below).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from quadrobust.model import layout as L
+from quadrobust.model.actuator_config import Actuators
+from quadrobust.model.mixer import mix, residual_speed, unmix
+from quadrobust.model.parts import ACTUATE_SIGNATURE
+
+P = L.P
+
+
+def apply_actuators(p: np.ndarray, act: Actuators | None) -> np.ndarray:
+    """Write the actuator settings into packed plant vectors (N_PARAMS,) or (N, N_PARAMS), in
+    place; returns them."""
+    from quadrobust.errors import ConfigError
+    from quadrobust.model.vehicle import derive
+
+    if act is None:
+        return p
+    if act.rotor_limits is not None:
+        p[..., P.limits_on] = 1.0 if act.rotor_limits else 0.0
+    if act.omega_min is not None:
+        p[..., P.omega_min] = act.omega_min
+    if act.omega_max is not None:
+        p[..., P.omega_max] = act.omega_max
+    if np.any(p[..., P.omega_max] <= p[..., P.omega_min]):
+        raise ConfigError("actuators", "omega_max must exceed omega_min (the vehicle's limit "
+                          "where one of them is not set)")
+    p[..., P.motor_tau] = act.motor_time_constant
+    p[..., P.accel_max] = act.max_acceleration
+    return derive(p)
+
+
+def actuator_summary(p: np.ndarray) -> dict[str, Any]:
+    return {"rotor_limits": bool(p[P.limits_on]), "omega_min": float(p[P.omega_min]),
+            "omega_max": float(p[P.omega_max]), "motor_time_constant": float(p[P.motor_tau]),
+            "max_acceleration": float(p[P.accel_max])}
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def signed_sqrt(x):
+    """sign(x) sqrt(|x|), branch-free."""
+    r = math.sqrt(abs(x))
+    return r if x >= 0.0 else -r
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rotor_rate(w_cmd, w, p):
+    """dOmega/dt of one rotor: lag_on * clip((Omega_cmd - Omega) / tau, +-accel_max). Without
+    lag inv_tau = 0 (rate 0: the rotor keeps the speed the actuator set at the sample); without
+    an acceleration limit accel_on = 0 and the clip is bypassed by the blend."""
+    r = (w_cmd - w) * p[P.inv_tau]
+    a = p[P.accel_max]
+    limited = min(max(r, -a), a)
+    return p[P.accel_on] * limited + (1.0 - p[P.accel_on]) * r
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def signed_squares(w, out):
+    """Omega_i |Omega_i|: the squared speed with the sign a reversed rotor's thrust has."""
+    for i in range(4):
+        out[i] = w[i] * abs(w[i])
+
+
+@njit(ACTUATE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def actuate_rotors(u_cmd, p, rotors, w_cmd, wsq_cmd, u_applied):
+    """The actuator part (model/parts.py): inverse mix, limits, rotor speeds at the sample."""
+    unmix(u_cmd, p, wsq_cmd)
+    limited = p[P.limits_on] != 0.0
+    lo = p[P.omega_min]
+    hi = p[P.omega_max]
+    for i in range(4):
+        if limited:
+            w = math.sqrt(wsq_cmd[i]) if wsq_cmd[i] > 0.0 else 0.0
+            w = min(max(w, lo), hi)
+        else:
+            w = signed_sqrt(wsq_cmd[i])
+        w_cmd[i] = w
+    if p[P.lag_on] == 0.0:
+        for i in range(4):
+            rotors[i] = w_cmd[i]
+    if p[P.lag_on] == 0.0 and not limited:
+        for i in range(4):  # exactly the commanded inputs (the forward mix up to rounding)
+            u_applied[i] = u_cmd[i]
+    else:
+        sq = (rotors[0] * abs(rotors[0]), rotors[1] * abs(rotors[1]),
+              rotors[2] * abs(rotors[2]), rotors[3] * abs(rotors[3]))
+        mix(sq, p, u_applied)  # the forward mix of the applied (signed) squared speeds
+    return residual_speed(rotors)
+
+
+__all__ = ["Actuators", "actuate_rotors", "apply_actuators", "mix", "rotor_rate",
+           "signed_squares"]

@@ -1,0 +1,1 @@
+"""The registered plants: the chapter's Euler-angle model and the rigid-body quadrotor."""

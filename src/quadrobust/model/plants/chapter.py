@@ -1,0 +1,259 @@
+"""The chapter's plant (spec §1.1): Euler angles integrated with the Euler-angle rates as body
+rates, the equations of model/plant.py. Its state is the 12-entry Euler view and the 4 rotor
+speeds (which have dynamics only with a motor time constant).
+
+Without motor dynamics the RK stages below are the 0.2.0 engine's, unchanged: the rotors hold
+over the period, so the inputs are the held `u_applied` and `varpi`, and the stages reuse the
+trigonometry of stage 1 (model/elementary.py). With motor dynamics the rotor speeds are
+integrated with the body by the generic integrator (plants/integrate.py) and the wrench of
+every stage is the forward mix of that stage's rotor speeds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numba.np.unsafe.ndarray import to_fixed_tuple
+
+from quadrobust.layouts import Layout
+from quadrobust.model import layout as L
+from quadrobust.model.actuators import rotor_rate
+from quadrobust.model.elementary import (
+    NEAR_MAX,
+    REDUCE_MAX,
+    sincos,
+    sincos_near,
+    sincos_near_series,
+    sincos_reduced,
+)
+from quadrobust.model.mixer import mixed, residual_speed
+from quadrobust.model.parts import (
+    ADVANCE_SIGNATURE,
+    OBSERVE_SIGNATURE,
+    Plant,
+    register_plant,
+)
+from quadrobust.model.plant import derivative, derivative_trig
+from quadrobust.model.plants.integrate import explicit_rk, rk_work_size
+
+STATE = Layout("ChapterState", [("euler", L.STATE_NAMES), ("rotors", L.ROTOR_NAMES)])
+S = STATE.at
+N_BODY = L.N_STATE  # the Euler view is the body state
+N_STATE = STATE.size
+_N_PARAMS = L.N_PARAMS
+_PHI, _THETA, _PSI = L.V.q + L.PHI, L.V.q + L.THETA, L.V.q + L.PSI
+
+
+def work_size(n_stage: int) -> int:
+    """Scratch of advance: the stage state, S slopes and the stage disturbance of the 12-state
+    (fast path), or the generic integrator's scratch over the 16-state (motor dynamics)."""
+    return max(_k(n_stage) + 6, rk_work_size(N_STATE, n_stage))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _k(s):
+    """Start of slope k_{s+1} in the fast path's scratch: after the stage state."""
+    return N_BODY * (1 + s)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _slope(work, s):
+    return work[_k(s) : _k(s + 1)]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _stage_derivative(s, stage, state, trig0, u, d, omega_r, plant, out, exact):
+    """Derivative of RK stage s into out; returns the sub-step's stage-1 trigonometry and
+    whether the trigonometry was in range.
+
+    Stage 0 is the sub-step's state (explicit RK) and evaluates sin/cos of phi, theta, psi;
+    later stages move them by their small angle offsets (model/elementary.py). `exact` is a
+    constant at each call site. False, in the hot loop: the check-free forms, which call no
+    libm (a call in the loop, even one never taken, made the compiler keep every live value in
+    memory and halved the speed of the RK stages), and the returned flag says whether their
+    ranges held. True, in _stages_exact only: the forms that fall back to libm out of range."""
+    if s == 0:
+        if exact:
+            sphi, cphi = sincos(state[_PHI])
+            sth, cth = sincos(state[_THETA])
+            spsi, cpsi = sincos(state[_PSI])
+            ok = True
+        else:
+            sphi, cphi = sincos_reduced(state[_PHI])
+            sth, cth = sincos_reduced(state[_THETA])
+            spsi, cpsi = sincos_reduced(state[_PSI])
+            ok = ((abs(state[_PHI]) <= REDUCE_MAX) & (abs(state[_THETA]) <= REDUCE_MAX)
+                  & (abs(state[_PSI]) <= REDUCE_MAX))  # false for NaN too
+        trig0 = (sphi, cphi, sth, cth, spsi, cpsi)
+    elif exact:
+        sphi, cphi = sincos_near(stage[_PHI], state[_PHI], trig0[0], trig0[1])
+        sth, cth = sincos_near(stage[_THETA], state[_THETA], trig0[2], trig0[3])
+        spsi, cpsi = sincos_near(stage[_PSI], state[_PSI], trig0[4], trig0[5])
+        ok = True
+    else:
+        sphi, cphi = sincos_near_series(stage[_PHI], state[_PHI], trig0[0], trig0[1])
+        sth, cth = sincos_near_series(stage[_THETA], state[_THETA], trig0[2], trig0[3])
+        spsi, cpsi = sincos_near_series(stage[_PSI], state[_PSI], trig0[4], trig0[5])
+        ok = ((abs(stage[_PHI] - state[_PHI]) <= NEAR_MAX)
+              & (abs(stage[_THETA] - state[_THETA]) <= NEAR_MAX)
+              & (abs(stage[_PSI] - state[_PSI]) <= NEAR_MAX))
+    derivative_trig(stage, u, d, omega_r, plant, out, sphi, cphi, sth, cth, spsi, cpsi)
+    return trig0, ok
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def tableau_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
+                   plant, h, tab_a, exact):
+    """The stage slopes k_1..k_S of one sub-step of any explicit tableau, into work; returns
+    whether the trigonometry was in range (always true when `exact`). Y_s = y + h sum_r a_sr
+    k_r without the positions, which do not enter the derivative."""
+    n_stage = tab_a.shape[0]
+    trig0 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # set by stage 0
+    ok = True
+    for s in range(n_stage):
+        for i in range(_PHI, N_BODY):  # the angles and the rates
+            acc_i = state[i]
+            for r in range(s):
+                acc_i += h * tab_a[s, r] * work[_k(r) + i]
+            stage_state[i] = acc_i
+        for j in range(6):
+            d_stage[j] = dstages[k, sub * n_stage + s, j] * dist_scale[j]
+        trig0, ok_s = _stage_derivative(s, stage_state, state, trig0, u, d_stage, omega_r, plant,
+                                        _slope(work, s), exact)
+        ok = ok & ok_s
+    return ok
+
+
+@njit(cache=True, error_model="numpy")
+def _stages_exact(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
+                  plant, h, tab_a):
+    """The rare redo of a sub-step whose angles left the range of the call-free trigonometry,
+    with the forms that fall back to libm. Called, not inlined, so that the libm calls stay out
+    of the hot loop; the same arithmetic, so the same bits where the ranges hold."""
+    tableau_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
+                   plant, h, tab_a, True)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rk4_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
+               plant, h):
+    """The classic RK4 tableau's stage slopes k1..k4 written out: the common case, with the
+    same arithmetic in the same order as the generic tableau loop (so the same bits) but without
+    its zero terms. Returns whether the call-free trigonometry covered all stages."""
+    base = 4 * sub
+    trig0 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # set by stage 0
+    ok = True
+    for s in range(4):  # each RK4 stage uses only the previous stage's slope, a = 1/2, 1/2, 1
+        if s == 0:
+            src = state
+        else:
+            a = 1.0 if s == 3 else 0.5
+            for i in range(_PHI, N_BODY):  # positions do not enter the derivative
+                stage_state[i] = state[i] + h * a * work[_k(s - 1) + i]
+            src = stage_state
+        for j in range(6):
+            d_stage[j] = dstages[k, base + s, j] * dist_scale[j]
+        trig0, ok_s = _stage_derivative(s, src, state, trig0, u, d_stage, omega_r, plant,
+                                        _slope(work, s), False)
+        ok = ok & ok_s
+    return ok
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _is_classic_rk4(tab_a, tab_b, tab_c):
+    n_stage = tab_b.size
+    classic = n_stage == 4 and tab_c[1] == 0.5 and tab_c[2] == 0.5 and tab_c[3] == 1.0
+    for s in range(n_stage):
+        for r in range(n_stage):
+            expect = 0.5 if (s, r) in ((1, 0), (2, 1)) else (1.0 if (s, r) == (3, 2) else 0.0)
+            if n_stage == 4 and tab_a[s, r] != expect:
+                classic = False
+    return classic
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _lagged_derivative(y, w_cmd, u_applied, varpi, d, p, out):
+    """With motor dynamics: the wrench and varpi of the stage's rotor speeds (forward mix of
+    Omega |Omega|, E2), the chapter's equations, and the rotors' first-order lag."""
+    r = y[S.rotors : S.rotors + 4]
+    sq = (r[0] * abs(r[0]), r[1] * abs(r[1]), r[2] * abs(r[2]), r[3] * abs(r[3]))
+    derivative(y, mixed(sq, p), d, residual_speed(r), p, out)
+    for i in range(4):
+        out[S.rotors + i] = rotor_rate(w_cmd[i], r[i], p)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _no_projection(y, p):
+    pass
+
+
+@njit(ADVANCE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def _advance_lagged(state, w_cmd, u_applied, varpi, p, dstages, dist_scale, k, substeps, h,
+                    tab_a, tab_b, tab_c, work):
+    explicit_rk(_lagged_derivative, _no_projection, N_STATE, state, w_cmd, u_applied, varpi, p,
+                dstages, dist_scale, k, substeps, h, tab_a, tab_b, work)
+
+
+@njit(ADVANCE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def advance(state, w_cmd, u_applied, varpi, p, dstages, dist_scale, k, substeps, h, tab_a, tab_b,
+            tab_c, work):
+    """The plant part's advance (model/parts.py) over one control period."""
+    if p[L.P.lag_on] != 0.0:
+        _advance_lagged(state, w_cmd, u_applied, varpi, p, dstages, dist_scale, k, substeps, h,
+                        tab_a, tab_b, tab_c, work)
+        return
+    n_stage = tab_b.size
+    stage_state = work[0:N_BODY]
+    d_stage = work[_k(n_stage) : _k(n_stage) + 6]
+    # the parameters as a tuple: values the compiler keeps in registers, where the array's
+    # entries would be re-read after every store into the work arrays (possible alias)
+    plant_t = to_fixed_tuple(p, _N_PARAMS)
+    classic_rk4 = _is_classic_rk4(tab_a, tab_b, tab_c)
+    for sub in range(substeps):  # explicit RK over the period, inputs held (ZOH)
+        if classic_rk4:
+            ok = rk4_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
+                            u_applied, varpi, plant_t, h)
+        else:
+            ok = tableau_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
+                                u_applied, varpi, plant_t, h, tab_a, False)
+        if not ok:  # an angle outside the call-free formulas' range (rare): redo the stages
+            _stages_exact(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
+                          u_applied, varpi, plant_t, h, tab_a)
+        if classic_rk4:  # y + h * sum_s b_s k_s, the same bits in both forms
+            for i in range(N_BODY):
+                state[i] += h * (tab_b[0] * work[_k(0) + i] + tab_b[1] * work[_k(1) + i]
+                                 + tab_b[2] * work[_k(2) + i] + tab_b[3] * work[_k(3) + i])
+        else:
+            for i in range(N_BODY):
+                inc = 0.0
+                for s in range(n_stage):
+                    inc += tab_b[s] * work[_k(s) + i]
+                state[i] += h * inc
+
+
+@njit(OBSERVE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def observe(state, p, view):
+    """The state's first 12 entries are the Euler view."""
+    for i in range(N_BODY):
+        view[i] = state[S.euler + i]
+
+
+def hover_rotors(p: np.ndarray) -> np.ndarray:
+    """Omega_hover = sqrt(m g / (4 b)) of each packed vehicle in p (..., N_PARAMS) (spec §5),
+    for the four rotors: (..., 4)."""
+    w = np.sqrt(p[..., L.P.mass] * p[..., L.P.gravity] * p[..., L.P.inv_4b])
+    return np.repeat(w[..., None], 4, axis=-1)
+
+
+def initial_state(views: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """States (N, 16) of the Euler views (N, 12), rotors at the hover speed of each vehicle."""
+    x = np.zeros((views.shape[0], N_STATE))
+    x[:, STATE.span("euler")] = views
+    x[:, STATE.span("rotors")] = hover_rotors(p)
+    return x
+
+
+PLANT = register_plant(Plant(
+    name="chapter", title="The chapter's Euler-angle model (spec §1.1)", state=STATE,
+    advance=advance, observe=observe, work_size=work_size, initial_state=initial_state,
+))

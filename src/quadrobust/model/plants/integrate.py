@@ -1,0 +1,46 @@
+"""One explicit Runge-Kutta integrator for any plant derivative (Butcher tableau a, b).
+
+`explicit_rk` is inlined into each plant's `advance` with the plant's derivative and its
+post-step projection as compile-time arguments, so a plant is its derivative and nothing else.
+The derivative's signature is ``derivative(y, w_cmd, u_applied, varpi, d, p, out)`` (y the
+stage state, d the stage's disturbance, out the slope), the projection's ``finish(y, p)``.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+N_DIST = 6
+
+
+def rk_work_size(n_state: int, n_stage: int) -> int:
+    """Scratch entries explicit_rk needs: the stage state, the disturbance, S slopes."""
+    return n_state + N_DIST + n_state * n_stage
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def explicit_rk(derivative, finish, n, state, w_cmd, u_applied, varpi, p, dstages, dist_scale,
+                k, substeps, h, tab_a, tab_b, work):
+    """`substeps` steps of size h of the tableau over state[0:n], inputs held (ZOH); the stage
+    disturbances of control step k are dstages[k, sub * S + s] * dist_scale (design: the
+    compiler evaluated them at the stage times)."""
+    n_stage = tab_b.size
+    stage = work[0:n]
+    d = work[n : n + N_DIST]
+    slopes = work[n + N_DIST : n + N_DIST + n * n_stage]
+    for sub in range(substeps):
+        for s in range(n_stage):
+            for i in range(n):  # Y_s = y + h sum_r a_sr k_r
+                acc = state[i]
+                for r in range(s):
+                    acc += h * tab_a[s, r] * slopes[n * r + i]
+                stage[i] = acc
+            for j in range(N_DIST):
+                d[j] = dstages[k, sub * n_stage + s, j] * dist_scale[j]
+            derivative(stage, w_cmd, u_applied, varpi, d, p, slopes[n * s : n * (s + 1)])
+        for i in range(n):  # y + h sum_s b_s k_s
+            inc = 0.0
+            for s in range(n_stage):
+                inc += tab_b[s] * slopes[n * s + i]
+            state[i] += h * inc
+        finish(state, p)
