@@ -58,3 +58,17 @@ class Layout:
 
     def __len__(self) -> int:
         return self.size
+
+    def tuple_reader(self) -> Any:
+        """A Numba function, inlined, that reads a float64 array of this layout into a tuple
+        (a[0], ..., a[size - 1]): kernels hold their parameters in registers that way, where
+        reads from an array are repeated after every store to another array (possible alias).
+        Generated from the layout's size, since numba's to_fixed_tuple builds the tuple by an
+        indexed loop that costs ~400 ns per call (design-notes)."""
+        from numba import njit
+
+        entries = ", ".join(f"a[{i}]" for i in range(self.size))
+        source = f"def read_{self.typename}(a):\n    return ({entries},)\n"
+        namespace: dict[str, Any] = {}
+        exec(compile(source, f"<layout {self.typename}>", "exec"), namespace)  # noqa: S102
+        return njit(inline="always", error_model="numpy")(namespace[f"read_{self.typename}"])

@@ -27,16 +27,20 @@ _m = float64[:, ::1]
 _t3 = float64[:, :, ::1]
 SINGLE_SIGNATURE = void(STEP_TYPE, ADVANCE_TYPE, OBSERVE_TYPE, MEASURE_TYPE, ACTUATE_TYPE,
                         _v, _v, _v, _v, _v, _v, _v, _m, _t3, _m, _v, float64, int64, _m, _v, _v,
-                        float64, float64, int64, _iv, int64, _m, _v, _v, _v)
+                        float64, float64, int64, _iv, int64, int64, _m, _v, _v, _v)
 BATCH_SIGNATURE = void(STEP_TYPE, ADVANCE_TYPE, OBSERVE_TYPE, MEASURE_TYPE, ACTUATE_TYPE,
                        _m, _m, _m, _m, _m, _m, _m, _m, _t3, _m, _m, float64, int64, _m, _v, _v,
-                       float64, float64, int64, _iv, int64, _t3, _m, _m, _m)
+                       float64, float64, int64, _iv, int64, int64, _t3, _m, _m, _m)
 MAX_DIAG = E.MAX_DIAG
 W = E.W
 C = E.C
 A = E.A
 V = L.V
 P = L.P
+# shortcuts, a bit set constant over a run: the plant's state starts with its Euler view (no
+# observe call, the view is that slice); the controller sees the true view (no measure call)
+VIEW_IS_STATE = 1
+PERFECT_SENSING = 2
 
 
 def work_size(plant_state: int, plant_work: int) -> int:
@@ -121,12 +125,13 @@ def _check(view, max_position, max_speed):
 @njit(SINGLE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
 def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, gains, memory,
                  mparams, mstate, ref, dstages, dsamples, dist_scale, dt, substeps, tab_a,
-                 tab_b, tab_c, max_position, max_speed, rotor_offset, log_index, log_every, log,
-                 acc, status, work):
+                 tab_b, tab_c, max_position, max_speed, rotor_offset, log_index, shortcuts,
+                 log_every, log, acc, status, work):
     """One closed-loop run from the plant state x0. Writes `log` rows (every `log_every`
     samples; none if log has no rows), the accumulators `acc` and `status` = [code, k at stop,
     t at stop, rows logged]. `log_index` lists the plant state entries logged after the base
-    columns; `rotor_offset` is where the plant's state keeps its four rotor speeds.
+    columns; `rotor_offset` is where the plant's state keeps its four rotor speeds;
+    `shortcuts` the bits VIEW_IS_STATE and PERFECT_SENSING (the same results, fewer copies).
 
     `work` (length work_size) holds every buffer: the kernel allocates nothing and runs without
     reference counting (_nrt=False), which halves the cost of a step.
@@ -153,7 +158,14 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
     rotors = state[rotor_offset : rotor_offset + 4]
     for i in range(n_state):
         state[i] = x0[i]
-    observe(state, plant, view)
+    view_is_state = (shortcuts & VIEW_IS_STATE) != 0
+    if view_is_state:
+        view = state[0 : L.N_STATE]
+    else:
+        observe(state, plant, view)
+    perfect = (shortcuts & PERFECT_SENSING) != 0
+    if perfect:
+        measured = view
     omega_r = 0.0
     rows = 0
     code = E.STATUS_OK
@@ -164,7 +176,8 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
         t = k * dt
         for j in range(6):
             d_now[j] = dsamples[k, j] * dist_scale[j]
-        measure(t, view, mparams, mstate, measured)
+        if not perfect:
+            measure(t, view, mparams, mstate, measured)
         step(t, dt, measured, ref[k], d_now, omega_r, memory, gains, nominal, u, cmd, diag)
         for i in range(4):
             if not math.isfinite(u[i]):
@@ -201,7 +214,8 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
         omega_r = omega_r_new
         advance(state, w_cmd, u_applied, omega_r, plant, dstages, dist_scale, k, substeps, h,
                 tab_a, tab_b, tab_c, plant_work)
-        observe(state, plant, view)
+        if not view_is_state:
+            observe(state, plant, view)
         code = _check(view, max_position, max_speed)
         if code != E.STATUS_OK:
             k_stop = k + 1
@@ -215,8 +229,8 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
 @njit(BATCH_SIGNATURE, cache=True, error_model="numpy", parallel=True)
 def simulate_batch(step, advance, observe, measure, actuate, x0, plant, nominal, gains, memory,
                    mparams, mstate, ref, dstages, dsamples, dist_scale, dt, substeps, tab_a,
-                   tab_b, tab_c, max_position, max_speed, rotor_offset, log_index, log_every,
-                   logs, acc, status, work):
+                   tab_b, tab_c, max_position, max_speed, rotor_offset, log_index, shortcuts,
+                   log_every, logs, acc, status, work):
     """Runs i = 0..N-1 in parallel, each with its own plant state, plant, nominal, gains,
     memory, measurement parameters and state, and disturbance scale; the scenario arrays are
     shared."""
@@ -224,4 +238,5 @@ def simulate_batch(step, advance, observe, measure, actuate, x0, plant, nominal,
         simulate_one(step, advance, observe, measure, actuate, x0[i], plant[i], nominal[i],
                      gains[i], memory[i], mparams[i], mstate[i], ref, dstages, dsamples,
                      dist_scale[i], dt, substeps, tab_a, tab_b, tab_c, max_position, max_speed,
-                     rotor_offset, log_index, log_every, logs[i], acc[i], status[i], work[i])
+                     rotor_offset, log_index, shortcuts, log_every, logs[i], acc[i], status[i],
+                     work[i])

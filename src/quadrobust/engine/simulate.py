@@ -61,6 +61,12 @@ def _sensing_state(sensing: Measurement, views: np.ndarray) -> np.ndarray:
     return np.stack([sensing.initial_state(np.zeros(0), v) for v in views])
 
 
+def shortcuts(plant: Plant, sensing: Measurement) -> int:
+    """The kernel's shortcut bits for this plant and measurement model (kernel.py)."""
+    return ((kernel.VIEW_IS_STATE if plant.view_is_state else 0)
+            | (kernel.PERFECT_SENSING if sensing.name == "perfect" else 0))
+
+
 def log_columns(plant: Plant, ctrl: Controller) -> tuple[str, ...]:
     """The columns of a run's log: the engine's, the plant's own logged states, the
     controller's diagnostics."""
@@ -111,7 +117,7 @@ def single_run_arguments(comp: CompiledScenario, ctrl: Controller, gm: Any, part
             _sensing_state(sensing, view0[None, :])[0], comp.reference, comp.disturbance_stages,
             comp.disturbance_samples, np.ones(6), comp.control_period, comp.substeps, a, b, c,
             comp.max_position, comp.max_speed, part.state.at.rotors, part.log_index,
-            max(log_every, 1), np.zeros((rows, len(columns))), np.zeros(E.N_ACCUMULATORS),
+            shortcuts(part, sensing), max(log_every, 1), np.zeros((rows, len(columns))), np.zeros(E.N_ACCUMULATORS),
             np.zeros(E.N_STATUS), np.zeros(kernel.work_size(part.state.size,
                                                              part.work_size(b.size))))
     return dict(zip(KERNEL_PARAMETERS, values, strict=True))
@@ -230,7 +236,8 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
             _sensing_state(sensing, view0),
             comp.reference, comp.disturbance_stages, comp.disturbance_samples, ds,
             comp.control_period, comp.substeps, a, b, c, comp.max_position, comp.max_speed,
-            part.state.at.rotors, part.log_index, max(log_every, 1), logs, acc, status,
+            part.state.at.rotors, part.log_index, shortcuts(part, sensing), max(log_every, 1),
+            logs, acc, status,
             np.zeros((n, kernel.work_size(part.state.size, part.work_size(b.size)))),
         )
     finally:

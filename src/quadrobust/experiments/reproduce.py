@@ -26,6 +26,18 @@ CHAPTER_CASES = [
          "§3.5, §8.3", cascade={"command_filter": False}),
 ]
 
+# The chapter's experiment on a plant as real as the question needs (variant "rigid_body"):
+# Newton-Euler with a quaternion, the vehicle's own rotor limits (thrust-to-weight 2 for set A)
+# and first-order motors of 20 ms, a typical figure for a 0.5 kg vehicle's motors and propellers.
+REAL_PLANT_VARIANT = "rigid_body"
+REAL_PLANT = {"plant": {"model": "rigid_body"},
+              "actuators": {"rotor_limits": True, "motor_time_constant": 0.02}}
+REAL_PLANT_CASES = [
+    Case(REAL_PLANT_VARIANT, "scenario1", "rigid-body plant, rotor limits (T/W = 2), 20 ms motors",
+         "real plant", overrides=REAL_PLANT),
+    Case(REAL_PLANT_VARIANT, "scenario2", "rigid-body plant, rotor limits (T/W = 2), 20 ms motors",
+         "real plant", overrides=REAL_PLANT),
+]
 
 TUNED_DIR = Path(__file__).resolve().parents[1] / "control" / "gains" / "tuned"
 TUNED_CASES = [
@@ -63,7 +75,7 @@ def run_reproduce(out_dir: Path, overwrite: bool = False, formats: tuple[str, ..
                   export_every: int = 10, tuned: bool = False,
                   gains: dict[str, Any] | None = None,
                   inputs: tuple[str, ...] = ()) -> list[RunRecord]:
-    cases = list(cases or CHAPTER_CASES) + (TUNED_CASES if tuned else [])
+    cases = list(cases or CHAPTER_CASES + REAL_PLANT_CASES) + (TUNED_CASES if tuned else [])
     controllers = controllers or CONTROLLERS
     with atomic_folder(out_dir, overwrite, inputs) as tmp:
         records = run_cases(cases, controllers, gains, progress=progress)

@@ -64,8 +64,9 @@ class Plant:
 
     state: its state layout, ending with the field `rotors` (4 rotor speeds, rad/s);
     advance/observe: compiled kernels (signatures above); work_size: S stages -> scratch entries;
-    initial_state: (12-entry Euler view, packed parameters) -> state; log_fields: fields of
-    `state` logged besides the Euler view and the rotor speeds.
+    initial_state: (Euler views (N, 12), packed parameters (N, P)) -> states (N, n); log_fields:
+    fields of `state` logged besides the Euler view and the rotor speeds; view_is_state: the
+    state starts with its Euler view, which `observe` copies (the engine then reads the slice).
     """
 
     name: str
@@ -76,6 +77,7 @@ class Plant:
     work_size: Callable[[int], int]
     initial_state: Callable[[np.ndarray, np.ndarray], np.ndarray]
     log_fields: tuple[str, ...] = ()
+    view_is_state: bool = False
 
     @property
     def log_names(self) -> tuple[str, ...]:

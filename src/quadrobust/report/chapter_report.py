@@ -112,7 +112,66 @@ def ranking_blocks(records: list[RunRecord]) -> list[Block]:
     return blocks
 
 
+REAL_PLANT_VARIANT = "rigid_body"  # experiments/reproduce.py: REAL_PLANT_CASES
+
+
+def _chapter_plant(records: list[RunRecord]) -> list[RunRecord]:
+    return [r for r in records if r.variant != REAL_PLANT_VARIANT]
+
+
+def real_plant_blocks(records: list[RunRecord]) -> list[Block]:
+    """The chapter's experiment on the rigid-body plant with rotor limits and motor lag: does
+    the chapter's ranking, and does each finding, survive?"""
+    rows = [r.summary for r in records]
+    real = [r for r in rows if r["variant"] == REAL_PLANT_VARIANT]
+    if not real:
+        return []
+    chapter = [r for r in rows if r["variant"] == "baseline"]
+    blocks: list[Block] = [("h", 2, "On the rigid-body plant with rotor limits and motor lag")]
+    blocks.append(("p", "The same scenarios, controllers and gains, flown on the rigid-body "
+                   "plant (Newton-Euler with a unit quaternion, full omega x J omega, rotor "
+                   "gyroscopic and spin-up torques) with the vehicle's rotor limits enforced "
+                   "(thrust-to-weight 2) and first-order motors of 20 ms. The controllers are "
+                   "unchanged: they see the Euler angles and Euler-angle rates computed from the "
+                   "attitude and body rates. Against the baseline on the chapter's plant, which "
+                   "has neither limits nor motor dynamics."))
+    rank = ranking(rows)
+    survived = []
+    table = []
+    for scen in sorted({r["scenario"] for r in real}):
+        base, new = rank.get((scen, "baseline")), rank.get((scen, REAL_PLANT_VARIANT))
+        same = base == new
+        survived.append(same)
+        table.append((scen, " < ".join(base or []), " < ".join(new or []),
+                      "yes" if same else "no"))
+    blocks.append(("table", ["scenario", "chapter plant (3-D RMSE, best first)",
+                             "rigid body + limits + lag", "ranking survives"], table))
+    by = {(r["scenario"], r["controller"]): r for r in chapter}
+    detail = []
+    for r in real:
+        b = by.get((r["scenario"], r["controller"]))
+        detail.append((r["scenario"], r["controller"], r["status"],
+                       f"{b['rmse_pos']:.4g}" if b else "-", f"{r['rmse_pos']:.4g}",
+                       f"{b['infeasible_fraction']:.1%}" if b else "-",
+                       f"{r['infeasible_fraction']:.1%}"))
+    blocks.append(("table", ["scenario", "controller", "status (rigid body)",
+                             "3-D RMSE chapter plant [m]", "3-D RMSE rigid body [m]",
+                             "infeasible, chapter plant", "infeasible (at limits), rigid body"],
+                   detail))
+    n = sum(survived)
+    blocks.append(("p", f"Finding: the chapter's ranking by 3-D RMSE survives the real plant in "
+                   f"{n} of {len(survived)} scenarios. The claims, checked on each plant:"))
+    fc = {f.claim: f for f in findings(chapter)}
+    fr = {f.claim: f for f in findings(real)}
+    blocks.append(("table", ["claim", "chapter plant (baseline)", "rigid body + limits + lag",
+                             "same verdict"],
+                   [(c, fc[c].verdict, fr[c].verdict,
+                     "yes" if fc[c].verdict == fr[c].verdict else "no") for c in fc]))
+    return blocks
+
+
 def findings_blocks(records: list[RunRecord]) -> list[Block]:
+    records = _chapter_plant(records)
     blocks: list[Block] = [("h", 2, "Findings: the chapter's claims against our numbers")]
     blocks.append(("p", "Each verdict is computed from the metrics tables below (supported: holds "
                    "in every scenario and variant tested; contradicted: in none; otherwise it "
@@ -167,6 +226,7 @@ def report_blocks(title: str, records: list[RunRecord], cases: list[Any],
                            ("p", f"quadrobust {__version__}. Model, laws and errata: "
                             "docs/equations.md of the quadrobust repository.")]
     blocks += findings_blocks(records)
+    blocks += real_plant_blocks(records)
     blocks += tuned_blocks(records)
     blocks += setup_blocks(records, cases)
     blocks.append(("h", 2, "Figures"))

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
@@ -40,7 +39,7 @@ STATE = Layout("ChapterState", [("euler", L.STATE_NAMES), ("rotors", L.ROTOR_NAM
 S = STATE.at
 N_BODY = L.N_STATE  # the Euler view is the body state
 N_STATE = STATE.size
-_N_PARAMS = L.N_PARAMS
+_as_tuple = L.PARAMS.tuple_reader()
 _PHI, _THETA, _PSI = L.V.q + L.PHI, L.V.q + L.THETA, L.V.q + L.PSI
 
 
@@ -161,14 +160,12 @@ def rk4_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _is_classic_rk4(tab_a, tab_b, tab_c):
-    n_stage = tab_b.size
-    classic = n_stage == 4 and tab_c[1] == 0.5 and tab_c[2] == 0.5 and tab_c[3] == 1.0
-    for s in range(n_stage):
-        for r in range(n_stage):
-            expect = 0.5 if (s, r) in ((1, 0), (2, 1)) else (1.0 if (s, r) == (3, 2) else 0.0)
-            if n_stage == 4 and tab_a[s, r] != expect:
-                classic = False
-    return classic
+    """Whether (a, b, c) is the classic RK4 tableau (a strictly lower triangular: explicit)."""
+    if tab_b.size != 4:
+        return False
+    return (tab_c[1] == 0.5) & (tab_c[2] == 0.5) & (tab_c[3] == 1.0) & (tab_a[1, 0] == 0.5) \
+        & (tab_a[2, 0] == 0.0) & (tab_a[2, 1] == 0.5) & (tab_a[3, 0] == 0.0) \
+        & (tab_a[3, 1] == 0.0) & (tab_a[3, 2] == 1.0)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -207,7 +204,7 @@ def advance(state, w_cmd, u_applied, varpi, p, dstages, dist_scale, k, substeps,
     d_stage = work[_k(n_stage) : _k(n_stage) + 6]
     # the parameters as a tuple: values the compiler keeps in registers, where the array's
     # entries would be re-read after every store into the work arrays (possible alias)
-    plant_t = to_fixed_tuple(p, _N_PARAMS)
+    plant_t = _as_tuple(p)
     classic_rk4 = _is_classic_rk4(tab_a, tab_b, tab_c)
     for sub in range(substeps):  # explicit RK over the period, inputs held (ZOH)
         if classic_rk4:
@@ -256,4 +253,5 @@ def initial_state(views: np.ndarray, p: np.ndarray) -> np.ndarray:
 PLANT = register_plant(Plant(
     name="chapter", title="The chapter's Euler-angle model (spec §1.1)", state=STATE,
     advance=advance, observe=observe, work_size=work_size, initial_state=initial_state,
+    view_is_state=True,
 ))
