@@ -132,7 +132,7 @@ def test_classic_rk4_path_equals_the_generic_tableau_loop_bit_for_bit():
     logs = []
     for tab_c in (c.tableau.c, np.array([0.0, 0.5, 0.5, 0.999])):  # c only selects the path
         args = single_run_arguments(c, ctrl, ctrl.default_gains, get_plant("chapter"), p, p)
-        args["tab_c"] = np.ascontiguousarray(tab_c)
+        args["tableau"][-1] = tab_c  # the row of c (model/parts.py)
         kernel.simulate_one(*args.values())
         logs.append(args["log"])
     assert np.array_equal(logs[0], logs[1])

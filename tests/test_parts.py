@@ -151,3 +151,26 @@ def test_registration_refuses_what_the_engine_cannot_hold():
     with pytest.raises(ValueError, match="1-D float64"):
         register_controller(dataclasses.replace(base, name="nan", pack=lambda g: np.array([np.nan])))
     assert "wide" not in controller_names()
+
+
+@pytest.mark.parametrize("plant", plant_names())
+def test_engine_shortcuts_give_the_bits_of_the_full_path(plant):
+    """The kernel's shortcuts (the view read from the state, perfect sensing without a measure
+    call) must change nothing: the same log as through observe and measure."""
+    from quadrobust.engine import kernel
+    from quadrobust.engine.simulate import single_run_arguments
+    from quadrobust.model.parts import get_plant
+    from quadrobust.scenario.compile import compile_scenario
+
+    loaded = load_scenario("scenario2", duration=2.0)
+    comp = compile_scenario(loaded)
+    ctrl = get_controller("pidsmc")
+    p = loaded.vehicle.pack()
+    logs = []
+    for full in (False, True):
+        args = single_run_arguments(comp, ctrl, ctrl.default_gains, get_plant(plant), p, p)
+        if full:
+            args["shortcuts"] = 0
+        kernel.simulate_one(*args.values())
+        logs.append(args["log"])
+    np.testing.assert_array_equal(logs[0], logs[1])

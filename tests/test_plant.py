@@ -7,6 +7,7 @@ import pytest
 
 from quadrobust.model.actuators import actuate_rotors
 from quadrobust.model.mixer import mix, residual_speed, unmix
+from quadrobust.model.parts import HELD
 from quadrobust.model.plant import derivative
 from quadrobust.model.vehicle import load_vehicle
 
@@ -90,8 +91,9 @@ def test_hover_inputs_give_hover_speed_and_zero_varpi():
     v = load_vehicle("A")
     p = v.pack()
     u = np.array([v.mass * v.gravity, 0, 0, 0])
-    w2, w, ua, rotors = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
-    varpi = actuate_rotors(u, p, rotors, w, w2, ua)
+    w2, rotors, held = np.zeros(4), np.zeros(4), np.zeros(HELD.size)
+    w, ua = held[HELD.span("w_cmd")], held[HELD.span("u")]
+    varpi = actuate_rotors(u, p, rotors, held, w2)
     np.testing.assert_allclose(w, v.hover_speed, rtol=1e-12)
     np.testing.assert_array_equal(rotors, w)  # no motor dynamics: the rotors take the command
     assert v.hover_speed == pytest.approx(199.9, abs=0.05)  # spec §5
@@ -103,12 +105,13 @@ def test_rotor_limits_clip_and_forward_mix():
     p = v.pack()
     assert v.omega_max == pytest.approx(np.sqrt(2) * v.hover_speed)
     u = np.array([4 * v.mass * v.gravity, 0.0, 0.0, 0.0])  # T/W = 4 asked, 2 available
-    w2, w, ua, rotors = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
-    actuate_rotors(u, p, rotors, w, w2, ua)
+    w2, rotors, held = np.zeros(4), np.zeros(4), np.zeros(HELD.size)
+    w, ua = held[HELD.span("w_cmd")], held[HELD.span("u")]
+    actuate_rotors(u, p, rotors, held, w2)
     assert np.all(w2 > v.omega_max**2)  # the commanded squares, unclipped
     np.testing.assert_allclose(w, v.omega_max)
     assert ua[0] == pytest.approx(2 * v.mass * v.gravity, rel=1e-12)
     # without limits the commanded inputs are applied unmodified
     p_free = load_vehicle("A").pack()
-    actuate_rotors(u, p_free, rotors, w, w2, ua)
+    actuate_rotors(u, p_free, rotors, held, w2)
     assert np.array_equal(ua, u)

@@ -10,6 +10,7 @@ import pytest
 from quadrobust.model import layout as L
 from quadrobust.model.actuator_config import Actuators
 from quadrobust.model.actuators import apply_actuators
+from quadrobust.model.parts import HELD
 from quadrobust.model.plants import chapter as chapter_plant
 from quadrobust.model.plants import rigid_body as rb
 from quadrobust.model.tableau import TABLEAUX
@@ -36,14 +37,16 @@ def _advance(plant, state, p, w, n_steps=1, dist=None, substeps=1):
     d = np.zeros((1, n_stage * substeps, 6)) if dist is None else np.tile(
         dist, (1, n_stage * substeps, 1))
     work = np.zeros(plant.work_size(n_stage))
-    a, b, c = (np.ascontiguousarray(x) for x in (RK4.a, RK4.b, RK4.c))
+    tableau = np.ascontiguousarray(np.vstack([RK4.a, RK4.b, RK4.c]))
     rot = plant.state.span("rotors")
+    held = np.zeros(HELD.size)
+    held[HELD.span("dist_scale")] = 1.0
     for _ in range(n_steps):
         state[rot] = w
-        u = np.array(_mixed(w, p))
-        plant.advance(state, np.ascontiguousarray(w, dtype=float), u,
-                      float(w[0] - w[1] + w[2] - w[3]), p, d, np.ones(6), 0, substeps,
-                      H / substeps, a, b, c, work)
+        held[HELD.span("w_cmd")] = w
+        held[HELD.span("u")] = _mixed(w, p)
+        held[HELD.at.varpi] = w[0] - w[1] + w[2] - w[3]
+        plant.advance(state, held, p, d, 0, substeps, H / substeps, tableau, work)
     return state
 
 

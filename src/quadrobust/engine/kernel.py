@@ -19,17 +19,23 @@ from quadrobust.control.contract import STEP_TYPE
 from quadrobust.engine import layout as E
 from quadrobust.model import layout as L
 from quadrobust.model.actuators import signed_sqrt
-from quadrobust.model.parts import ACTUATE_TYPE, ADVANCE_TYPE, MEASURE_TYPE, OBSERVE_TYPE
+from quadrobust.model.parts import (
+    ACTUATE_TYPE,
+    ADVANCE_TYPE,
+    HELD,
+    MEASURE_TYPE,
+    OBSERVE_TYPE,
+)
 
 _v = float64[::1]
 _iv = int64[::1]
 _m = float64[:, ::1]
 _t3 = float64[:, :, ::1]
 SINGLE_SIGNATURE = void(STEP_TYPE, ADVANCE_TYPE, OBSERVE_TYPE, MEASURE_TYPE, ACTUATE_TYPE,
-                        _v, _v, _v, _v, _v, _v, _v, _m, _t3, _m, _v, float64, int64, _m, _v, _v,
+                        _v, _v, _v, _v, _v, _v, _v, _m, _t3, _m, _v, float64, int64, _m,
                         float64, float64, int64, _iv, int64, int64, _m, _v, _v, _v)
 BATCH_SIGNATURE = void(STEP_TYPE, ADVANCE_TYPE, OBSERVE_TYPE, MEASURE_TYPE, ACTUATE_TYPE,
-                       _m, _m, _m, _m, _m, _m, _m, _m, _t3, _m, _m, float64, int64, _m, _v, _v,
+                       _m, _m, _m, _m, _m, _m, _m, _m, _t3, _m, _m, float64, int64, _m,
                        float64, float64, int64, _iv, int64, int64, _t3, _m, _m, _m)
 MAX_DIAG = E.MAX_DIAG
 W = E.W
@@ -37,6 +43,7 @@ C = E.C
 A = E.A
 V = L.V
 P = L.P
+H = HELD.at
 # shortcuts, a bit set constant over a run: the plant's state starts with its Euler view (no
 # observe call, the view is that slice); the controller sees the true view (no measure call)
 VIEW_IS_STATE = 1
@@ -124,9 +131,9 @@ def _check(view, max_position, max_speed):
 
 @njit(SINGLE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
 def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, gains, memory,
-                 mparams, mstate, ref, dstages, dsamples, dist_scale, dt, substeps, tab_a,
-                 tab_b, tab_c, max_position, max_speed, rotor_offset, log_index, shortcuts,
-                 log_every, log, acc, status, work):
+                 mparams, mstate, ref, dstages, dsamples, dist_scale, dt, substeps, tableau,
+                 max_position, max_speed, rotor_offset, log_index, shortcuts, log_every, log,
+                 acc, status, work):
     """One closed-loop run from the plant state x0. Writes `log` rows (every `log_every`
     samples; none if log has no rows), the accumulators `acc` and `status` = [code, k at stop,
     t at stop, rows logged]. `log_index` lists the plant state entries logged after the base
@@ -145,11 +152,12 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
         work[i] = 0.0
     view = work[W.euler : W.euler + L.N_STATE]
     measured = work[W.measured : W.measured + L.N_STATE]
+    held = work[W.held : W.held + H.size]
+    u_applied = held[H.u : H.u + 4]
+    w_cmd = held[H.w_cmd : H.w_cmd + 4]
     u = work[W.u : W.u + 4]
-    u_applied = work[W.u_applied : W.u_applied + 4]
     u_prev = work[W.u_prev : W.u_prev + 4]
     wsq = work[W.wsq : W.wsq + 4]
-    w_cmd = work[W.w_cmd : W.w_cmd + 4]
     cmd = work[W.cmd : W.cmd + 2]
     diag = work[W.diag : W.diag + MAX_DIAG]
     d_now = work[W.d_now : W.d_now + 6]
@@ -158,6 +166,8 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
     rotors = state[rotor_offset : rotor_offset + 4]
     for i in range(n_state):
         state[i] = x0[i]
+    for j in range(6):
+        held[H.dist_scale + j] = dist_scale[j]
     view_is_state = (shortcuts & VIEW_IS_STATE) != 0
     if view_is_state:
         view = state[0 : L.N_STATE]
@@ -185,7 +195,7 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
         if code != E.STATUS_OK:
             k_stop = k
             break
-        omega_r_new = actuate(u, plant, rotors, w_cmd, wsq, u_applied)
+        omega_r_new = actuate(u, plant, rotors, held, wsq)
         if log.shape[0] > 0 and k % log_every == 0:
             row = log[rows]
             row[C.t] = t
@@ -212,8 +222,8 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
         for i in range(4):
             u_prev[i] = u_applied[i]
         omega_r = omega_r_new
-        advance(state, w_cmd, u_applied, omega_r, plant, dstages, dist_scale, k, substeps, h,
-                tab_a, tab_b, tab_c, plant_work)
+        held[H.varpi] = omega_r
+        advance(state, held, plant, dstages, k, substeps, h, tableau, plant_work)
         if not view_is_state:
             observe(state, plant, view)
         code = _check(view, max_position, max_speed)
@@ -228,15 +238,15 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
 
 @njit(BATCH_SIGNATURE, cache=True, error_model="numpy", parallel=True)
 def simulate_batch(step, advance, observe, measure, actuate, x0, plant, nominal, gains, memory,
-                   mparams, mstate, ref, dstages, dsamples, dist_scale, dt, substeps, tab_a,
-                   tab_b, tab_c, max_position, max_speed, rotor_offset, log_index, shortcuts,
-                   log_every, logs, acc, status, work):
+                   mparams, mstate, ref, dstages, dsamples, dist_scale, dt, substeps, tableau,
+                   max_position, max_speed, rotor_offset, log_index, shortcuts, log_every, logs,
+                   acc, status, work):
     """Runs i = 0..N-1 in parallel, each with its own plant state, plant, nominal, gains,
     memory, measurement parameters and state, and disturbance scale; the scenario arrays are
     shared."""
     for i in prange(x0.shape[0]):
         simulate_one(step, advance, observe, measure, actuate, x0[i], plant[i], nominal[i],
                      gains[i], memory[i], mparams[i], mstate[i], ref, dstages, dsamples,
-                     dist_scale[i], dt, substeps, tab_a, tab_b, tab_c, max_position, max_speed,
+                     dist_scale[i], dt, substeps, tableau, max_position, max_speed,
                      rotor_offset, log_index, shortcuts, log_every, logs[i], acc[i], status[i],
                      work[i])

@@ -6,6 +6,7 @@ from __future__ import annotations
 from quadrobust.control.contract import MAX_DIAG
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
+from quadrobust.model.parts import HELD
 
 # One logged row per control sample: the true Euler view at t, references, inputs applied over
 # the following period, rotor speeds applied at t, disturbances at t, the commanded rotor
@@ -37,8 +38,8 @@ N_ACCUMULATORS = ACC.size
 
 # the engine's own part of the work array; the plant's state and scratch follow it
 WORK = Layout("EngineWork", [
-    ("euler", L.N_STATE), ("measured", L.N_STATE), ("u", 4), ("u_applied", 4), ("u_prev", 4),
-    ("wsq", 4), ("w_cmd", 4), ("cmd", 2), ("diag", MAX_DIAG), ("d_now", 6),
+    ("euler", L.N_STATE), ("measured", L.N_STATE), ("u", 4), ("u_prev", 4),
+    ("wsq", 4), ("held", HELD.size), ("cmd", 2), ("diag", MAX_DIAG), ("d_now", 6),
 ])
 W = WORK.at
 

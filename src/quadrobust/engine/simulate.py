@@ -94,10 +94,10 @@ def _check_log_size(n_runs: int, rows: int, cols: int) -> None:
                           "logs off")
 
 
-def _tableau(c: CompiledScenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def tableau_array(c: CompiledScenario) -> np.ndarray:
+    """The tableau as the plants take it (model/parts.py): the rows of a, then b, then c."""
     tab = c.tableau
-    return (np.ascontiguousarray(tab.a), np.ascontiguousarray(tab.b),
-            np.ascontiguousarray(tab.c))
+    return np.ascontiguousarray(np.vstack([tab.a, tab.b, tab.c]))
 
 
 def single_run_arguments(comp: CompiledScenario, ctrl: Controller, gm: Any, part: Plant,
@@ -111,15 +111,16 @@ def single_run_arguments(comp: CompiledScenario, ctrl: Controller, gm: Any, part
     columns = log_columns(part, ctrl)
     rows = _n_rows(comp.n_steps, log_every)
     _check_log_size(1, rows, len(columns))
-    a, b, c = _tableau(comp)
+    tableau = tableau_array(comp)
+    n_stage = comp.tableau.b.size
     values = (ctrl.step, *_parts(part, sensing), state0, p, nominal, ctrl.pack(gm),
             np.ascontiguousarray(ctrl.init_memory(gm, comp.t), dtype=np.float64), np.zeros(0),
             _sensing_state(sensing, view0[None, :])[0], comp.reference, comp.disturbance_stages,
-            comp.disturbance_samples, np.ones(6), comp.control_period, comp.substeps, a, b, c,
+            comp.disturbance_samples, np.ones(6), comp.control_period, comp.substeps, tableau,
             comp.max_position, comp.max_speed, part.state.at.rotors, part.log_index,
             shortcuts(part, sensing), max(log_every, 1), np.zeros((rows, len(columns))), np.zeros(E.N_ACCUMULATORS),
             np.zeros(E.N_STATUS), np.zeros(kernel.work_size(part.state.size,
-                                                             part.work_size(b.size))))
+                                                             part.work_size(n_stage))))
     return dict(zip(KERNEL_PARAMETERS, values, strict=True))
 
 
@@ -225,7 +226,8 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
     logs = np.zeros((n, rows, len(columns)))
     acc = np.zeros((n, E.N_ACCUMULATORS))
     status = np.zeros((n, E.N_STATUS))
-    a, b, c = _tableau(comp)
+    tableau = tableau_array(comp)
+    n_stage = comp.tableau.b.size
     old = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(threads)
@@ -235,10 +237,10 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
             np.ascontiguousarray(mem), np.zeros((n, 0)),
             _sensing_state(sensing, view0),
             comp.reference, comp.disturbance_stages, comp.disturbance_samples, ds,
-            comp.control_period, comp.substeps, a, b, c, comp.max_position, comp.max_speed,
+            comp.control_period, comp.substeps, tableau, comp.max_position, comp.max_speed,
             part.state.at.rotors, part.log_index, shortcuts(part, sensing), max(log_every, 1),
             logs, acc, status,
-            np.zeros((n, kernel.work_size(part.state.size, part.work_size(b.size)))),
+            np.zeros((n, kernel.work_size(part.state.size, part.work_size(n_stage)))),
         )
     finally:
         numba.set_num_threads(old)

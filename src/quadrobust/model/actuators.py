@@ -24,9 +24,10 @@ from numba import njit
 from quadrobust.model import layout as L
 from quadrobust.model.actuator_config import Actuators
 from quadrobust.model.mixer import mix, residual_speed, unmix
-from quadrobust.model.parts import ACTUATE_SIGNATURE
+from quadrobust.model.parts import ACTUATE_SIGNATURE, HELD
 
 P = L.P
+H = HELD.at
 
 
 def apply_actuators(p: np.ndarray, act: Actuators | None) -> np.ndarray:
@@ -83,8 +84,10 @@ def signed_squares(w, out):
 
 
 @njit(ACTUATE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def actuate_rotors(u_cmd, p, rotors, w_cmd, wsq_cmd, u_applied):
+def actuate_rotors(u_cmd, p, rotors, held, wsq_cmd):
     """The actuator part (model/parts.py): inverse mix, limits, rotor speeds at the sample."""
+    w_cmd = held[H.w_cmd : H.w_cmd + 4]
+    u_applied = held[H.u : H.u + 4]
     unmix(u_cmd, p, wsq_cmd)
     limited = p[P.limits_on] != 0.0
     lo = p[P.omega_min]

@@ -10,23 +10,26 @@ state size in one place (its `Layout`). One sample of the sampled-data loop is
 
 Signatures (all arrays float64, contiguous):
 
-- ``advance(state, w_cmd, u_applied, varpi, p, dstages, dist_scale, k, substeps, h, tab_a,
-  tab_b, tab_c, work)``: integrate the plant's state over one control period of `substeps`
-  sub-steps of the explicit tableau (a, b, c), inputs held (zero-order hold): `w_cmd` the
-  commanded rotor speeds after the limits, `u_applied` and `varpi` the wrench and residual rotor
-  speed applied at the sample. The disturbance of stage s of sub-step `sub` is
-  ``dstages[k, sub * S + s, :] * dist_scale``. `work` is the plant's scratch
-  (``work_size(S)`` entries).
+- ``advance(state, held, p, dstages, k, substeps, h, tableau, work)``: integrate the plant's
+  state over one control period of `substeps` sub-steps of the explicit tableau, inputs held
+  (zero-order hold). `held` (layout HELD) holds the commanded rotor speeds after the limits
+  (`w_cmd`), the wrench and residual rotor speed applied at the sample (`u`, `varpi`) and the
+  run's disturbance scale; `tableau` is (S + 2, S): the rows of a, then b, then c. The
+  disturbance of stage s of sub-step `sub` is ``dstages[k, sub * S + s, :] * dist_scale``.
+  `work` is the plant's scratch (``work_size(S)`` entries).
 - ``observe(state, p, view)``: the 12-entry Euler view (model/layout.py: VIEW) of the state. On
   entry `view` holds the previous view (a plant that computes yaw by atan2 unwraps it against
   the previous value).
 - ``measure(t, view, params, mstate, out)``: what the controller sees, from the true view;
   `mstate` is the measurement model's own state.
-- ``actuate(u_cmd, p, rotors, w_cmd, wsq_cmd, u_applied) -> varpi``: commanded inputs ->
-  commanded squared speeds (`wsq_cmd`, unclipped, for the feasibility metrics), commanded
-  speeds after the limits (`w_cmd`), the rotor speeds applied at the sample (`rotors`, the
-  plant's rotor states: set to `w_cmd` when the rotors have no dynamics), the inputs they apply
-  (`u_applied`) and their residual speed varpi.
+- ``actuate(u_cmd, p, rotors, held, wsq_cmd) -> varpi``: commanded inputs -> commanded squared
+  speeds (`wsq_cmd`, unclipped, for the feasibility metrics), commanded speeds after the limits
+  (held `w_cmd`), the rotor speeds applied at the sample (`rotors`, the plant's rotor states:
+  set to `w_cmd` when the rotors have no dynamics), the inputs they apply (held `u`) and their
+  residual speed varpi.
+
+The arrays are few and packed (HELD, the tableau) because every array argument of a call
+through a function pointer is passed as its seven-word structure.
 """
 
 from __future__ import annotations
@@ -45,10 +48,13 @@ from quadrobust.model import layout as L
 _v = float64[::1]
 _m = float64[:, ::1]
 _t3 = float64[:, :, ::1]
-ADVANCE_SIGNATURE = void(_v, _v, _v, float64, _v, _t3, _v, int64, int64, float64, _m, _v, _v, _v)
+ADVANCE_SIGNATURE = void(_v, _v, _v, _t3, int64, int64, float64, _m, _v)
 OBSERVE_SIGNATURE = void(_v, _v, _v)
 MEASURE_SIGNATURE = void(float64, _v, _v, _v, _v)
-ACTUATE_SIGNATURE = float64(_v, _v, _v, _v, _v, _v)
+ACTUATE_SIGNATURE = float64(_v, _v, _v, _v, _v)
+# what the actuators hand the plant for one period, and the run's disturbance scale
+HELD = Layout("Held", [("w_cmd", 4), ("u", L.INPUT_NAMES), "varpi",
+                       ("dist_scale", tuple("s_" + c for c in L.CHANNELS))])
 ADVANCE_TYPE = types.FunctionType(ADVANCE_SIGNATURE)
 OBSERVE_TYPE = types.FunctionType(OBSERVE_SIGNATURE)
 MEASURE_TYPE = types.FunctionType(MEASURE_SIGNATURE)

@@ -28,6 +28,7 @@ from quadrobust.model.elementary import (
 from quadrobust.model.mixer import mixed, residual_speed
 from quadrobust.model.parts import (
     ADVANCE_SIGNATURE,
+    HELD,
     OBSERVE_SIGNATURE,
     Plant,
     register_plant,
@@ -40,6 +41,7 @@ S = STATE.at
 N_BODY = L.N_STATE  # the Euler view is the body state
 N_STATE = STATE.size
 _as_tuple = L.PARAMS.tuple_reader()
+H = HELD.at
 _PHI, _THETA, _PSI = L.V.q + L.PHI, L.V.q + L.THETA, L.V.q + L.PSI
 
 
@@ -185,21 +187,24 @@ def _no_projection(y, p):
 
 
 @njit(ADVANCE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def _advance_lagged(state, w_cmd, u_applied, varpi, p, dstages, dist_scale, k, substeps, h,
-                    tab_a, tab_b, tab_c, work):
-    explicit_rk(_lagged_derivative, _no_projection, N_STATE, state, w_cmd, u_applied, varpi, p,
-                dstages, dist_scale, k, substeps, h, tab_a, tab_b, work)
+def _advance_lagged(state, held, p, dstages, k, substeps, h, tableau, work):
+    explicit_rk(_lagged_derivative, _no_projection, N_STATE, state, held, p, dstages, k,
+                substeps, h, tableau, work)
 
 
 @njit(ADVANCE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def advance(state, w_cmd, u_applied, varpi, p, dstages, dist_scale, k, substeps, h, tab_a, tab_b,
-            tab_c, work):
+def advance(state, held, p, dstages, k, substeps, h, tableau, work):
     """The plant part's advance (model/parts.py) over one control period."""
     if p[L.P.lag_on] != 0.0:
-        _advance_lagged(state, w_cmd, u_applied, varpi, p, dstages, dist_scale, k, substeps, h,
-                        tab_a, tab_b, tab_c, work)
+        _advance_lagged(state, held, p, dstages, k, substeps, h, tableau, work)
         return
-    n_stage = tab_b.size
+    n_stage = tableau.shape[1]
+    tab_a = tableau[:n_stage]
+    tab_b = tableau[n_stage]
+    tab_c = tableau[n_stage + 1]
+    u_applied = held[H.u : H.u + 4]
+    varpi = held[H.varpi]
+    dist_scale = held[H.dist_scale : H.dist_scale + 6]
     stage_state = work[0:N_BODY]
     d_stage = work[_k(n_stage) : _k(n_stage) + 6]
     # the parameters as a tuple: values the compiler keeps in registers, where the array's

@@ -10,6 +10,9 @@ from __future__ import annotations
 
 from numba import njit
 
+from quadrobust.model.parts import HELD
+
+H = HELD.at
 N_DIST = 6
 
 
@@ -19,12 +22,14 @@ def rk_work_size(n_state: int, n_stage: int) -> int:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def explicit_rk(derivative, finish, n, state, w_cmd, u_applied, varpi, p, dstages, dist_scale,
-                k, substeps, h, tab_a, tab_b, work):
+def explicit_rk(derivative, finish, n, state, held, p, dstages, k, substeps, h, tableau, work):
     """`substeps` steps of size h of the tableau over state[0:n], inputs held (ZOH); the stage
-    disturbances of control step k are dstages[k, sub * S + s] * dist_scale (design: the
-    compiler evaluated them at the stage times)."""
-    n_stage = tab_b.size
+    disturbances of control step k are dstages[k, sub * S + s] * dist_scale (the scenario
+    compiler evaluated them at the stage times). `held` and `tableau` as model/parts.py."""
+    n_stage = tableau.shape[1]
+    w_cmd = held[H.w_cmd : H.w_cmd + 4]
+    u_applied = held[H.u : H.u + 4]
+    varpi = held[H.varpi]
     stage = work[0:n]
     d = work[n : n + N_DIST]
     slopes = work[n + N_DIST : n + N_DIST + n * n_stage]
@@ -33,14 +38,14 @@ def explicit_rk(derivative, finish, n, state, w_cmd, u_applied, varpi, p, dstage
             for i in range(n):  # Y_s = y + h sum_r a_sr k_r
                 acc = state[i]
                 for r in range(s):
-                    acc += h * tab_a[s, r] * slopes[n * r + i]
+                    acc += h * tableau[s, r] * slopes[n * r + i]
                 stage[i] = acc
             for j in range(N_DIST):
-                d[j] = dstages[k, sub * n_stage + s, j] * dist_scale[j]
+                d[j] = dstages[k, sub * n_stage + s, j] * held[H.dist_scale + j]
             derivative(stage, w_cmd, u_applied, varpi, d, p, slopes[n * s : n * (s + 1)])
         for i in range(n):  # y + h sum_s b_s k_s
             inc = 0.0
             for s in range(n_stage):
-                inc += tab_b[s] * slopes[n * s + i]
+                inc += tableau[n_stage, s] * slopes[n * s + i]
             state[i] += h * inc
         finish(state, p)

@@ -128,10 +128,9 @@ def normalise(y, p):
 
 
 @njit(ADVANCE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def advance(state, w_cmd, u_applied, varpi, p, dstages, dist_scale, k, substeps, h, tab_a, tab_b,
-            tab_c, work):
-    explicit_rk(derivative, normalise, N_STATE, state, w_cmd, u_applied, varpi, p, dstages,
-                dist_scale, k, substeps, h, tab_a, tab_b, work)
+def advance(state, held, p, dstages, k, substeps, h, tableau, work):
+    explicit_rk(derivative, normalise, N_STATE, state, held, p, dstages, k, substeps, h, tableau,
+                work)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
