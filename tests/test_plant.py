@@ -95,6 +95,7 @@ def test_hover_inputs_give_hover_speed_and_zero_varpi():
     w, ua = held[HELD.span("w_cmd")], held[HELD.span("u")]
     varpi = actuate_rotors(u, p, rotors, held, w2)
     np.testing.assert_allclose(w, v.hover_speed, rtol=1e-12)
+    np.testing.assert_array_equal(ua, u)  # no limits, no motor dynamics: applied as commanded
     np.testing.assert_array_equal(rotors, w)  # no motor dynamics: the rotors take the command
     assert v.hover_speed == pytest.approx(199.9, abs=0.05)  # spec §5
     assert varpi == pytest.approx(0.0, abs=1e-9)

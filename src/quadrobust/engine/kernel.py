@@ -154,7 +154,6 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
     measured = work[W.measured : W.measured + L.N_STATE]
     held = work[W.held : W.held + H.size]
     u_applied = held[H.u : H.u + 4]
-    w_cmd = held[H.w_cmd : H.w_cmd + 4]
     u = work[W.u : W.u + 4]
     u_prev = work[W.u_prev : W.u_prev + 4]
     wsq = work[W.wsq : W.wsq + 4]

@@ -118,7 +118,8 @@ def single_run_arguments(comp: CompiledScenario, ctrl: Controller, gm: Any, part
             _sensing_state(sensing, view0[None, :])[0], comp.reference, comp.disturbance_stages,
             comp.disturbance_samples, np.ones(6), comp.control_period, comp.substeps, tableau,
             comp.max_position, comp.max_speed, part.state.at.rotors, part.log_index,
-            shortcuts(part, sensing), max(log_every, 1), np.zeros((rows, len(columns))), np.zeros(E.N_ACCUMULATORS),
+            shortcuts(part, sensing), max(log_every, 1), np.zeros((rows, len(columns))),
+            np.zeros(E.N_ACCUMULATORS),
             np.zeros(E.N_STATUS), np.zeros(kernel.work_size(part.state.size,
                                                              part.work_size(n_stage))))
     return dict(zip(KERNEL_PARAMETERS, values, strict=True))
