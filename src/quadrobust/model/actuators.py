@@ -60,9 +60,9 @@ def actuator_summary(p: np.ndarray) -> dict[str, Any]:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def signed_sqrt(x):
-    """sign(x) sqrt(|x|), branch-free."""
-    r = math.sqrt(abs(x))
-    return r if x >= 0.0 else -r
+    """sign(x) sqrt(|x|), branch-free (copysign is an instruction, not a libm call): a branch
+    on the sign of a chattering command is mispredicted at every other sample."""
+    return math.copysign(math.sqrt(abs(x)), x)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
