@@ -27,11 +27,13 @@ from quadrobust.cli.guard import err, out
 def _metrics_table(rows: list[tuple[str, str, str, dict[str, float]]]) -> Table:
     table = Table(title="Whole-run metrics")
     for col in ("scenario", "controller", "status", "RMSE x [m]", "RMSE y [m]", "RMSE z [m]",
-                "RMSE psi [rad]", "RMSE 3D [m]", "TV u_m [N]", "peak Omega [rad/s]"):
+                "RMSE psi [rad]", "RMSE 3D [m]", "TV u_m [N]", "peak Omega [rad/s]",
+                "infeasible [s]"):
         table.add_column(col, justify="right" if "[" in col else "left")
     for scen, ctrl, status, m in rows:
         table.add_row(*map(G.printable, (scen, ctrl, status)), *(f"{m[k]:.4g}" for k in (
-            "rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rmse_pos", "tv_u_m", "peak_omega")))
+            "rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rmse_pos", "tv_u_m", "peak_omega",
+            "infeasible_time")))
     return table
 
 
@@ -79,6 +81,13 @@ def run(
         out.print(_metrics_table([(result.scenario, result.controller, result.status,
                                    result.metrics)]))
         out.print(f"wrote {G.printable(out_dir)} ({elapsed:.2f} s simulation)")
+        infeasible = result.metrics["infeasible_time"]
+        if infeasible > 0.0:
+            err.print(Text("warning: ", style="bold yellow") + Text(
+                f"the controller commanded infeasible rotor speeds (Omega^2 < 0 or beyond the "
+                f"vehicle's limits) for {infeasible:.3g} s of the run "
+                f"({result.metrics['negative_omega_sq_time']:.3g} s with Omega^2 < 0); see "
+                "infeasible_time in metrics.json"))
     if not result.ok:
         err.print(Text("run diverged: ", style="bold red") + Text(G.printable(result.status)))
         raise typer.Exit(G.EXIT_DIVERGED)

@@ -60,6 +60,8 @@ def run_config(result: Result, command: str | None = None, seed: int = 0) -> dic
             "status": result.status,
             "status_code": result.status_code,
             "t_stop": result.t_stop,
+            "plant_model": str(cfg.get("plant_model", "chapter")),
+            "infeasible_time": float(result.metrics["infeasible_time"]),
             "disturbance_feedforward_oracle": ctrl_oracle,
         },
         "scenario": cfg["scenario"].resolved(),
