@@ -20,7 +20,9 @@ UNITS = {
     "theta_ref": "rad", "u_m": "N", "u_phi": "N m", "u_theta": "N m", "u_psi": "N m",
     "omega_r": "rad/s", "w1": "rad/s", "w2": "rad/s", "w3": "rad/s", "w4": "rad/s",
     "d_x": "m/s^2", "d_y": "m/s^2", "d_z": "m/s^2", "d_phi": "rad/s^2", "d_theta": "rad/s^2",
-    "d_psi": "rad/s^2",
+    "d_psi": "rad/s^2", "w1_cmd": "rad/s", "w2_cmd": "rad/s", "w3_cmd": "rad/s",
+    "w4_cmd": "rad/s", "qw": "1", "qx": "1", "qy": "1", "qz": "1", "omega_x": "rad/s",
+    "omega_y": "rad/s", "omega_z": "rad/s",
 }
 
 

@@ -134,7 +134,9 @@ def real_plant_blocks(records: list[RunRecord]) -> list[Block]:
                    "(thrust-to-weight 2) and first-order motors of 20 ms. The controllers are "
                    "unchanged: they see the Euler angles and Euler-angle rates computed from the "
                    "attitude and body rates. Against the baseline on the chapter's plant, which "
-                   "has neither limits nor motor dynamics."))
+                   "has neither limits nor motor dynamics. The controllers' nominal vehicle is "
+                   "the plant's without its actuator limits, so PIDSMC's anti-windup does not "
+                   "act: the question is whether the designs survive the real plant unchanged."))
     rank = ranking(rows)
     survived = []
     table = []
@@ -160,7 +162,8 @@ def real_plant_blocks(records: list[RunRecord]) -> list[Block]:
                    detail))
     n = sum(survived)
     blocks.append(("p", f"Finding: the chapter's ranking by 3-D RMSE survives the real plant in "
-                   f"{n} of {len(survived)} scenarios. The claims, checked on each plant:"))
+                   f"{n} of {len(survived)} scenarios. The claims, checked on each plant (on the "
+                   "rigid body 'depends on the variant' means: on the scenario):"))
     fc = {f.claim: f for f in findings(chapter)}
     fr = {f.claim: f for f in findings(real)}
     blocks.append(("table", ["claim", "chapter plant (baseline)", "rigid body + limits + lag",
