@@ -119,7 +119,7 @@ def montecarlo(
                 "CVaR10", "failure rate"):
         table.add_column(col)
     for r in summary:
-        if r["metric"] in ("rmse_pos", "tv_u_m", "peak_omega"):
+        if r["metric"] in ("rmse_pos", "tv_u_m", "peak_omega", "infeasible_time"):
             table.add_row(G.printable(r["controller"]), str(r["completed"]), str(r["diverged"]),
                           r["metric"], *(f"{r[k]:.4g}" for k in ("mean", "median", "p95",
                                                                  "cvar10")),

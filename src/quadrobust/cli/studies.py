@@ -26,13 +26,13 @@ from quadrobust.cli.guard import out
 def _study_table(records) -> Table:
     table = Table(title="Summary (whole run)")
     for col in ("scenario", "variant", "controller", "status", "3-D RMSE [m]", "RMSE psi [rad]",
-                "TV u_m [N]", "CI u_phi [N m]", "peak Omega [rad/s]"):
+                "TV u_m [N]", "CI u_phi [N m]", "peak Omega [rad/s]", "infeasible [s]"):
         table.add_column(col)
     for r in records:
         s = r.summary
         table.add_row(*(G.printable(s[k]) for k in ("scenario", "variant", "controller", "status")),
                       *(f"{s[k]:.4g}" for k in ("rmse_pos", "rmse_psi", "tv_u_m", "ci_u_phi",
-                                                "peak_omega")))
+                                                "peak_omega", "infeasible_time")))
     return table
 
 
