@@ -174,3 +174,54 @@ def test_engine_shortcuts_give_the_bits_of_the_full_path(plant):
         kernel.simulate_one(*args.values())
         logs.append(args["log"])
     np.testing.assert_array_equal(logs[0], logs[1])
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+@pytest.mark.parametrize("name", __import__("quadrobust.scenario.config", fromlist=["x"])
+                         .builtin_scenarios())
+def test_contract_every_builtin_disturbance(name, substeps):
+    """The disturbance the engine integrates: one row of 6 per stage of every sub-step, finite,
+    the same on every compilation, and at each sample equal to the first stage of its step
+    (the same time, the same piece)."""
+    from quadrobust.scenario.compile import compile_scenario
+
+    loaded = load_scenario(name, duration=5.0, overrides={"simulation": {"substeps": substeps}})
+    a, b = compile_scenario(loaded), compile_scenario(loaded)
+    n_stage = a.tableau.b.size
+    assert a.disturbance_stages.shape == (a.n_steps, substeps * n_stage, L.N_CHANNELS)
+    assert a.disturbance_samples.shape == (a.n_steps + 1, L.N_CHANNELS)
+    assert np.all(np.isfinite(a.disturbance_stages)) and np.all(np.isfinite(a.disturbance_samples))
+    np.testing.assert_array_equal(a.disturbance_stages, b.disturbance_stages)
+    np.testing.assert_array_equal(a.disturbance_stages[:, 0, :], a.disturbance_samples[:-1])
+
+
+def test_a_study_keeps_the_vehicles_own_rotor_limits():
+    """A study without [rotor_limits] flies the vehicle's own (a preset's omega_max too)."""
+    from quadrobust.analysis.study_config import Study, sample_runs
+
+    v = load_vehicle("crazyflie")
+    plants, *_ = sample_runs(Study(), v, np.zeros(12), 2, 0)
+    assert np.all(plants[:, L.P.limits_on] == 1.0) and np.all(plants[:, L.P.omega_max] == 2500.0)
+    tw = Study.model_validate({"rotor_limits": {"thrust_to_weight": 1.5}})
+    plants, *_ = sample_runs(tw, v, np.zeros(12), 1, 0)
+    assert plants[0, L.P.omega_max] == pytest.approx(math.sqrt(1.5) * v.hover_speed)
+
+
+@pytest.mark.parametrize("actuators, key, text", [
+    ("omega_min = 500.0", "key 'actuators'", "omega_max = 282.634 rad/s (vehicle 'A' rotor_limits"),
+    ("motor_time_constant = 0.0005", "key 'actuators.motor_time_constant'",
+     "shorter than the RK sub-step 0.001 s"),
+    ("max_acceleration = 100.0", "actuators", "needs motor_time_constant > 0"),
+    ("omega_min = 300.0\nomega_max = 200.0", "actuators", "omega_max must exceed omega_min"),
+])
+def test_bad_actuators_are_refused_naming_the_key(tmp_path, actuators, key, text):
+    from typer.testing import CliRunner
+
+    from quadrobust.cli import app
+
+    path = _scenario(tmp_path, actuators)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["run", path, "-c", "bsc", "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    assert key in res.output and text in res.output and path in res.output
+    assert not out.exists()

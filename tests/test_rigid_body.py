@@ -222,3 +222,30 @@ def test_actuator_settings_reach_the_parameter_vector():
     assert p[L.P.limits_on] == 1.0 and p[L.P.omega_min] == 50.0 and p[L.P.omega_max] == 300.0
     assert p[L.P.inv_tau] == pytest.approx(25.0) and p[L.P.lag_on] == 1.0
     assert p[L.P.accel_on] == 1.0 and p[L.P.accel_max] == 2000.0
+
+
+@pytest.mark.parametrize("plant", [chapter_plant.PLANT, rb.PLANT])
+def test_rotor_drag_decays_a_horizontal_velocity_at_its_closed_form_rate(plant):
+    """Level hover with a horizontal velocity and only rotor drag: v(t) = v0 exp(-k_rd sum|Omega|
+    t / m) on both plants (the chapter plant takes the rotor drag to first order, which is exact
+    at level attitude), with reversed rotors too (the drag opposes the flow either way)."""
+    k_rd = 1.19e-4
+    v = load_vehicle("hummingbird")
+    p = v.pack()
+    for sign in (1.0, -1.0):
+        w = np.full(4, v.hover_speed) * np.array([1.0, sign, 1.0, sign])
+        view = np.zeros(12)
+        view[L.V.dq] = 1.0
+        state = plant.initial_state(view[None, :], p[None, :])[0]
+        _advance(plant, state, p, w, n_steps=1000)
+        out = _view(plant, state, p, view)
+        rate = k_rd * 4 * v.hover_speed / v.mass
+        assert out[L.V.dq] == pytest.approx(math.exp(-rate * 1.0), rel=1e-9)
+
+
+def test_initial_rotor_speeds_respect_the_limits():
+    p = apply_actuators(load_vehicle("A").pack(), Actuators(rotor_limits=True, omega_max=150.0,
+                                                            motor_time_constant=0.02))
+    for plant in (chapter_plant.PLANT, rb.PLANT):
+        x = plant.initial_state(np.zeros((1, 12)), p[None, :])[0]
+        np.testing.assert_array_equal(x[plant.state.span("rotors")], 150.0)

@@ -413,8 +413,9 @@ def test_a_write_fault_in_a_study_keeps_its_finished_chunks(tmp_path, monkeypatc
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_signals_on_run_clean_up_and_exit_with_the_documented_code(tmp_path, sig, code):
     out = tmp_path / "r"
-    proc = subprocess.Popen(_cli("run", "scenario1", "-c", "bsc", "--format", "csv,netcdf,mat",
-                                 "--out", str(out)), stdout=subprocess.PIPE,
+    # 400 s of logs in three formats: seconds of writing, for the signal to land in
+    proc = subprocess.Popen(_cli("run", "scenario2", "-c", "bsc", "--duration", "400", "--format",
+                                 "csv,netcdf,mat", "--out", str(out)), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 180
     while time.monotonic() < deadline and proc.poll() is None:

@@ -67,8 +67,10 @@ class DisturbanceScale(StrictModel):
 
 
 class RotorLimitsOption(StrictModel):
-    enabled: bool = False
-    thrust_to_weight: float = Field(2.0, gt=1.0)
+    """A study's rotor limits; what is not given is the vehicle's own (rotor_limits)."""
+
+    enabled: bool | None = None
+    thrust_to_weight: float | None = Field(None, gt=1.0)
 
 
 class Failure(StrictModel):
@@ -164,9 +166,14 @@ def sample_runs(study: Study, vehicle: Vehicle, x0: np.ndarray, n: int, seed: in
     values of each run, all from per-run generators spawned from `seed`."""
     if n <= 0:
         raise ConfigError("--runs", f"a study needs at least one run, got {n}")
-    base = vehicle.model_copy(update={"rotor_limits": vehicle.rotor_limits.model_copy(update={
-        "enabled": study.rotor_limits.enabled,
-        "thrust_to_weight": study.rotor_limits.thrust_to_weight, "omega_max": None})})
+    limits = study.rotor_limits
+    update: dict[str, object] = {}
+    if limits.enabled is not None:
+        update["enabled"] = limits.enabled
+    if limits.thrust_to_weight is not None:  # the study's T/W replaces the vehicle's omega_max
+        update.update(thrust_to_weight=limits.thrust_to_weight, omega_max=None)
+    base = vehicle.model_copy(update={"rotor_limits": vehicle.rotor_limits.model_copy(
+        update=update)})
     p0 = base.pack()
     plants = np.tile(p0, (n, 1))
     x0s = np.tile(x0, (n, 1))

@@ -44,9 +44,15 @@ def apply_actuators(p: np.ndarray, act: Actuators | None) -> np.ndarray:
         p[..., P.omega_min] = act.omega_min
     if act.omega_max is not None:
         p[..., P.omega_max] = act.omega_max
-    if np.any(p[..., P.omega_max] <= p[..., P.omega_min]):
-        raise ConfigError("actuators", "omega_max must exceed omega_min (the vehicle's limit "
-                          "where one of them is not set)")
+    bad = np.flatnonzero(np.atleast_1d(p[..., P.omega_max] <= p[..., P.omega_min]))
+    if bad.size:
+        i = int(bad[0])
+        lo = float(np.atleast_1d(p[..., P.omega_min])[i])
+        hi = float(np.atleast_1d(p[..., P.omega_max])[i])
+        raise ConfigError("actuators", f"omega_max = {hi:.6g} rad/s must exceed omega_min = "
+                          f"{lo:.6g} rad/s ({bad.size} run(s), the first run {i}): the "
+                          "scenario's [actuators], the vehicle's rotor_limits or a study's "
+                          "[rotor_limits] (thrust_to_weight) set them")
     p[..., P.motor_tau] = act.motor_time_constant
     p[..., P.accel_max] = act.max_acceleration
     return derive(p)

@@ -59,20 +59,30 @@ def input_gain_inverse(p, g):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def derivative(state, u, d, omega_r, p, out):
+def derivative(state, u, d, omega_r, p, out, drag_rate=0.0):
     """Time derivative of the 12-state (channel order x..psi, then rates) into out[0:12].
 
     u = [u_m, u_phi, u_theta, u_psi] (N, N m); d = six disturbance accelerations entered as
-    accelerations (E1, m/s^2 and rad/s^2); omega_r = varpi = O1 - O2 + O3 - O4 (E2, rad/s).
+    accelerations (E1, m/s^2 and rad/s^2); omega_r = varpi = O1 - O2 + O3 - O4 (E2, rad/s);
+    drag_rate = k_rd sum_i |Omega_i| / m (1/s), the rotor drag to first order (0: none).
     """
     sphi, cphi = sincos(state[3])
     sth, cth = sincos(state[4])
     spsi, cpsi = sincos(state[5])
-    derivative_trig(state, u, d, omega_r, p, out, sphi, cphi, sth, cth, spsi, cpsi)
+    derivative_trig(state, u, d, omega_r, p, out, sphi, cphi, sth, cth, spsi, cpsi, drag_rate)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def derivative_trig(state, u, d, omega_r, p, out, sphi, cphi, sth, cth, spsi, cpsi):
+def rotor_drag_rate(rotors, p):
+    """k_rd sum_i |Omega_i| / m: the rotor drag (RotorPy's H force, model/plants/rigid_body.py)
+    to first order in the tilt, a linear drag on the horizontal velocity."""
+    return p[L.P.rotor_drag] * (abs(rotors[0]) + abs(rotors[1]) + abs(rotors[2])
+                                + abs(rotors[3])) * p[L.P.inv_mass]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def derivative_trig(state, u, d, omega_r, p, out, sphi, cphi, sth, cth, spsi, cpsi,
+                    drag_rate=0.0):
     """derivative() with the sines and cosines of phi, theta, psi given by the caller (the RK
     stages reuse them, model/elementary.py)."""
     for j in range(6):
@@ -83,6 +93,8 @@ def derivative_trig(state, u, d, omega_r, p, out, sphi, cphi, sth, cth, spsi, cp
     out[6] += (cphi * sth * cpsi + sphi * spsi) * a + d[0]
     out[7] += (cphi * sth * spsi - sphi * cpsi) * a + d[1]
     out[8] += cphi * cth * a - p[L.P.gravity] + d[2]
+    out[6] -= drag_rate * state[6]  # rotor drag, world-horizontal (0 for the chapter's sets)
+    out[7] -= drag_rate * state[7]
     out[9] += u[1] * p[L.P.inv_inertia] + d[3]
     out[10] += u[2] * p[L.P.inv_inertia + 1] + d[4]
     out[11] += u[3] * p[L.P.inv_inertia + 2] + d[5]

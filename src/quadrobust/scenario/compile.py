@@ -201,8 +201,8 @@ def compile_scenario(loaded: LoadedScenario) -> CompiledScenario:
     for j, ch in enumerate(L.REF_CHANNELS):
         pieces = getattr(cfg.reference, ch)
         values = evaluate_pieces_orders(pieces, t, t, dt, (0, 1, 2), derived[("reference", ch)])
-        for order in range(3):
-            ref[:, 4 * order + j] = values[order]
+        for order, first in enumerate((L.R.r, L.R.dr, L.R.ddr)):  # r, r', r'' (model/layout.py)
+            ref[:, first + j] = values[order]
     # stage times: t_k + (i + c_s) h for sub-step i, h = dt/substeps; the piece is chosen by the
     # sub-step's start time, so a switch on a step boundary acts from that step on (spec §3.5).
     h = dt / sim.substeps

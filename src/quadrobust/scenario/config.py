@@ -219,17 +219,6 @@ class Scenario(StrictModel):
     disturbance: Disturbance = Disturbance()
 
     @model_validator(mode="after")
-    def _stiffness(self) -> Scenario:
-        tau = self.actuators.motor_time_constant
-        h = self.simulation.control_period / self.simulation.substeps
-        if 0.0 < tau < h:  # explicit RK on dOmega/dt = -Omega/tau is unstable beyond h/tau ~ 2.8
-            raise ValueError(
-                f"actuators.motor_time_constant = {tau} s is shorter than the RK sub-step "
-                f"{h} s (control_period / substeps): the explicit integrator would be unstable "
-                "or inaccurate; raise simulation.substeps or give 0 for rotors without dynamics")
-        return self
-
-    @model_validator(mode="after")
     def _cover(self) -> Scenario:
         for group in ("reference", "disturbance"):
             sig = getattr(self, group)
@@ -304,4 +293,27 @@ def load_scenario(name_or_path: str, duration: float | None = None,
     cfg = validate(Scenario, data, source)
     if vehicle is None:
         vehicle = load_vehicle(cfg.scenario.vehicle, dict(cfg.vehicle_overrides) or None, source)
+    check_actuators(cfg, vehicle, source)
     return LoadedScenario(cfg, vehicle, source)
+
+
+def check_actuators(cfg: Scenario, vehicle: Vehicle, source: str) -> None:
+    """The [actuators] settings against the vehicle and the integrator step."""
+    act = cfg.actuators
+    tau = act.motor_time_constant
+    h = cfg.simulation.control_period / cfg.simulation.substeps
+    if 0.0 < tau < h:  # explicit RK on dOmega/dt = -Omega/tau is unstable beyond h/tau ~ 2.8
+        raise ConfigError(
+            source, f"{tau} s is shorter than the RK sub-step {h} s (control_period / "
+            "substeps): the explicit integrator would be unstable or inaccurate; raise "
+            "simulation.substeps or give 0 for rotors without dynamics",
+            key="actuators.motor_time_constant")
+    lo = act.omega_min if act.omega_min is not None else vehicle.rotor_limits.omega_min
+    hi = act.omega_max if act.omega_max is not None else vehicle.omega_max
+    if hi <= lo:
+        lo_from = "actuators.omega_min" if act.omega_min is not None else \
+            f"vehicle '{vehicle.name}' rotor_limits.omega_min"
+        hi_from = "actuators.omega_max" if act.omega_max is not None else \
+            f"vehicle '{vehicle.name}' rotor_limits (omega_max or thrust_to_weight)"
+        raise ConfigError(source, f"omega_max = {hi:.6g} rad/s ({hi_from}) must exceed "
+                          f"omega_min = {lo:.6g} rad/s ({lo_from})", key="actuators")

@@ -33,7 +33,7 @@ from quadrobust.model.parts import (
     Plant,
     register_plant,
 )
-from quadrobust.model.plant import derivative, derivative_trig
+from quadrobust.model.plant import derivative, derivative_trig, rotor_drag_rate
 from quadrobust.model.plants.integrate import explicit_rk, rk_work_size
 
 STATE = Layout("ChapterState", [("euler", L.STATE_NAMES), ("rotors", L.ROTOR_NAMES)])
@@ -63,7 +63,7 @@ def _slope(work, s):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _stage_derivative(s, stage, state, trig0, u, d, omega_r, plant, out, exact):
+def _stage_derivative(s, stage, state, trig0, u, d, omega_r, plant, out, exact, drag_rate):
     """Derivative of RK stage s into out; returns the sub-step's stage-1 trigonometry and
     whether the trigonometry was in range.
 
@@ -98,13 +98,13 @@ def _stage_derivative(s, stage, state, trig0, u, d, omega_r, plant, out, exact):
         ok = ((abs(stage[_PHI] - state[_PHI]) <= NEAR_MAX)
               & (abs(stage[_THETA] - state[_THETA]) <= NEAR_MAX)
               & (abs(stage[_PSI] - state[_PSI]) <= NEAR_MAX))
-    derivative_trig(stage, u, d, omega_r, plant, out, sphi, cphi, sth, cth, spsi, cpsi)
+    derivative_trig(stage, u, d, omega_r, plant, out, sphi, cphi, sth, cth, spsi, cpsi, drag_rate)
     return trig0, ok
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def tableau_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
-                   plant, h, tab_a, exact):
+                   plant, h, tab_a, exact, drag_rate):
     """The stage slopes k_1..k_S of one sub-step of any explicit tableau, into work; returns
     whether the trigonometry was in range (always true when `exact`). Y_s = y + h sum_r a_sr
     k_r without the positions, which do not enter the derivative."""
@@ -120,24 +120,24 @@ def tableau_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stag
         for j in range(6):
             d_stage[j] = dstages[k, sub * n_stage + s, j] * dist_scale[j]
         trig0, ok_s = _stage_derivative(s, stage_state, state, trig0, u, d_stage, omega_r, plant,
-                                        _slope(work, s), exact)
+                                        _slope(work, s), exact, drag_rate)
         ok = ok & ok_s
     return ok
 
 
 @njit(cache=True, error_model="numpy")
 def _stages_exact(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
-                  plant, h, tab_a):
+                  plant, h, tab_a, drag_rate):
     """The rare redo of a sub-step whose angles left the range of the call-free trigonometry,
     with the forms that fall back to libm. Called, not inlined, so that the libm calls stay out
     of the hot loop; the same arithmetic, so the same bits where the ranges hold."""
     tableau_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
-                   plant, h, tab_a, True)
+                   plant, h, tab_a, True, drag_rate)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def rk4_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
-               plant, h):
+               plant, h, drag_rate):
     """The classic RK4 tableau's stage slopes k1..k4 written out: the common case, with the
     same arithmetic in the same order as the generic tableau loop (so the same bits) but without
     its zero terms. Returns whether the call-free trigonometry covered all stages."""
@@ -155,7 +155,7 @@ def rk4_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u
         for j in range(6):
             d_stage[j] = dstages[k, base + s, j] * dist_scale[j]
         trig0, ok_s = _stage_derivative(s, src, state, trig0, u, d_stage, omega_r, plant,
-                                        _slope(work, s), False)
+                                        _slope(work, s), False, drag_rate)
         ok = ok & ok_s
     return ok
 
@@ -176,7 +176,7 @@ def _lagged_derivative(y, w_cmd, u_applied, varpi, d, p, out):
     Omega |Omega|, E2), the chapter's equations, and the rotors' first-order lag."""
     r = y[S.rotors : S.rotors + 4]
     sq = (r[0] * abs(r[0]), r[1] * abs(r[1]), r[2] * abs(r[2]), r[3] * abs(r[3]))
-    derivative(y, mixed(sq, p), d, residual_speed(r), p, out)
+    derivative(y, mixed(sq, p), d, residual_speed(r), p, out, rotor_drag_rate(r, p))
     for i in range(4):
         out[S.rotors + i] = rotor_rate(w_cmd[i], r[i], p)
 
@@ -211,16 +211,17 @@ def advance(state, held, p, dstages, k, substeps, h, tableau, work):
     # entries would be re-read after every store into the work arrays (possible alias)
     plant_t = _as_tuple(p)
     classic_rk4 = _is_classic_rk4(tab_a, tab_b, tab_c)
+    drag_rate = rotor_drag_rate(state[S.rotors : S.rotors + 4], p)  # rotors held: no lag
     for sub in range(substeps):  # explicit RK over the period, inputs held (ZOH)
         if classic_rk4:
             ok = rk4_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
-                            u_applied, varpi, plant_t, h)
+                            u_applied, varpi, plant_t, h, drag_rate)
         else:
             ok = tableau_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
-                                u_applied, varpi, plant_t, h, tab_a, False)
+                                u_applied, varpi, plant_t, h, tab_a, False, drag_rate)
         if not ok:  # an angle outside the call-free formulas' range (rare): redo the stages
             _stages_exact(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
-                          u_applied, varpi, plant_t, h, tab_a)
+                          u_applied, varpi, plant_t, h, tab_a, drag_rate)
         if classic_rk4:  # y + h * sum_s b_s k_s, the same bits in both forms
             for i in range(N_BODY):
                 state[i] += h * (tab_b[0] * work[_k(0) + i] + tab_b[1] * work[_k(1) + i]
@@ -242,8 +243,10 @@ def observe(state, p, view):
 
 def hover_rotors(p: np.ndarray) -> np.ndarray:
     """Omega_hover = sqrt(m g / (4 b)) of each packed vehicle in p (..., N_PARAMS) (spec §5),
-    for the four rotors: (..., 4)."""
+    for the four rotors, inside [omega_min, omega_max] where the limits are on: (..., 4)."""
     w = np.sqrt(p[..., L.P.mass] * p[..., L.P.gravity] * p[..., L.P.inv_4b])
+    clipped = np.clip(w, p[..., L.P.omega_min], p[..., L.P.omega_max])
+    w = np.where(p[..., L.P.limits_on] != 0.0, clipped, w)
     return np.repeat(w[..., None], 4, axis=-1)
 
 

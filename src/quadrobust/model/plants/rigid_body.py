@@ -13,7 +13,7 @@ l (0,-1,0), l (-1,0,0), l (0,1,0); rotors 1 and 3 spinning about +z_b):
     dOmega_i/dt = actuators.rotor_rate                              (first-order motors)
 
 with T, tau the forward mix of Omega_i |Omega_i| (spec §1.3), varpi = O1 - O2 + O3 - O4 (E2),
-the rotor drag H = sum_i -k_rd Omega_i (v_i,x, v_i,y, 0) of each hub's air-relative velocity
+the rotor drag H = sum_i -k_rd |Omega_i| (v_i,x, v_i,y, 0) of each hub's air-relative velocity
 v_i = R^T v + omega x r_i and its moment tau_H = sum_i r_i x H_i (RotorPy's rotor-drag model,
 induced inflow and translational lift left out). The disturbances enter as in the chapter
 plant: d_xyz as world accelerations, d_ang = (d_phi, d_theta, d_psi) as body angular
@@ -77,10 +77,12 @@ def derivative(y, w_cmd, u_applied, varpi_held, d, p, out):
     l = p[P.arm]
     krd = p[P.rotor_drag]
     # hubs: r1 = (l,0,0): omega x r1 = (0, l wz, -l wy); r2 = (0,-l,0): (l wz, 0, -l wx)...
-    h1x, h1y = -krd * rot[0] * bx, -krd * rot[0] * (by + l * wz)
-    h2x, h2y = -krd * rot[1] * (bx + l * wz), -krd * rot[1] * by
-    h3x, h3y = -krd * rot[2] * bx, -krd * rot[2] * (by - l * wz)
-    h4x, h4y = -krd * rot[3] * (bx - l * wz), -krd * rot[3] * by
+    # |Omega|: the drag opposes the air flow whichever way a (reversed) rotor spins
+    a0, a1, a2, a3 = abs(rot[0]), abs(rot[1]), abs(rot[2]), abs(rot[3])
+    h1x, h1y = -krd * a0 * bx, -krd * a0 * (by + l * wz)
+    h2x, h2y = -krd * a1 * (bx + l * wz), -krd * a1 * by
+    h3x, h3y = -krd * a2 * bx, -krd * a2 * (by - l * wz)
+    h4x, h4y = -krd * a3 * (bx - l * wz), -krd * a3 * by
     hx = h1x + h2x + h3x + h4x
     hy = h1y + h2y + h3y + h4y
     # moments r_i x H_i, H_i = (hx_i, hy_i, 0): r x H = (-r_z hy, r_z hx, r_x hy - r_y hx)
