@@ -18,7 +18,7 @@ from numba import float64, int64, njit, prange, void
 from quadrobust.control.contract import STEP_TYPE
 from quadrobust.engine import layout as E
 from quadrobust.model import layout as L
-from quadrobust.model.actuators import signed_sqrt
+from quadrobust.model.actuators import actuate_rotors_inline, signed_sqrt
 from quadrobust.model.parts import (
     ACTUATE_TYPE,
     ADVANCE_TYPE,
@@ -26,6 +26,7 @@ from quadrobust.model.parts import (
     MEASURE_TYPE,
     OBSERVE_TYPE,
 )
+from quadrobust.model.plants.chapter import advance_inline as chapter_advance
 
 _v = float64[::1]
 _iv = int64[::1]
@@ -48,6 +49,10 @@ H = HELD.at
 # observe call, the view is that slice); the controller sees the true view (no measure call)
 VIEW_IS_STATE = 1
 PERFECT_SENSING = 2
+# and the built-in default parts, run in place (inlined) instead of through their pointers: the
+# same functions, so the same bits (tests/test_parts.py), without the call (design-notes 24)
+CHAPTER_PLANT = 4
+BUILTIN_ACTUATORS = 8
 
 
 def work_size(plant_state: int, plant_work: int) -> int:
@@ -173,6 +178,8 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
     else:
         observe(state, plant, view)
     perfect = (shortcuts & PERFECT_SENSING) != 0
+    inline_plant = (shortcuts & CHAPTER_PLANT) != 0
+    inline_actuators = (shortcuts & BUILTIN_ACTUATORS) != 0
     if perfect:
         measured = view
     omega_r = 0.0
@@ -194,7 +201,10 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
         if code != E.STATUS_OK:
             k_stop = k
             break
-        omega_r_new = actuate(u, plant, rotors, held, wsq)
+        if inline_actuators:
+            omega_r_new = actuate_rotors_inline(u, plant, rotors, held, wsq)
+        else:
+            omega_r_new = actuate(u, plant, rotors, held, wsq)
         if log.shape[0] > 0 and k % log_every == 0:
             row = log[rows]
             row[C.t] = t
@@ -222,7 +232,10 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
             u_prev[i] = u_applied[i]
         omega_r = omega_r_new
         held[H.varpi] = omega_r
-        advance(state, held, plant, dstages, k, substeps, h, tableau, plant_work)
+        if inline_plant:
+            chapter_advance(state, held, plant, dstages, k, substeps, h, tableau, plant_work)
+        else:
+            advance(state, held, plant, dstages, k, substeps, h, tableau, plant_work)
         if not view_is_state:
             observe(state, plant, view)
         code = _check(view, max_position, max_speed)

@@ -63,8 +63,12 @@ def _sensing_state(sensing: Measurement, views: np.ndarray) -> np.ndarray:
 
 def shortcuts(plant: Plant, sensing: Measurement) -> int:
     """The kernel's shortcut bits for this plant and measurement model (kernel.py)."""
+    from quadrobust.model.plants import chapter
+
     return ((kernel.VIEW_IS_STATE if plant.view_is_state else 0)
-            | (kernel.PERFECT_SENSING if sensing.name == "perfect" else 0))
+            | (kernel.PERFECT_SENSING if sensing.name == "perfect" else 0)
+            | (kernel.CHAPTER_PLANT if plant.advance is chapter.advance else 0)
+            | kernel.BUILTIN_ACTUATORS)  # the one actuator model: model/actuators.py
 
 
 def log_columns(plant: Plant, ctrl: Controller) -> tuple[str, ...]:

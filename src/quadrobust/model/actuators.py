@@ -89,9 +89,10 @@ def signed_squares(w, out):
         out[i] = w[i] * abs(w[i])
 
 
-@njit(ACTUATE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def actuate_rotors(u_cmd, p, rotors, held, wsq_cmd):
-    """The actuator part (model/parts.py): inverse mix, limits, rotor speeds at the sample."""
+@njit(cache=True, error_model="numpy", inline="always")
+def actuate_rotors_inline(u_cmd, p, rotors, held, wsq_cmd):
+    """actuate_rotors(), inlined: the engine's kernel calls it in place when the actuators are
+    these (engine/kernel.py: BUILTIN_ACTUATORS)."""
     w_cmd = held[H.w_cmd : H.w_cmd + 4]
     u_applied = held[H.u : H.u + 4]
     unmix(u_cmd, p, wsq_cmd)
@@ -116,6 +117,12 @@ def actuate_rotors(u_cmd, p, rotors, held, wsq_cmd):
               rotors[2] * abs(rotors[2]), rotors[3] * abs(rotors[3]))
         mix(sq, p, u_applied)  # the forward mix of the applied (signed) squared speeds
     return residual_speed(rotors)
+
+
+@njit(ACTUATE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def actuate_rotors(u_cmd, p, rotors, held, wsq_cmd):
+    """The actuator part (model/parts.py): inverse mix, limits, rotor speeds at the sample."""
+    return actuate_rotors_inline(u_cmd, p, rotors, held, wsq_cmd)
 
 
 __all__ = ["Actuators", "actuate_rotors", "apply_actuators", "mix", "rotor_rate",

@@ -192,9 +192,10 @@ def _advance_lagged(state, held, p, dstages, k, substeps, h, tableau, work):
                 substeps, h, tableau, work)
 
 
-@njit(ADVANCE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def advance(state, held, p, dstages, k, substeps, h, tableau, work):
-    """The plant part's advance (model/parts.py) over one control period."""
+@njit(cache=True, error_model="numpy", inline="always")
+def advance_inline(state, held, p, dstages, k, substeps, h, tableau, work):
+    """advance(), inlined: the engine's kernel calls it in place for the default plant
+    (engine/kernel.py: CHAPTER_PLANT, the same bits as the call, tested)."""
     if p[L.P.lag_on] != 0.0:
         _advance_lagged(state, held, p, dstages, k, substeps, h, tableau, work)
         return
@@ -232,6 +233,12 @@ def advance(state, held, p, dstages, k, substeps, h, tableau, work):
                 for s in range(n_stage):
                     inc += tab_b[s] * work[_k(s) + i]
                 state[i] += h * inc
+
+
+@njit(ADVANCE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def advance(state, held, p, dstages, k, substeps, h, tableau, work):
+    """The plant part's advance (model/parts.py) over one control period."""
+    advance_inline(state, held, p, dstages, k, substeps, h, tableau, work)
 
 
 @njit(OBSERVE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
