@@ -19,13 +19,14 @@ from pydantic import Field
 
 from quadrobust.config import StrictModel
 from quadrobust.control.builtin import Cascade, ControllerHeader, cascade_controller, per_channel
-from quadrobust.control.chapter import cascade_step, no_memory
+from quadrobust.control.chapter import cascade_step, law_gains, no_memory
 from quadrobust.control.contract import STEP_SIGNATURE, register_controller
 from quadrobust.layouts import Layout
 
 GAIN_NAMES = ("kp", "kd")
 DERIVED_NAMES = ()
 MEMORY = Layout("PdMemory", [])  # no memory of its own
+LG = law_gains(GAIN_NAMES, DERIVED_NAMES).at  # where feedback finds its gains
 
 
 class PdChannel(StrictModel):
@@ -47,8 +48,8 @@ class PdGains(StrictModel):
 @njit(cache=False, inline="always")
 def feedback(gains, off, switch, e, de, law_memory, j):
     """Returns (w, s, V) for one channel: the PD feedback, s = de + (kp/kd) e, V = e^2/2."""
-    kp = gains[off]
-    kd = gains[off + 1]
+    kp = gains[off + LG.kp]
+    kd = gains[off + LG.kd]
     return -kp * e - kd * de, de + kp / kd * e, 0.5 * e * e
 
 

@@ -9,6 +9,7 @@ import pytest
 
 from quadrobust.control.contract import get_controller
 from quadrobust.engine.simulate import simulate
+from quadrobust.model import layout as L
 from quadrobust.model.vehicle import load_vehicle
 
 
@@ -43,14 +44,15 @@ def _spec_law(name, gm, state, ref, varpi, v, integ, att):
             w = -(gains.K_P * de_t + gains.K_I * e_t + gains.eta * np.tanh(sig / gains.zeta)) / gains.K_D
         return ginv[j] * (-f[j] + ddr + w)
 
-    vx, vy, vz = (mu(j, ref[j], ref[4 + j], ref[8 + j]) for j in range(3))
+    R = L.R  # the reference vector's layout: r, r', r'' of (x, y, z, psi)
+    vx, vy, vz = (mu(j, ref[R.r + j], ref[R.dr + j], ref[R.ddr + j]) for j in range(3))
     vz = max(vz, -0.9 * g)  # spec §1.2 safeguard
     u_m = m * math.sqrt(vx**2 + vy**2 + (vz + g) ** 2)
     phi_d = math.asin(m * (vx * math.sin(q[5]) - vy * math.cos(q[5])) / u_m)
     theta_d = math.atan2(vx * math.cos(q[5]) + vy * math.sin(q[5]), vz + g)
     u_phi = mu(3, att[0], att[1], att[2])
     u_theta = mu(4, att[3], att[4], att[5])
-    u_psi = mu(5, ref[3], ref[7], ref[11])
+    u_psi = mu(5, ref[R.r + 3], ref[R.dr + 3], ref[R.ddr + 3])
     return np.array([u_m, u_phi, u_theta, u_psi]), phi_d, theta_d
 
 
@@ -187,7 +189,7 @@ def test_pidsmc_antiwindup_freezes_integrals_while_saturated():
     limited = load_vehicle("A", {"rotor_limits": {"enabled": True, "thrust_to_weight": 1.2}})
     free = load_vehicle("A")
     state, ref = np.zeros(12), np.zeros(12)
-    ref[2] = 2.0  # 2 m below the reference: full thrust asked
+    ref[L.R.r + L.Z] = 2.0  # 2 m below the reference: full thrust asked
     for vehicle, antiwindup, frozen in ((limited, True, True), (limited, False, False),
                                         (free, True, False)):
         gm = ctrl.default_gains.model_copy(

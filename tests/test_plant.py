@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from quadrobust.model import layout as L
 from quadrobust.model.actuators import actuate_rotors
 from quadrobust.model.mixer import mix, residual_speed, unmix
 from quadrobust.model.parts import HELD
@@ -65,9 +66,9 @@ def test_physical_angular_drag_opposes_motion():
     out = np.zeros(12)
     for rate in (-3.0, 3.0):
         state = np.zeros(12)
-        state[9] = rate
+        state[L.V.dq + L.PHI] = rate
         derivative(state, np.zeros(4), np.zeros(6), 0.0, p, out)
-        assert np.sign(out[9]) == -np.sign(rate)
+        assert np.sign(out[L.V.dq + L.PHI]) == -np.sign(rate)
         assert out[9] == pytest.approx(-v.k_dphi / v.Ixx * rate * abs(rate))
 
 

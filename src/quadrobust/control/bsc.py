@@ -9,13 +9,14 @@ from __future__ import annotations
 
 from numba import njit
 
-from quadrobust.control.chapter import cascade_step, no_memory
+from quadrobust.control.chapter import cascade_step, law_gains, no_memory
 from quadrobust.control.contract import STEP_SIGNATURE
 from quadrobust.layouts import Layout
 
 GAIN_NAMES = ("c1", "c2")
 MEMORY = Layout("NoMemory", [])  # no memory of its own
 DERIVED_NAMES = ()
+LG = law_gains(GAIN_NAMES, DERIVED_NAMES).at  # where feedback finds its gains
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -24,8 +25,8 @@ def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
 
     e_tilde = q - r (the engine-wide error); BsC's own error is e = r - q = -e_tilde.
     """
-    c1 = gains[off]
-    c2 = gains[off + 1]
+    c1 = gains[off + LG.c1]
+    c2 = gains[off + LG.c2]
     e = -e_tilde  # Eq. (2) / (13): e = r - q
     de = -de_tilde
     e1 = de + c1 * e  # Eq. (4); for x, y (Sec. 2b) E7 and for theta, psi E9 fix the sign of c1

@@ -53,6 +53,13 @@ M = MEMORY.at
 N_MEMORY = MEMORY.size  # the cascade's part; a law's memory follows it
 
 
+def law_gains(gain_names: tuple[str, ...], derived_names: tuple[str, ...]) -> Layout:
+    """The layout of one channel's block of a law's gains: its gains in order, then the
+    derived entries ("1/X" is named inv_X); feedback reads gains[off + G.name]."""
+    names = [*gain_names, *("inv_" + n.removeprefix("1/") for n in derived_names)]
+    return Layout("LawGains", names)
+
+
 def memory_size(law: Any) -> int:
     return N_MEMORY + law.MEMORY.size
 

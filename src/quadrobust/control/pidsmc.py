@@ -12,13 +12,14 @@ from __future__ import annotations
 from numba import njit
 
 from quadrobust.control.cascade import switching
-from quadrobust.control.chapter import cascade_step
+from quadrobust.control.chapter import cascade_step, law_gains
 from quadrobust.control.contract import STEP_SIGNATURE
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
 
 GAIN_NAMES = ("K_P", "K_I", "K_D", "eta", "zeta")
 DERIVED_NAMES = ("1/K_D", "1/zeta")  # filled by the packer after GAIN_NAMES (no division per step)
+LG = law_gains(GAIN_NAMES, DERIVED_NAMES).at  # where feedback finds its gains
 MEMORY = Layout("PidsmcMemory", [("integral", tuple("I_" + c for c in L.CHANNELS))])
 LM = MEMORY.at
 
@@ -26,12 +27,12 @@ LM = MEMORY.at
 @njit(cache=True, error_model="numpy", inline="always")
 def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
     """Returns (w, sigma, V) for one channel; w enters mu = g^-1 (-f + ddr + w)."""
-    kp = gains[off]
-    ki = gains[off + 1]
-    kd = gains[off + 2]
-    eta = gains[off + 3]
-    inv_kd = gains[off + 5]
-    inv_zeta = gains[off + 6]
+    kp = gains[off + LG.K_P]
+    ki = gains[off + LG.K_I]
+    kd = gains[off + LG.K_D]
+    eta = gains[off + LG.eta]
+    inv_kd = gains[off + LG.inv_K_D]
+    inv_zeta = gains[off + LG.inv_zeta]
     sigma = kp * e_tilde + ki * law_memory[LM.integral + j] + kd * de_tilde  # Eq. (40)
     w = -(kp * de_tilde + ki * e_tilde + eta * switching(switch, sigma, inv_zeta)) * inv_kd  # (44)
     return w, sigma, 0.5 * sigma * sigma

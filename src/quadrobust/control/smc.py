@@ -11,22 +11,23 @@ from __future__ import annotations
 from numba import njit
 
 from quadrobust.control.cascade import switching
-from quadrobust.control.chapter import cascade_step, no_memory
+from quadrobust.control.chapter import cascade_step, law_gains, no_memory
 from quadrobust.control.contract import STEP_SIGNATURE
 from quadrobust.layouts import Layout
 
 GAIN_NAMES = ("lam", "K", "k", "phi")
 MEMORY = Layout("NoMemory", [])  # no memory of its own
 DERIVED_NAMES = ("1/phi",)  # filled by the packer after GAIN_NAMES (no division per step)
+LG = law_gains(GAIN_NAMES, DERIVED_NAMES).at  # where feedback finds its gains
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
     """Returns (w, s, V) for one channel; w enters mu = g^-1 (-f + ddr + w)."""
-    lam = gains[off]
-    big_k = gains[off + 1]
-    k = gains[off + 2]
-    inv_width = gains[off + 4]
+    lam = gains[off + LG.lam]
+    big_k = gains[off + LG.K]
+    k = gains[off + LG.k]
+    inv_width = gains[off + LG.inv_phi]
     s = de_tilde + lam * e_tilde  # Eq. (26)
     w = -lam * de_tilde - k * s - big_k * switching(switch, s, inv_width)  # Eqs. (33), (35)/(36)
     return w, s, 0.5 * s * s
