@@ -77,8 +77,9 @@ def log_columns(plant: Plant, ctrl: Controller) -> tuple[str, ...]:
     columns = E.LOG_COLUMNS + plant.log_names + tuple(ctrl.diagnostics)
     if len(set(columns)) != len(columns):
         clash = sorted({c for c in columns if columns.count(c) > 1})
-        raise ConfigError(f"controller {ctrl.name}", f"its diagnostics {clash} repeat log "
-                          f"columns of the engine or of plant '{plant.name}'")
+        raise ConfigError(f"controller {ctrl.name} on plant {plant.name}", f"the log columns "
+                          f"{clash} repeat: the engine's columns, the plant's logged states and "
+                          "the controller's diagnostics must have distinct names")
     return columns
 
 

@@ -68,7 +68,7 @@ MAX_PLANT_LOG = 32  # plant state entries a plant may add to the log
 class Plant:
     """A registered plant.
 
-    state: its state layout, ending with the field `rotors` (4 rotor speeds, rad/s);
+    state: its state layout, with a field `rotors` (4 rotor speeds, rad/s);
     advance/observe: compiled kernels (signatures above); work_size: S stages -> scratch entries;
     initial_state: (Euler views (N, 12), packed parameters (N, P)) -> states (N, n); log_fields:
     fields of `state` logged besides the Euler view and the rotor speeds; view_is_state: the
