@@ -414,9 +414,12 @@ def test_a_write_fault_in_a_study_keeps_its_finished_chunks(tmp_path, monkeypatc
 def test_signals_on_run_clean_up_and_exit_with_the_documented_code(tmp_path, sig, code):
     out = tmp_path / "r"
     # 400 s of logs in three formats: seconds of writing, for the signal to land in
+    # SIGINT at its default in the child: a shell that runs the suite in the background starts it
+    # with SIGINT ignored, and Python then installs no KeyboardInterrupt handler
     proc = subprocess.Popen(_cli("run", "scenario2", "-c", "bsc", "--duration", "400", "--format",
                                  "csv,netcdf,mat", "--out", str(out)), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 180
     while time.monotonic() < deadline and proc.poll() is None:
         if any(p.name.startswith(".r.partial-") for p in tmp_path.iterdir()):
