@@ -73,7 +73,7 @@ N_DIAG = len(DIAGNOSTICS)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def channel_input(feedback, j, state, dist, mem, gains, diag):
+def channel_input(feedback, j, state, dist, mem, law_memory, gains, diag):
     """mu_j = g_j^-1 (-f_j + ddr_j + w_j) for channel j (spec §3.2-§3.4); logs s_j and V_j.
     mem[M.g + j] holds g_j^-1."""
     e = state[L.V.q + j] - mem[M.r + j]
@@ -82,7 +82,7 @@ def channel_input(feedback, j, state, dist, mem, gains, diag):
     de = state[L.V.dq + j] - mem[M.dr + j]
     mem[M.e + j] = e
     off = G.size + GAINS_PER_CHANNEL * j
-    w, s, v = feedback(gains, off, int(gains[G.switch]), e, de, mem[N_MEMORY:], j)
+    w, s, v = feedback(gains, off, int(gains[G.switch]), e, de, law_memory, j)
     # oracle ablation only (gains[G.feedforward] = 1): the chapter's "- d" of Eqs. (44)-(45);
     # written without a branch, which is ~15x faster here than `if ...: w -= d`
     w -= gains[G.feedforward] * dist[j]
@@ -97,6 +97,7 @@ def cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev,
     """The cascade for one law; `feedback` and `update_memory` are compile-time arguments, so
     each law's compiled step contains only its own law (a runtime switch costs ~5x per step)."""
     flags = 0
+    law_memory = mem[N_MEMORY:]  # the law's own memory, after the cascade's (one view per step)
     drift(state, omega_r_prev, nominal, mem[M.f : M.f + 6])  # nominal model, varpi_{k-1} (§1.3)
     input_gain_inverse(nominal, mem[M.g : M.g + 6])
     for j in range(3):  # reference of x, y, z
@@ -106,9 +107,9 @@ def cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev,
     mem[M.r + L.PSI] = ref[L.R.r + 3]  # psi
     mem[M.dr + L.PSI] = ref[L.R.dr + 3]
     mem[M.ddr + L.PSI] = ref[L.R.ddr + 3]
-    vx = channel_input(feedback, 0, state, dist, mem, gains, diag)  # outer loop
-    vy = channel_input(feedback, 1, state, dist, mem, gains, diag)
-    vz = channel_input(feedback, 2, state, dist, mem, gains, diag)
+    vx = channel_input(feedback, 0, state, dist, mem, law_memory, gains, diag)  # outer loop
+    vy = channel_input(feedback, 1, state, dist, mem, law_memory, gains, diag)
+    vz = channel_input(feedback, 2, state, dist, mem, law_memory, gains, diag)
     u_m, phi_d, theta_d, clamped = attitude_from_virtual(vx, vy, vz, state[L.V.q + L.PSI],
                                                          nominal)
     if clamped:
@@ -143,7 +144,7 @@ def cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev,
         diag[n_diag_law + 4 + i] = ddq_c
     u[0] = u_m
     for j in range(3, 6):  # inner loop: torques
-        u[j - 2] = channel_input(feedback, j, state, dist, mem, gains, diag)
+        u[j - 2] = channel_input(feedback, j, state, dist, mem, law_memory, gains, diag)
     saturated = False
     if nominal[L.P.limits_on] != 0.0:  # the controller's own view of its rotor limits
         wsq = mem[M.wsq : M.wsq + 4]
@@ -155,7 +156,7 @@ def cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev,
                 saturated = True
         if saturated:
             flags |= FLAG_SATURATED
-    update_memory(mem[N_MEMORY:], mem[M.e : M.e + 6], dt,
+    update_memory(law_memory, mem[M.e : M.e + 6], dt,
                   saturated and gains[G.antiwindup] != 0.0, gains)  # spec §3.5 step 8
     if gains[G.filter] != 0.0:  # exact ZOH update of the filter over the period
         for i in range(2):

@@ -45,6 +45,7 @@ A = E.A
 V = L.V
 P = L.P
 H = HELD.at
+_as_tuple = L.PARAMS.tuple_reader()
 # shortcuts, a bit set constant over a run: the plant's state starts with its Euler view (no
 # observe call, the view is that slice); the controller sees the true view (no measure call)
 VIEW_IS_STATE = 1
@@ -179,6 +180,7 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
         observe(state, plant, view)
     perfect = (shortcuts & PERFECT_SENSING) != 0
     inline_plant = (shortcuts & CHAPTER_PLANT) != 0
+    plant_t = _as_tuple(plant)  # in registers for the parts run in place (no alias with work)
     inline_actuators = (shortcuts & BUILTIN_ACTUATORS) != 0
     if perfect:
         measured = view
@@ -202,7 +204,7 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
             k_stop = k
             break
         if inline_actuators:
-            omega_r_new = actuate_rotors_inline(u, plant, rotors, held, wsq)
+            omega_r_new = actuate_rotors_inline(u, plant_t, rotors, held, wsq)
         else:
             omega_r_new = actuate(u, plant, rotors, held, wsq)
         if log.shape[0] > 0 and k % log_every == 0:
@@ -227,13 +229,13 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
             rows += 1
         if k == n:
             break
-        _accumulate(acc, k, t, view, ref[k], u_applied, u_prev, wsq, rotors, plant)
+        _accumulate(acc, k, t, view, ref[k], u_applied, u_prev, wsq, rotors, plant_t)
         for i in range(4):
             u_prev[i] = u_applied[i]
         omega_r = omega_r_new
         held[H.varpi] = omega_r
         if inline_plant:
-            chapter_advance(state, held, plant, dstages, k, substeps, h, tableau, plant_work)
+            chapter_advance(state, held, plant_t, dstages, k, substeps, h, tableau, plant_work)
         else:
             advance(state, held, plant, dstages, k, substeps, h, tableau, plant_work)
         if not view_is_state:

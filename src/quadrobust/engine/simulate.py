@@ -13,6 +13,7 @@ from quadrobust.engine import kernel
 from quadrobust.engine import layout as E
 from quadrobust.engine.result import BatchResult, Result, metrics_from_accumulators
 from quadrobust.errors import ConfigError
+from quadrobust.model import layout as L
 from quadrobust.model.actuators import actuate_rotors, apply_actuators
 from quadrobust.model.parts import Measurement, Plant, get_measurement, get_plant
 from quadrobust.model.vehicle import Vehicle
@@ -61,13 +62,15 @@ def _sensing_state(sensing: Measurement, views: np.ndarray) -> np.ndarray:
     return np.stack([sensing.initial_state(np.zeros(0), v) for v in views])
 
 
-def shortcuts(plant: Plant, sensing: Measurement) -> int:
-    """The kernel's shortcut bits for this plant and measurement model (kernel.py)."""
+def shortcuts(plant: Plant, sensing: Measurement, p: np.ndarray) -> int:
+    """The kernel's shortcut bits for this plant, measurement model and the packed plants p
+    (kernel.py): the chapter plant runs in place where no run has motor dynamics."""
     from quadrobust.model.plants import chapter
 
+    in_place = plant.advance is chapter.advance and not np.any(p[..., L.P.lag_on])
     return ((kernel.VIEW_IS_STATE if plant.view_is_state else 0)
             | (kernel.PERFECT_SENSING if sensing.name == "perfect" else 0)
-            | (kernel.CHAPTER_PLANT if plant.advance is chapter.advance else 0)
+            | (kernel.CHAPTER_PLANT if in_place else 0)
             | kernel.BUILTIN_ACTUATORS)  # the one actuator model: model/actuators.py
 
 
@@ -123,7 +126,7 @@ def single_run_arguments(comp: CompiledScenario, ctrl: Controller, gm: Any, part
             _sensing_state(sensing, view0[None, :])[0], comp.reference, comp.disturbance_stages,
             comp.disturbance_samples, np.ones(6), comp.control_period, comp.substeps, tableau,
             comp.max_position, comp.max_speed, part.state.at.rotors, part.log_index,
-            shortcuts(part, sensing), max(log_every, 1), np.zeros((rows, len(columns))),
+            shortcuts(part, sensing, p), max(log_every, 1), np.zeros((rows, len(columns))),
             np.zeros(E.N_ACCUMULATORS),
             np.zeros(E.N_STATUS), np.zeros(kernel.work_size(part.state.size,
                                                              part.work_size(n_stage))))
@@ -244,7 +247,8 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
             _sensing_state(sensing, view0),
             comp.reference, comp.disturbance_stages, comp.disturbance_samples, ds,
             comp.control_period, comp.substeps, tableau, comp.max_position, comp.max_speed,
-            part.state.at.rotors, part.log_index, shortcuts(part, sensing), max(log_every, 1),
+            part.state.at.rotors, part.log_index, shortcuts(part, sensing, plant_arr),
+            max(log_every, 1),
             logs, acc, status,
             np.zeros((n, kernel.work_size(part.state.size, part.work_size(n_stage)))),
         )

@@ -194,11 +194,9 @@ def _advance_lagged(state, held, p, dstages, k, substeps, h, tableau, work):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def advance_inline(state, held, p, dstages, k, substeps, h, tableau, work):
-    """advance(), inlined: the engine's kernel calls it in place for the default plant
-    (engine/kernel.py: CHAPTER_PLANT, the same bits as the call, tested)."""
-    if p[L.P.lag_on] != 0.0:
-        _advance_lagged(state, held, p, dstages, k, substeps, h, tableau, work)
-        return
+    """advance() without motor dynamics, inlined: the engine's kernel calls it in place for
+    the default plant (engine/kernel.py: CHAPTER_PLANT, the same bits as the call, tested),
+    with p the parameters as an array or as a tuple."""
     n_stage = tableau.shape[1]
     tab_a = tableau[:n_stage]
     tab_b = tableau[n_stage]
@@ -238,7 +236,10 @@ def advance_inline(state, held, p, dstages, k, substeps, h, tableau, work):
 @njit(ADVANCE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
 def advance(state, held, p, dstages, k, substeps, h, tableau, work):
     """The plant part's advance (model/parts.py) over one control period."""
-    advance_inline(state, held, p, dstages, k, substeps, h, tableau, work)
+    if p[L.P.lag_on] != 0.0:
+        _advance_lagged(state, held, p, dstages, k, substeps, h, tableau, work)
+    else:
+        advance_inline(state, held, p, dstages, k, substeps, h, tableau, work)
 
 
 @njit(OBSERVE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
