@@ -22,6 +22,7 @@ class Layout:
 
     def __init__(self, typename: str, fields: Sequence[Field]):
         offsets: dict[str, int] = {}
+        spans: dict[str, slice] = {}
         names: list[str] = []
         for f in fields:
             if isinstance(f, str):
@@ -33,6 +34,7 @@ class Layout:
             if key in offsets or key == "size":
                 raise ValueError(f"layout {typename}: field '{key}' declared twice or reserved")
             offsets[key] = len(names)
+            spans[key] = slice(len(names), len(names) + len(entries))
             names.extend(entries)
         if len(set(names)) != len(names):
             raise ValueError(f"layout {typename}: entry names repeat")
@@ -41,17 +43,11 @@ class Layout:
         self.names: tuple[str, ...] = tuple(names)
         self.size = len(names)
         self.at: Any = namedtuple(typename, [*offsets, "size"])(*offsets.values(), self.size)
-        self._ends = {k: (offsets[k], self._next(k, offsets)) for k in offsets}
-
-    def _next(self, key: str, offsets: dict[str, int]) -> int:
-        keys = list(offsets)
-        i = keys.index(key)
-        return offsets[keys[i + 1]] if i + 1 < len(keys) else len(self.names)
+        self._spans = spans
 
     def span(self, key: str) -> slice:
         """The slice of field `key`."""
-        start, stop = self._ends[key]
-        return slice(start, stop)
+        return self._spans[key]
 
     def entries(self, key: str) -> tuple[str, ...]:
         return self.names[self.span(key)]

@@ -31,6 +31,3 @@ class Actuators(StrictModel):
             raise ValueError("max_acceleration must be finite (0 for none)")
         return self
 
-    @property
-    def is_default(self) -> bool:
-        return self == Actuators()

@@ -16,7 +16,6 @@ the inverse mix (spec §1.3). Then:
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from numba import njit
@@ -58,12 +57,6 @@ def apply_actuators(p: np.ndarray, act: Actuators | None) -> np.ndarray:
     return derive(p)
 
 
-def actuator_summary(p: np.ndarray) -> dict[str, Any]:
-    return {"rotor_limits": bool(p[P.limits_on]), "omega_min": float(p[P.omega_min]),
-            "omega_max": float(p[P.omega_max]), "motor_time_constant": float(p[P.motor_tau]),
-            "max_acceleration": float(p[P.accel_max])}
-
-
 @njit(cache=True, error_model="numpy", inline="always")
 def signed_sqrt(x):
     """sign(x) sqrt(|x|), branch-free (copysign is an instruction, not a libm call): a branch
@@ -83,10 +76,10 @@ def rotor_rate(w_cmd, w, p):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def signed_squares(w, out):
-    """Omega_i |Omega_i|: the squared speed with the sign a reversed rotor's thrust has."""
-    for i in range(4):
-        out[i] = w[i] * abs(w[i])
+def signed_squares(w):
+    """(Omega_i |Omega_i|) of the four rotors: the squared speeds with the sign a reversed
+    rotor's thrust has, as a tuple for mixer.mixed."""
+    return (w[0] * abs(w[0]), w[1] * abs(w[1]), w[2] * abs(w[2]), w[3] * abs(w[3]))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -113,9 +106,7 @@ def actuate_rotors_inline(u_cmd, p, rotors, held, wsq_cmd):
         for i in range(4):  # exactly the commanded inputs (the forward mix up to rounding)
             u_applied[i] = u_cmd[i]
     else:
-        sq = (rotors[0] * abs(rotors[0]), rotors[1] * abs(rotors[1]),
-              rotors[2] * abs(rotors[2]), rotors[3] * abs(rotors[3]))
-        mix(sq, p, u_applied)  # the forward mix of the applied (signed) squared speeds
+        mix(signed_squares(rotors), p, u_applied)  # the forward mix of the applied (signed) squared speeds
     return residual_speed(rotors)
 
 

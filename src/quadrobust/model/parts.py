@@ -178,7 +178,3 @@ def get_measurement(name: str) -> Measurement:
                           f"{', '.join(sorted(_MEASUREMENTS))}")
     return _MEASUREMENTS[name]
 
-
-def measurement_names() -> list[str]:
-    _load_builtins()
-    return sorted(_MEASUREMENTS)

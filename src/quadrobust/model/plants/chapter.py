@@ -16,7 +16,7 @@ from numba import njit
 
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
-from quadrobust.model.actuators import rotor_rate
+from quadrobust.model.actuators import rotor_rate, signed_squares
 from quadrobust.model.elementary import (
     NEAR_MAX,
     REDUCE_MAX,
@@ -175,8 +175,8 @@ def _lagged_derivative(y, w_cmd, u_applied, varpi, d, p, out):
     """With motor dynamics: the wrench and varpi of the stage's rotor speeds (forward mix of
     Omega |Omega|, E2), the chapter's equations, and the rotors' first-order lag."""
     r = y[S.rotors : S.rotors + 4]
-    sq = (r[0] * abs(r[0]), r[1] * abs(r[1]), r[2] * abs(r[2]), r[3] * abs(r[3]))
-    derivative(y, mixed(sq, p), d, residual_speed(r), p, out, rotor_drag_rate(r, p))
+    derivative(y, mixed(signed_squares(r), p), d, residual_speed(r), p, out,
+               rotor_drag_rate(r, p))
     for i in range(4):
         out[S.rotors + i] = rotor_rate(w_cmd[i], r[i], p)
 

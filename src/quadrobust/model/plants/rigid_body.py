@@ -30,7 +30,7 @@ from numba import njit
 
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
-from quadrobust.model.actuators import rotor_rate
+from quadrobust.model.actuators import rotor_rate, signed_squares
 from quadrobust.model.mixer import mixed, residual_speed
 from quadrobust.model.parts import ADVANCE_SIGNATURE, OBSERVE_SIGNATURE, Plant, register_plant
 from quadrobust.model.plant import angular_drag
@@ -69,8 +69,7 @@ def derivative(y, w_cmd, u_applied, varpi_held, d, p, out):
     vx, vy, vz = y[S.velocity], y[S.velocity + 1], y[S.velocity + 2]
     rot = y[S.rotors : S.rotors + 4]
     r0, r1, r2 = rotation(qw, qx, qy, qz)
-    thrust, tx, ty, tz = mixed((rot[0] * abs(rot[0]), rot[1] * abs(rot[1]),
-                                rot[2] * abs(rot[2]), rot[3] * abs(rot[3])), p)
+    thrust, tx, ty, tz = mixed(signed_squares(rot), p)
     # rotor drag: body air velocity R^T v (no wind), each hub's v_i = v_b + omega x r_i
     bx = r0[0] * vx + r1[0] * vy + r2[0] * vz
     by = r0[1] * vx + r1[1] * vy + r2[1] * vz
