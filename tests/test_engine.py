@@ -177,7 +177,8 @@ def test_stage_trigonometry_reports_when_it_is_out_of_range():
         out = np.zeros(12)
         trig0 = (0.0, 1.0, 0.0, 1.0, 0.0, 1.0)
         _, ok = chapter_plant._stage_derivative(s, stage, state, trig0, np.zeros(4), np.zeros(6),
-                                                0.0, p, out, False, 0.0)
+                                                0.0, p, out, False, 0.0,
+                                                (0.0, 0.0, 0.0))
         return ok
 
     p = load_vehicle("A").pack()

@@ -54,7 +54,7 @@ def test_plant_matches_independent_numpy(preset):
         d = rng.normal(size=6)
         varpi = rng.normal(scale=300)
         out = np.zeros(12)
-        derivative(state, u, d, varpi, p, out)
+        derivative(state, u, d, varpi, p, out, 0.0, (0.0, 0.0, 0.0))
         spec_d = np.array([d[3], d[4], d[5], d[0], d[1], d[2]])
         expect = numpy_plant(to_spec(state), u, spec_d, varpi, v)
         np.testing.assert_allclose(to_spec(out), expect, rtol=1e-13, atol=1e-12)
@@ -67,7 +67,7 @@ def test_physical_angular_drag_opposes_motion():
     for rate in (-3.0, 3.0):
         state = np.zeros(12)
         state[L.V.dq + L.PHI] = rate
-        derivative(state, np.zeros(4), np.zeros(6), 0.0, p, out)
+        derivative(state, np.zeros(4), np.zeros(6), 0.0, p, out, 0.0, (0.0, 0.0, 0.0))
         assert np.sign(out[L.V.dq + L.PHI]) == -np.sign(rate)
         assert out[9] == pytest.approx(-v.k_dphi / v.Ixx * rate * abs(rate))
 

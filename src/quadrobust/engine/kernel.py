@@ -27,16 +27,17 @@ from quadrobust.model.parts import (
     OBSERVE_TYPE,
 )
 from quadrobust.model.plants.chapter import advance_inline as chapter_advance
+from quadrobust.model.weather import WX, turbulence_sample, turbulence_start
 
 _v = float64[::1]
 _iv = int64[::1]
 _m = float64[:, ::1]
 _t3 = float64[:, :, ::1]
 SINGLE_SIGNATURE = void(STEP_TYPE, ADVANCE_TYPE, OBSERVE_TYPE, MEASURE_TYPE, ACTUATE_TYPE,
-                        _v, _v, _v, _v, _v, _v, _v, _m, _t3, _m, _v, float64, int64, _m,
+                        _v, _v, _v, _v, _v, _v, _v, _m, _t3, _m, _v, _m, _v, float64, int64, _m,
                         float64, float64, int64, _iv, int64, int64, _m, _v, _v, _v)
 BATCH_SIGNATURE = void(STEP_TYPE, ADVANCE_TYPE, OBSERVE_TYPE, MEASURE_TYPE, ACTUATE_TYPE,
-                       _m, _m, _m, _m, _m, _m, _m, _m, _t3, _m, _m, float64, int64, _m,
+                       _m, _m, _m, _m, _m, _m, _m, _m, _t3, _m, _m, _m, _m, float64, int64, _m,
                        float64, float64, int64, _iv, int64, int64, _t3, _m, _m, _m)
 MAX_DIAG = E.MAX_DIAG
 W = E.W
@@ -54,6 +55,10 @@ PERFECT_SENSING = 2
 # same functions, so the same bits (tests/test_parts.py), without the call (design-notes 24)
 CHAPTER_PLANT = 4
 BUILTIN_ACTUATORS = 8
+# the run has wind (model/weather.py): the air velocity is computed per sample and logged
+WIND = 16
+# the log holds the measured view (a run whose controller sees a measurement model's output)
+LOG_MEASURED = 32
 
 
 def work_size(plant_state: int, plant_work: int) -> int:
@@ -137,14 +142,17 @@ def _check(view, max_position, max_speed):
 
 @njit(SINGLE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
 def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, gains, memory,
-                 mparams, mstate, ref, dstages, dsamples, dist_scale, dt, substeps, tableau,
-                 max_position, max_speed, rotor_offset, log_index, shortcuts, log_every, log,
-                 acc, status, work):
+                 mparams, mstate, ref, dstages, dsamples, dist_scale, wind, weather, dt,
+                 substeps, tableau, max_position, max_speed, rotor_offset, log_index, shortcuts,
+                 log_every, log, acc, status, work):
     """One closed-loop run from the plant state x0. Writes `log` rows (every `log_every`
     samples; none if log has no rows), the accumulators `acc` and `status` = [code, k at stop,
     t at stop, rows logged]. `log_index` lists the plant state entries logged after the base
-    columns; `rotor_offset` is where the plant's state keeps its four rotor speeds;
-    `shortcuts` the bits VIEW_IS_STATE and PERFECT_SENSING (the same results, fewer copies).
+    columns, then come the wind (bit WIND) and the measured view (bit LOG_MEASURED),
+    then the diagnostics; `rotor_offset` is where the plant's state keeps its four rotor
+    speeds; `shortcuts` the bits below (the same results, fewer copies and calls). `wind`
+    (N+1, 6) is the mean wind and the gusts at the samples, `weather` the run's vector
+    (model/weather.py: WEATHER, its gust scale and turbulence).
 
     `work` (length work_size) holds every buffer: the kernel allocates nothing and runs without
     reference counting (_nrt=False), which halves the cost of a step.
@@ -153,7 +161,11 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
     h = dt / substeps
     n_state = x0.size
     n_plant_log = log_index.size
-    n_diag = log.shape[1] - E.N_LOG_BASE - n_plant_log
+    wind_on = (shortcuts & WIND) != 0
+    perfect = (shortcuts & PERFECT_SENSING) != 0
+    n_wind_log = 3 if wind_on else 0
+    n_meas_log = L.N_STATE if (shortcuts & LOG_MEASURED) != 0 else 0
+    n_diag = log.shape[1] - E.N_LOG_BASE - n_plant_log - n_wind_log - n_meas_log
     for i in range(work.size):
         work[i] = 0.0
     view = work[W.euler : W.euler + L.N_STATE]
@@ -166,6 +178,9 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
     cmd = work[W.cmd : W.cmd + 2]
     diag = work[W.diag : W.diag + MAX_DIAG]
     d_now = work[W.d_now : W.d_now + 6]
+    turb_x = work[W.turbulence : W.turbulence + 9]
+    turb_scratch = work[W.turb_scratch : W.turb_scratch + 6]
+    turb_now = work[W.turb_now : W.turb_now + 3]
     state = work[W.size : W.size + n_state]
     plant_work = work[W.size + n_state :]
     rotors = state[rotor_offset : rotor_offset + 4]
@@ -178,7 +193,10 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
         view = state[0 : L.N_STATE]
     else:
         observe(state, plant, view)
-    perfect = (shortcuts & PERFECT_SENSING) != 0
+    turbulent = wind_on and weather[WX.turbulence_on] != 0.0
+    if turbulent:
+        turbulence_start(weather, turb_x)
+    gust_scale = weather[WX.gust_scale]
     inline_plant = (shortcuts & CHAPTER_PLANT) != 0
     plant_t = _as_tuple(plant)  # in registers for the parts run in place (no alias with work)
     inline_actuators = (shortcuts & BUILTIN_ACTUATORS) != 0
@@ -194,6 +212,11 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
         t = k * dt
         for j in range(6):
             d_now[j] = dsamples[k, j] * dist_scale[j]
+        if wind_on:  # the air velocity of sample k, held over the period (model/weather.py)
+            if turbulent:
+                turbulence_sample(weather, k, turb_x, turb_scratch, turb_now)
+            for j in range(3):
+                held[H.wind + j] = wind[k, j] + gust_scale * wind[k, 3 + j] + turb_now[j]
         if not perfect:
             measure(t, view, mparams, mstate, measured)
         step(t, dt, measured, ref[k], d_now, omega_r, memory, gains, nominal, u, cmd, diag)
@@ -222,10 +245,18 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
             row[C.omega_r] = omega_r_new
             for j in range(6):
                 row[C.dist + j] = d_now[j]
+            col = E.N_LOG_BASE
             for i in range(n_plant_log):
-                row[E.N_LOG_BASE + i] = state[log_index[i]]
+                row[col + i] = state[log_index[i]]
+            col += n_plant_log
+            for i in range(n_wind_log):
+                row[col + i] = held[H.wind + i]
+            col += n_wind_log
+            for i in range(n_meas_log):
+                row[col + i] = measured[i]
+            col += n_meas_log
             for i in range(n_diag):
-                row[E.N_LOG_BASE + n_plant_log + i] = diag[i]
+                row[col + i] = diag[i]
             rows += 1
         if k == n:
             break
@@ -252,15 +283,16 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
 
 @njit(BATCH_SIGNATURE, cache=True, error_model="numpy", parallel=True)
 def simulate_batch(step, advance, observe, measure, actuate, x0, plant, nominal, gains, memory,
-                   mparams, mstate, ref, dstages, dsamples, dist_scale, dt, substeps, tableau,
-                   max_position, max_speed, rotor_offset, log_index, shortcuts, log_every, logs,
-                   acc, status, work):
+                   mparams, mstate, ref, dstages, dsamples, dist_scale, wind, weather, dt,
+                   substeps, tableau, max_position, max_speed, rotor_offset, log_index,
+                   shortcuts, log_every, logs, acc, status, work):
     """Runs i = 0..N-1 in parallel, each with its own plant state, plant, nominal, gains,
-    memory, measurement parameters and state, and disturbance scale; the scenario arrays are
-    shared."""
+    memory, measurement parameters and state, disturbance scale and weather vector; the
+    scenario arrays (the wind among them) are shared."""
     for i in prange(x0.shape[0]):
         simulate_one(step, advance, observe, measure, actuate, x0[i], plant[i], nominal[i],
                      gains[i], memory[i], mparams[i], mstate[i], ref, dstages, dsamples,
-                     dist_scale[i], dt, substeps, tableau, max_position, max_speed,
+                     dist_scale[i], wind, weather[i], dt, substeps, tableau, max_position,
+                     max_speed,
                      rotor_offset, log_index, shortcuts, log_every, logs[i], acc[i], status[i],
                      work[i])

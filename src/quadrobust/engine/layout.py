@@ -40,7 +40,12 @@ N_ACCUMULATORS = ACC.size
 WORK = Layout("EngineWork", [
     ("euler", L.N_STATE), ("measured", L.N_STATE), ("u", 4), ("u_prev", 4),
     ("wsq", 4), ("held", HELD.size), ("cmd", 2), ("diag", MAX_DIAG), ("d_now", 6),
+    ("turbulence", 9), ("turb_scratch", 6), ("turb_now", 3),  # model/weather.py filters
 ])
+# columns a run logs after the base columns and the plant's states when it has wind, and when
+# its controller sees a measurement rather than the true view
+WIND_COLUMNS = ("wind_x", "wind_y", "wind_z")
+MEASURED_COLUMNS = tuple(n + "_meas" for n in L.STATE_NAMES)
 W = WORK.at
 
 # status vector: [code, step index at stop, time at stop, logged rows]

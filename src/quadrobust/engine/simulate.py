@@ -56,13 +56,33 @@ def _parts(plant: Plant, measurement: Measurement) -> tuple[Any, ...]:
     return plant.advance, plant.observe, measurement.measure, actuate_rotors
 
 
-def _sensing_state(sensing: Measurement, views: np.ndarray) -> np.ndarray:
-    if sensing.state.size == 0:
-        return np.zeros((views.shape[0], 0))
-    return np.stack([sensing.initial_state(np.zeros(0), v) for v in views])
+def sensing_part(comp: CompiledScenario, sensors: np.ndarray | None = None) -> Measurement:
+    """The measurement model of the scenario: its [sensors], or the true view; per-run sensor
+    vectors (a study's) that are not all perfect need the sensors too."""
+    from quadrobust.model.sensing import SENSORS, SX
+
+    imperfect = comp.weather.sensing_on
+    if sensors is not None and not imperfect:
+        s = np.asarray(sensors)
+        imperfect = bool(np.any(s[:, SENSORS.span("noise")]) or np.any(s[:, SENSORS.span("walk")])
+                         or np.any(s[:, SENSORS.span("bias0")]) or np.any(s[:, SX.latency])
+                         or np.any(s[:, SX.every] != 1.0))
+    return get_measurement("sensors" if imperfect else "perfect")
 
 
-def shortcuts(plant: Plant, sensing: Measurement, p: np.ndarray) -> int:
+def sensing_state(sensing: Measurement, mparams: np.ndarray) -> np.ndarray:
+    """The measurement state of each run (rows of mparams), one length for the batch."""
+    if sensing.state.size == 0 and sensing.name == "perfect":
+        return np.zeros((mparams.shape[0], 0))
+    states = [sensing.initial_state(row, np.zeros(L.N_STATE)) for row in mparams]
+    width = max(s.size for s in states)
+    out = np.zeros((len(states), width))
+    for i, st in enumerate(states):
+        out[i, : st.size] = st
+    return out
+
+
+def shortcuts(plant: Plant, sensing: Measurement, p: np.ndarray, wind_on: bool = False) -> int:
     """The kernel's shortcut bits for this plant, measurement model and the packed plants p
     (kernel.py): the chapter plant runs in place where no run has motor dynamics."""
     from quadrobust.model.plants import chapter
@@ -71,13 +91,17 @@ def shortcuts(plant: Plant, sensing: Measurement, p: np.ndarray) -> int:
     return ((kernel.VIEW_IS_STATE if plant.view_is_state else 0)
             | (kernel.PERFECT_SENSING if sensing.name == "perfect" else 0)
             | (kernel.CHAPTER_PLANT if in_place else 0)
+            | (kernel.WIND if wind_on else 0)
+            | (kernel.LOG_MEASURED if sensing.name != "perfect" else 0)
             | kernel.BUILTIN_ACTUATORS)  # the one actuator model: model/actuators.py
 
 
-def log_columns(plant: Plant, ctrl: Controller) -> tuple[str, ...]:
-    """The columns of a run's log: the engine's, the plant's own logged states, the
-    controller's diagnostics."""
-    columns = E.LOG_COLUMNS + plant.log_names + tuple(ctrl.diagnostics)
+def log_columns(plant: Plant, ctrl: Controller, wind_on: bool = False,
+                measured: bool = False) -> tuple[str, ...]:
+    """The columns of a run's log: the engine's, the plant's own logged states, the wind and
+    the measured view where the run has them, the controller's diagnostics."""
+    columns = E.LOG_COLUMNS + plant.log_names + (E.WIND_COLUMNS if wind_on else ()) \
+        + (E.MEASURED_COLUMNS if measured else ()) + tuple(ctrl.diagnostics)
     if len(set(columns)) != len(columns):
         clash = sorted({c for c in columns if columns.count(c) > 1})
         raise ConfigError(f"controller {ctrl.name} on plant {plant.name}", f"the log columns "
@@ -113,20 +137,23 @@ def single_run_arguments(comp: CompiledScenario, ctrl: Controller, gm: Any, part
                          x0: np.ndarray | None = None) -> dict[str, Any]:
     """The arguments of kernel.simulate_one for one run (packed plant p with its actuators,
     packed nominal vehicle), by the kernel's parameter names, in its order."""
-    sensing = get_measurement("perfect")
+    sensing = sensing_part(comp)
+    cw = comp.weather
     view0 = comp.x0 if x0 is None else np.ascontiguousarray(x0, dtype=np.float64)
     state0 = np.ascontiguousarray(part.initial_state(view0[None, :], p[None, :])[0])
-    columns = log_columns(part, ctrl)
+    columns = log_columns(part, ctrl, cw.wind_on, cw.sensing_on)
     rows = _n_rows(comp.n_steps, log_every)
     _check_log_size(1, rows, len(columns))
     tableau = tableau_array(comp)
     n_stage = comp.tableau.b.size
     values = (ctrl.step, *_parts(part, sensing), state0, p, nominal, ctrl.pack(gm),
-            np.ascontiguousarray(ctrl.init_memory(gm, comp.t), dtype=np.float64), np.zeros(0),
-            _sensing_state(sensing, view0[None, :])[0], comp.reference, comp.disturbance_stages,
-            comp.disturbance_samples, np.ones(6), comp.control_period, comp.substeps, tableau,
+            np.ascontiguousarray(ctrl.init_memory(gm, comp.t), dtype=np.float64), cw.sensors,
+            sensing_state(sensing, cw.sensors[None, :])[0], comp.reference,
+            comp.disturbance_stages, comp.disturbance_samples, np.ones(6), cw.wind, cw.weather,
+            comp.control_period, comp.substeps, tableau,
             comp.max_position, comp.max_speed, part.state.at.rotors, part.log_index,
-            shortcuts(part, sensing, p), max(log_every, 1), np.zeros((rows, len(columns))),
+            shortcuts(part, sensing, p, cw.wind_on), max(log_every, 1),
+            np.zeros((rows, len(columns))),
             np.zeros(E.N_ACCUMULATORS),
             np.zeros(E.N_STATUS), np.zeros(kernel.work_size(part.state.size,
                                                              part.work_size(n_stage))))
@@ -156,7 +183,7 @@ def simulate(scenario: str | LoadedScenario, controller: str | Controller = "bsc
     args = single_run_arguments(comp, ctrl, gm, part, apply_actuators(
         plant_v.pack(), loaded.config.actuators), nominal_v.pack(), log_every, x0)
     kernel.simulate_one(*args.values())
-    columns = log_columns(part, ctrl)
+    columns = log_columns(part, ctrl, comp.weather.wind_on, comp.weather.sensing_on)
     log, acc, status = args["log"], args["acc"], args["status"]
     n_logged = int(status[3])
     t_stop = float(status[2])
@@ -177,19 +204,24 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
                    x0: np.ndarray | None = None, dist_scale: np.ndarray | None = None,
                    n_runs: int | None = None, duration: float | None = None,
                    log_every: int = 0, threads: int | None = None,
-                   plant_model: str | Plant | None = None) -> BatchResult:
+                   plant_model: str | Plant | None = None,
+                   weather: np.ndarray | None = None,
+                   sensors: np.ndarray | None = None) -> BatchResult:
     """N runs of one scenario in one parallel kernel call.
 
     Per-run inputs (each optional, broadcast from the scenario's defaults): plants and nominals
     as Vehicles or packed (N, N_PARAMS) arrays; gains as gains models or packed (N, G) arrays;
-    x0 (N, 12) initial Euler views; dist_scale (N, 6) multiplies each disturbance channel.
+    x0 (N, 12) initial Euler views; dist_scale (N, 6) multiplies each disturbance channel;
+    weather (N, N_WEATHER) and sensors (N, SENSORS.size) packed per run (study_weather.py),
+    default the scenario's single-run vectors (the same wind and noise in every run).
     log_every = 0: no logs (memory independent of the number of steps); N > 0: decimated logs.
     The scenario's [actuators] settings apply to every plant.
     """
     loaded = _scenario(scenario, duration)
     ctrl = _controller(controller)
     comp = compile_scenario(loaded)
-    sizes = [len(v) for v in (plants, nominals, gains, x0, dist_scale) if v is not None]
+    sizes = [len(v) for v in (plants, nominals, gains, x0, dist_scale, weather, sensors)
+             if v is not None]
     n = n_runs if n_runs is not None else (max(sizes) if sizes else 1)
     if n <= 0:
         raise ConfigError("n_runs", "a batch needs at least one run")
@@ -204,7 +236,13 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
         return np.stack([x.pack() for x in v])
 
     part = _plant_part(loaded, plant_model)
-    sensing = get_measurement("perfect")
+    cw = comp.weather
+    sensing = sensing_part(comp, sensors)
+    measured = sensing.name != "perfect"
+    weather_arr = np.tile(cw.weather, (n, 1)) if weather is None else \
+        np.ascontiguousarray(weather, dtype=np.float64)
+    sensor_arr = np.tile(cw.sensors, (n, 1)) if sensors is None else \
+        np.ascontiguousarray(sensors, dtype=np.float64)
     plant_vehicles = vehicles(plants, loaded.vehicle.pack())
     nominal_arr = plant_vehicles.copy() if nominals is None else vehicles(nominals,
                                                                           plant_vehicles[0])
@@ -229,7 +267,7 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
     view0 = np.tile(comp.x0, (n, 1)) if x0 is None else np.ascontiguousarray(x0, dtype=np.float64)
     x0_arr = np.ascontiguousarray(part.initial_state(view0, plant_arr))
     ds = np.ones((n, 6)) if dist_scale is None else np.ascontiguousarray(dist_scale, dtype=np.float64)
-    columns = log_columns(part, ctrl)
+    columns = log_columns(part, ctrl, cw.wind_on, measured)
     rows = _n_rows(comp.n_steps, log_every)
     _check_log_size(n, rows, len(columns))
     logs = np.zeros((n, rows, len(columns)))
@@ -243,11 +281,11 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
     try:
         kernel.simulate_batch(
             ctrl.step, *_parts(part, sensing), x0_arr, plant_arr, nominal_arr, gain_arr,
-            np.ascontiguousarray(mem), np.zeros((n, 0)),
-            _sensing_state(sensing, view0),
-            comp.reference, comp.disturbance_stages, comp.disturbance_samples, ds,
-            comp.control_period, comp.substeps, tableau, comp.max_position, comp.max_speed,
-            part.state.at.rotors, part.log_index, shortcuts(part, sensing, plant_arr),
+            np.ascontiguousarray(mem), sensor_arr, sensing_state(sensing, sensor_arr),
+            comp.reference, comp.disturbance_stages, comp.disturbance_samples, ds, cw.wind,
+            weather_arr, comp.control_period, comp.substeps, tableau, comp.max_position,
+            comp.max_speed, part.state.at.rotors, part.log_index,
+            shortcuts(part, sensing, plant_arr, cw.wind_on),
             max(log_every, 1),
             logs, acc, status,
             np.zeros((n, kernel.work_size(part.state.size, part.work_size(n_stage)))),

@@ -13,9 +13,10 @@ Signatures (all arrays float64, contiguous):
 - ``advance(state, held, p, dstages, k, substeps, h, tableau, work)``: integrate the plant's
   state over one control period of `substeps` sub-steps of the explicit tableau, inputs held
   (zero-order hold). `held` (layout HELD) holds the commanded rotor speeds after the limits
-  (`w_cmd`), the wrench and residual rotor speed applied at the sample (`u`, `varpi`) and the
-  run's disturbance scale; `tableau` is (S + 2, S): the rows of a, then b, then c. The
-  disturbance of stage s of sub-step `sub` is ``dstages[k, sub * S + s, :] * dist_scale``.
+  (`w_cmd`), the wrench and residual rotor speed applied at the sample (`u`, `varpi`), the
+  run's disturbance scale and the wind (air velocity, world frame, m/s) held over the period
+  (the plant's drag acts on v - wind); `tableau` is (S + 2, S): the rows of a, then b, then
+  c. The disturbance of stage s of sub-step `sub` is ``dstages[k, sub * S + s, :] * dist_scale``.
   `work` is the plant's scratch (``work_size(S)`` entries).
 - ``observe(state, p, view)``: the 12-entry Euler view (model/layout.py: VIEW) of the state. On
   entry `view` holds the previous view (a plant that computes yaw by atan2 unwraps it against
@@ -54,7 +55,8 @@ MEASURE_SIGNATURE = void(float64, _v, _v, _v, _v)
 ACTUATE_SIGNATURE = float64(_v, _v, _v, _v, _v)
 # what the actuators hand the plant for one period, and the run's disturbance scale
 HELD = Layout("Held", [("w_cmd", 4), ("u", L.INPUT_NAMES), "varpi",
-                       ("dist_scale", tuple("s_" + c for c in L.CHANNELS))])
+                       ("dist_scale", tuple("s_" + c for c in L.CHANNELS)),
+                       ("wind", ("wind_x", "wind_y", "wind_z"))])
 ADVANCE_TYPE = types.FunctionType(ADVANCE_SIGNATURE)
 OBSERVE_TYPE = types.FunctionType(OBSERVE_SIGNATURE)
 MEASURE_TYPE = types.FunctionType(MEASURE_SIGNATURE)

@@ -1,7 +1,9 @@
 """Measurement models: what a controller sees of the plant's Euler view.
 
-Only perfect sensing is built in (the controller sees the true view at the sample). A model
-with noise, bias or latency is a `measure` kernel with its own state layout, registered with
+Two are built in: "perfect" (the controller sees the true view at the sample) and "sensors"
+(the scenario's [sensors]: white noise, a constant and a random-walk bias per entry, a latency
+of whole control periods and a reading rate below the control rate, docs/equations.md S1-S4).
+A user's model is a `measure` kernel with its own state layout, registered with
 model.parts.register_measurement.
 """
 
@@ -13,6 +15,7 @@ from numba import njit
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
 from quadrobust.model.parts import MEASURE_SIGNATURE, Measurement, register_measurement
+from quadrobust.model.random_streams import key_from, normal
 
 PERFECT_STATE = Layout("PerfectSensing", [])
 
@@ -26,4 +29,66 @@ def measure_perfect(t, view, params, mstate, out):
 PERFECT = register_measurement(Measurement(
     name="perfect", title="The true state at the sample", measure=measure_perfect,
     state=PERFECT_STATE, initial_state=lambda params, view: np.zeros(PERFECT_STATE.size),
+))
+
+
+# --- imperfect sensing: noise, bias, random-walk bias, latency, sample and hold (S1-S4) ---
+QUANTITY_SLICES = {"position": slice(0, 3), "attitude": slice(3, 6), "velocity": slice(6, 9),
+                   "rate": slice(9, 12)}  # in the Euler view [x y z phi theta psi, rates]
+SENSORS = Layout("Sensors", [
+    "key_hi", "key_lo",  # the run's sensor stream (model/random_streams.py)
+    ("noise", tuple("noise_" + n for n in L.STATE_NAMES)),  # white-noise std per sample
+    ("walk", tuple("walk_" + n for n in L.STATE_NAMES)),  # bias increment std per reading
+    ("bias0", tuple("bias0_" + n for n in L.STATE_NAMES)),  # initial bias
+    "latency",  # control periods between a reading and its use
+    "every",  # a reading every `every` control samples (sample and hold)
+])
+SX = SENSORS.at
+# the measurement state: samples seen, the biases, the last reading, then a ring of the
+# readings of the last `latency + 1` samples (its length set per batch, sensor_state_size)
+SENSOR_STATE = Layout("SensorState", ["count", ("bias", L.N_STATE), ("reading", L.N_STATE)])
+SS = SENSOR_STATE.at
+DRAWS_PER_SAMPLE = 2 * L.N_STATE  # noise, then the bias walk: fixed slots per sample
+
+
+def sensor_state_size(max_latency: int) -> int:
+    return SENSOR_STATE.size + L.N_STATE * (max_latency + 1)
+
+
+@njit(MEASURE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def measure_sensors(t, view, params, mstate, out):
+    """Sample k: every `every` samples a reading r = view + b + noise (S1, S2), then the bias
+    walks b += walk e (S3); the reading is held until the next one (S4) and the controller gets
+    the reading held `latency` samples ago (the first reading until then)."""
+    key = key_from(params[SX.key_hi], params[SX.key_lo])
+    k = int(mstate[SS.count])
+    ring = mstate[SS.size :]
+    cap = ring.size // L.N_STATE
+    if k == 0:
+        for i in range(L.N_STATE):
+            mstate[SS.bias + i] = params[SX.bias0 + i]
+    if k % int(params[SX.every]) == 0:
+        base = np.uint64(DRAWS_PER_SAMPLE) * np.uint64(k)
+        for i in range(L.N_STATE):
+            r = view[i] + mstate[SS.bias + i]
+            if params[SX.noise + i] != 0.0:  # constant over the run: skip the draw
+                r += params[SX.noise + i] * normal(key, base + np.uint64(i))
+            mstate[SS.reading + i] = r
+            if params[SX.walk + i] != 0.0:
+                mstate[SS.bias + i] += params[SX.walk + i] * normal(
+                    key, base + np.uint64(L.N_STATE + i))
+    slot = (k % cap) * L.N_STATE
+    for i in range(L.N_STATE):
+        ring[slot + i] = mstate[SS.reading + i]
+    lat = int(params[SX.latency])
+    src = ((k - lat) % cap) * L.N_STATE if k >= lat else 0
+    for i in range(L.N_STATE):
+        out[i] = ring[src + i]
+    mstate[SS.count] = k + 1
+
+
+SENSED = register_measurement(Measurement(
+    name="sensors", title="Noisy, biased, delayed, sample-and-hold readings of the Euler view",
+    measure=measure_sensors, state=SENSOR_STATE,
+    initial_state=lambda params, view: np.zeros(sensor_state_size(int(params[SX.latency]))),
 ))

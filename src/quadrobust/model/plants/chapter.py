@@ -63,7 +63,8 @@ def _slope(work, s):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _stage_derivative(s, stage, state, trig0, u, d, omega_r, plant, out, exact, drag_rate):
+def _stage_derivative(s, stage, state, trig0, u, d, omega_r, plant, out, exact, drag_rate,
+                      wind):
     """Derivative of RK stage s into out; returns the sub-step's stage-1 trigonometry and
     whether the trigonometry was in range.
 
@@ -98,13 +99,14 @@ def _stage_derivative(s, stage, state, trig0, u, d, omega_r, plant, out, exact, 
         ok = ((abs(stage[_PHI] - state[_PHI]) <= NEAR_MAX)
               & (abs(stage[_THETA] - state[_THETA]) <= NEAR_MAX)
               & (abs(stage[_PSI] - state[_PSI]) <= NEAR_MAX))
-    derivative_trig(stage, u, d, omega_r, plant, out, sphi, cphi, sth, cth, spsi, cpsi, drag_rate)
+    derivative_trig(stage, u, d, omega_r, plant, out, sphi, cphi, sth, cth, spsi, cpsi,
+                    drag_rate, wind)
     return trig0, ok
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def tableau_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
-                   plant, h, tab_a, exact, drag_rate):
+                   plant, h, tab_a, exact, drag_rate, wind):
     """The stage slopes k_1..k_S of one sub-step of any explicit tableau, into work; returns
     whether the trigonometry was in range (always true when `exact`). Y_s = y + h sum_r a_sr
     k_r without the positions, which do not enter the derivative."""
@@ -120,24 +122,24 @@ def tableau_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stag
         for j in range(6):
             d_stage[j] = dstages[k, sub * n_stage + s, j] * dist_scale[j]
         trig0, ok_s = _stage_derivative(s, stage_state, state, trig0, u, d_stage, omega_r, plant,
-                                        _slope(work, s), exact, drag_rate)
+                                        _slope(work, s), exact, drag_rate, wind)
         ok = ok & ok_s
     return ok
 
 
 @njit(cache=True, error_model="numpy")
 def _stages_exact(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
-                  plant, h, tab_a, drag_rate):
+                  plant, h, tab_a, drag_rate, wind):
     """The rare redo of a sub-step whose angles left the range of the call-free trigonometry,
     with the forms that fall back to libm. Called, not inlined, so that the libm calls stay out
     of the hot loop; the same arithmetic, so the same bits where the ranges hold."""
     tableau_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
-                   plant, h, tab_a, True, drag_rate)
+                   plant, h, tab_a, True, drag_rate, wind)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def rk4_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u, omega_r,
-               plant, h, drag_rate):
+               plant, h, drag_rate, wind):
     """The classic RK4 tableau's stage slopes k1..k4 written out: the common case, with the
     same arithmetic in the same order as the generic tableau loop (so the same bits) but without
     its zero terms. Returns whether the call-free trigonometry covered all stages."""
@@ -155,7 +157,7 @@ def rk4_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage, u
         for j in range(6):
             d_stage[j] = dstages[k, base + s, j] * dist_scale[j]
         trig0, ok_s = _stage_derivative(s, src, state, trig0, u, d_stage, omega_r, plant,
-                                        _slope(work, s), False, drag_rate)
+                                        _slope(work, s), False, drag_rate, wind)
         ok = ok & ok_s
     return ok
 
@@ -171,12 +173,12 @@ def _is_classic_rk4(tab_a, tab_b, tab_c):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _lagged_derivative(y, w_cmd, u_applied, varpi, d, p, out):
+def _lagged_derivative(y, w_cmd, u_applied, varpi, wind, d, p, out):
     """With motor dynamics: the wrench and varpi of the stage's rotor speeds (forward mix of
     Omega |Omega|, E2), the chapter's equations, and the rotors' first-order lag."""
     r = y[S.rotors : S.rotors + 4]
     derivative(y, mixed(signed_squares(r), p), d, residual_speed(r), p, out,
-               rotor_drag_rate(r, p))
+               rotor_drag_rate(r, p), wind)
     for i in range(4):
         out[S.rotors + i] = rotor_rate(w_cmd[i], r[i], p)
 
@@ -211,16 +213,18 @@ def advance_inline(state, held, p, dstages, k, substeps, h, tableau, work):
     plant_t = _as_tuple(p)
     classic_rk4 = _is_classic_rk4(tab_a, tab_b, tab_c)
     drag_rate = rotor_drag_rate(state[S.rotors : S.rotors + 4], p)  # rotors held: no lag
+    wind = (held[H.wind], held[H.wind + 1], held[H.wind + 2])  # held over the period (W10)
     for sub in range(substeps):  # explicit RK over the period, inputs held (ZOH)
         if classic_rk4:
             ok = rk4_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
-                            u_applied, varpi, plant_t, h, drag_rate)
+                            u_applied, varpi, plant_t, h, drag_rate, wind)
         else:
             ok = tableau_stages(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
-                                u_applied, varpi, plant_t, h, tab_a, False, drag_rate)
+                                u_applied, varpi, plant_t, h, tab_a, False, drag_rate,
+                                wind)
         if not ok:  # an angle outside the call-free formulas' range (rare): redo the stages
             _stages_exact(state, stage_state, work, dstages, k, sub, dist_scale, d_stage,
-                          u_applied, varpi, plant_t, h, tab_a, drag_rate)
+                          u_applied, varpi, plant_t, h, tab_a, drag_rate, wind)
         if classic_rk4:  # y + h * sum_s b_s k_s, the same bits in both forms
             for i in range(N_BODY):
                 state[i] += h * (tab_b[0] * work[_k(0) + i] + tab_b[1] * work[_k(1) + i]

@@ -2,8 +2,9 @@
 
 `explicit_rk` is inlined into each plant's `advance` with the plant's derivative and its
 post-step projection as compile-time arguments, so a plant is its derivative and nothing else.
-The derivative's signature is ``derivative(y, w_cmd, u_applied, varpi, d, p, out)`` (y the
-stage state, d the stage's disturbance, out the slope), the projection's ``finish(y, p)``.
+The derivative's signature is ``derivative(y, w_cmd, u_applied, varpi, wind, d, p, out)`` (y
+the stage state, wind the air velocity held over the period as a 3-tuple, d the stage's
+disturbance, out the slope), the projection's ``finish(y, p)``.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ def explicit_rk(derivative, finish, n, state, held, p, dstages, k, substeps, h, 
     w_cmd = held[H.w_cmd : H.w_cmd + 4]
     u_applied = held[H.u : H.u + 4]
     varpi = held[H.varpi]
+    wind = (held[H.wind], held[H.wind + 1], held[H.wind + 2])
     stage = work[0:n]
     d = work[n : n + N_DIST]
     slopes = work[n + N_DIST : n + N_DIST + n * n_stage]
@@ -42,7 +44,7 @@ def explicit_rk(derivative, finish, n, state, held, p, dstages, k, substeps, h, 
                 stage[i] = acc
             for j in range(N_DIST):
                 d[j] = dstages[k, sub * n_stage + s, j] * held[H.dist_scale + j]
-            derivative(stage, w_cmd, u_applied, varpi, d, p, slopes[n * s : n * (s + 1)])
+            derivative(stage, w_cmd, u_applied, varpi, wind, d, p, slopes[n * s : n * (s + 1)])
         for i in range(n):  # y + h sum_s b_s k_s
             inc = 0.0
             for s in range(n_stage):

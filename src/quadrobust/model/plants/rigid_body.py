@@ -61,16 +61,19 @@ def rotation(qw, qx, qy, qz):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def derivative(y, w_cmd, u_applied, varpi_held, d, p, out):
+def derivative(y, w_cmd, u_applied, varpi_held, wind, d, p, out):
     """dy/dt of the rigid-body state (module docstring); the wrench is that of the stage's rotor
     speeds, so the same function serves rotors with and without dynamics."""
     qw, qx, qy, qz = y[S.quaternion], y[S.quaternion + 1], y[S.quaternion + 2], y[S.quaternion + 3]
     wx, wy, wz = y[S.rates], y[S.rates + 1], y[S.rates + 2]
-    vx, vy, vz = y[S.velocity], y[S.velocity + 1], y[S.velocity + 2]
+    # the air-relative velocity v - w enters every drag term (W10); v - 0.0 is v exactly
+    vx = y[S.velocity] - wind[0]
+    vy = y[S.velocity + 1] - wind[1]
+    vz = y[S.velocity + 2] - wind[2]
     rot = y[S.rotors : S.rotors + 4]
     r0, r1, r2 = rotation(qw, qx, qy, qz)
     thrust, tx, ty, tz = mixed(signed_squares(rot), p)
-    # rotor drag: body air velocity R^T v (no wind), each hub's v_i = v_b + omega x r_i
+    # rotor drag: body air velocity R^T (v - w), each hub's v_i = v_b + omega x r_i
     bx = r0[0] * vx + r1[0] * vy + r2[0] * vz
     by = r0[1] * vx + r1[1] * vy + r2[1] * vz
     l = p[P.arm]
