@@ -30,6 +30,7 @@ VEHICLE_PARAMETERS = {
 }
 MUST_BE_POSITIVE = {"mass", "Ixx", "Iyy", "Izz", "thrust_factor", "drag_factor"}
 STATE_NAMES = L.STATE_NAMES
+WEATHER_FACTORS = ("turbulence_scale", "gust_scale", "noise_scale")
 
 
 class Spread(StrictModel):
@@ -66,6 +67,30 @@ class DisturbanceScale(StrictModel):
     spread: Spread | None = None
 
 
+class LatencyRange(StrictModel):
+    """A sensor latency drawn per run, uniform over the whole numbers min..max (periods)."""
+
+    min: int = Field(ge=0, le=1000)
+    max: int = Field(ge=0, le=1000)
+
+    @model_validator(mode="after")
+    def _order(self) -> LatencyRange:
+        if self.max < self.min:
+            raise ValueError(f"max ({self.max}) must be >= min ({self.min})")
+        return self
+
+
+class WeatherSpread(StrictModel):
+    """`[weather]` of a study: factors on the scenario's turbulence intensities, gust amplitudes
+    and sensor noise (standard deviations), and the sensor latency, drawn per run. Each run's
+    wind and noise come from its own streams, the same for every controller."""
+
+    turbulence_scale: DisturbanceScale = DisturbanceScale()
+    gust_scale: DisturbanceScale = DisturbanceScale()
+    noise_scale: DisturbanceScale = DisturbanceScale()
+    latency: LatencyRange | None = None
+
+
 class RotorLimitsOption(StrictModel):
     """A study's rotor limits; what is not given is the vehicle's own (rotor_limits)."""
 
@@ -90,6 +115,7 @@ class Study(StrictModel):
     initial_state: dict[str, Spread] = {}
     disturbance: DisturbanceScale = DisturbanceScale()
     rotor_limits: RotorLimitsOption = RotorLimitsOption()
+    weather: WeatherSpread = WeatherSpread()
     failure: Failure = Failure()
 
     @model_validator(mode="after")
@@ -129,6 +155,12 @@ def check_physical(study: Study, vehicle: Vehicle, source: str) -> None:
     if ds.spread is not None and ds.nominal - ds.spread.half_width(ds.nominal) < 0:
         raise ConfigError(source, "this distribution can produce a negative disturbance scale; "
                           "state a truncation or reduce the spread", key="disturbance.spread")
+    for name in WEATHER_FACTORS:
+        f = getattr(study.weather, name)
+        if f.spread is not None and f.nominal - f.spread.half_width(f.nominal) < 0.0:
+            raise ConfigError(source, f"this distribution can produce a negative {name}; "
+                              "state a truncation or reduce the spread",
+                              key=f"weather.{name}.spread")
     for name, spread in study.initial_state.items():
         if name in ("phi", "theta") and spread.half_width(0.0) >= math.pi / 2:
             raise ConfigError(source, f"the spread of {name} can reach pi/2 (Euler singularity); "
@@ -198,6 +230,13 @@ def sample_runs(study: Study, vehicle: Vehicle, x0: np.ndarray, n: int, seed: in
             v = _draw(rng, study.disturbance.spread, study.disturbance.nominal)
             scales[i, :] = v
             drawn["disturbance_scale"] = v
+        for name in WEATHER_FACTORS:  # after the others: older studies draw the same values
+            f = getattr(study.weather, name)
+            if f.spread is not None:
+                drawn[name] = _draw(rng, f.spread, f.nominal)
+        if study.weather.latency is not None:
+            lat = study.weather.latency
+            drawn["latency"] = float(rng.integers(lat.min, lat.max + 1))
         samples.append(drawn)
     derive(plants)
     return plants, x0s, scales, samples, base

@@ -17,7 +17,7 @@ from quadrobust.control.cascade import SWITCH_NAMES
 from quadrobust.control.contract import STEP_SIGNATURE, Controller, register_controller
 from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
-from quadrobust.scenario.config import Piece, _check_order, _pieces
+from quadrobust.scenario.pieces import Piece, check_order, piece_list
 
 GAINS_DIR = Path(str(resources.files("quadrobust.control") / "gains"))
 
@@ -113,8 +113,8 @@ class OpenLoopInputs(StrictModel):
     u_theta: list[Piece]
     u_psi: list[Piece]
 
-    _pre = field_validator("u_m", "u_phi", "u_theta", "u_psi", mode="before")(_pieces)
-    _order = field_validator("u_m", "u_phi", "u_theta", "u_psi")(lambda v: _check_order(v))
+    _pre = field_validator("u_m", "u_phi", "u_theta", "u_psi", mode="before")(piece_list)
+    _order = field_validator("u_m", "u_phi", "u_theta", "u_psi")(lambda v: check_order(v))
 
 
 class OpenLoopGains(StrictModel):

@@ -41,6 +41,34 @@ class BatchPlan:
     scales: np.ndarray
     labels: list[dict[str, float]]
     gains: dict[str, list[Any]] | None = None  # per controller, per run (sweeps over gains)
+    weather: np.ndarray | None = None  # (n, N_WEATHER) per run; None: the scenario's
+    sensors: np.ndarray | None = None  # (n, SENSORS.size) per run; None: the scenario's
+
+    def subset(self, ids: list[int]) -> BatchPlan:
+        """The plan of runs `ids` (each keeps its own streams)."""
+        gains = {c: [g[i] for i in ids] for c, g in self.gains.items()} if self.gains else None
+        return BatchPlan(self.plants[ids], self.x0[ids], self.scales[ids],
+                         [self.labels[i] for i in ids], gains,
+                         None if self.weather is None else self.weather[ids],
+                         None if self.sensors is None else self.sensors[ids])
+
+
+def study_plan(study: Study, loaded: LoadedScenario, runs: int, seed: int,
+               gains: dict[str, Any] | None, source: str = "study"
+               ) -> tuple[BatchPlan, Any]:
+    """The plan of a Monte Carlo study: sampled plants, initial states and disturbance scales,
+    and each run's own wind and sensor streams (analysis/study_weather.py); and the base
+    vehicle. The same for a first run, a resumed one and `rerun`."""
+    from quadrobust.analysis.study_weather import check_weather, study_weather
+
+    comp = compile_scenario(loaded)
+    check_weather(study, comp, source)
+    plants, x0s, scales, labels, base = sample_runs(study, loaded.vehicle, comp.x0, runs, seed)
+    weather, sensors = study_weather(study, comp, labels, seed)
+    plan = BatchPlan(plants, x0s, scales, labels,
+                     {c: [g] * runs for c, g in gains.items()} if gains else None,
+                     weather, sensors)
+    return plan, base
 
 
 def _status_ok(status: object) -> bool:
@@ -102,7 +130,9 @@ def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, no
             gains = plan.gains[name][a:b] if plan.gains and name in plan.gains else None
             res = simulate_batch(loaded, name, plants=plan.plants[a:b],
                                  nominals=np.tile(nominal, (b - a, 1)), x0=plan.x0[a:b],
-                                 dist_scale=plan.scales[a:b], gains=gains, threads=threads)
+                                 dist_scale=plan.scales[a:b], gains=gains, threads=threads,
+                                 weather=None if plan.weather is None else plan.weather[a:b],
+                                 sensors=None if plan.sensors is None else plan.sensors[a:b])
             for i in range(b - a):
                 st = res.status[i]
                 rows.append({"run": a + i, "controller": name, **plan.labels[a + i],
@@ -213,10 +243,7 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
             save_scenario(job.partial, loaded)
             job.record_inputs(["scenario.toml", "vehicle.toml"])
         assert loaded is not None and study is not None
-        comp = compile_scenario(loaded)
-        plants, x0s, scales, labels, base = sample_runs(study, loaded.vehicle, comp.x0, runs, seed)
-        plan = BatchPlan(plants, x0s, scales, labels,
-                         {c: [g] * runs for c, g in gains.items()} if gains else None)
+        plan, base = study_plan(study, loaded, runs, seed, gains, study_source or "study")
         rows = run_plan(loaded, controllers, plan, base.pack(), chunk, threads, progress, job)
         summary = summarise(rows, controllers, study.failure.max_rmse_pos)
         tmp = job.result_folder()

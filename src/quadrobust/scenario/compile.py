@@ -16,6 +16,7 @@ from quadrobust.errors import ConfigError, ExpressionError
 from quadrobust.model import layout as L
 from quadrobust.model.tableau import TABLEAUX, Tableau
 from quadrobust.scenario import expr as ex
+from quadrobust.scenario.compile_weather import CompiledWeather, compile_weather
 from quadrobust.scenario.config import LoadedScenario, Piece
 
 SNAP = 1e-9  # a join within SNAP*Ts of a sample counts as on the sample
@@ -34,6 +35,7 @@ class CompiledScenario:
     x0: np.ndarray  # (12,)
     max_position: float
     max_speed: float
+    weather: CompiledWeather  # [wind] and [sensors] (scenario/compile_weather.py)
 
     @property
     def n_steps(self) -> int:
@@ -226,5 +228,5 @@ def compile_scenario(loaded: LoadedScenario) -> CompiledScenario:
         name=loaded.name, control_period=dt, substeps=sim.substeps, tableau=tab, t=t,
         reference=ref, disturbance_stages=np.ascontiguousarray(dstages),
         disturbance_samples=dsamples, x0=x0, max_position=sim.max_position,
-        max_speed=sim.max_speed,
+        max_speed=sim.max_speed, weather=compile_weather(loaded, t, ref),
     )

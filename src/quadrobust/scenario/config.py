@@ -16,74 +16,13 @@ from typing import Any, Literal
 from pydantic import Field, field_validator, model_validator
 
 from quadrobust.config import StrictModel, merge, read_toml, validate
-from quadrobust.errors import ConfigError, ExpressionError
+from quadrobust.errors import ConfigError
 from quadrobust.model.actuator_config import Actuators
 from quadrobust.model.vehicle import Vehicle, load_vehicle
-from quadrobust.scenario import expr as ex
+from quadrobust.scenario.pieces import Piece, check_order, piece_list
+from quadrobust.scenario.weather_config import Sensors, Wind
 
 MAX_SAMPLES = 50_000_000  # duration / control_period * substeps; far above any real scenario
-
-
-class Piece(StrictModel):
-    """One piece of a piecewise signal: `expr` holds on [previous until, until)."""
-
-    until: float | str | None = None
-    expr: str | float
-
-    @field_validator("expr")
-    @classmethod
-    def _check_expr(cls, v: str | float) -> str | float:
-        if isinstance(v, str):
-            try:
-                ex.parse(v)
-            except ExpressionError as exc:
-                raise ValueError(str(exc)) from None
-        elif not math.isfinite(v):
-            raise ValueError("must be finite")
-        return v
-
-    @field_validator("until")
-    @classmethod
-    def _check_until(cls, v: float | str | None) -> float | str | None:
-        if isinstance(v, str):
-            try:
-                ex.constant_value(v)
-            except ExpressionError as exc:
-                raise ValueError(str(exc)) from None
-        return v
-
-    @property
-    def until_value(self) -> float:
-        if self.until is None:
-            return math.inf
-        if isinstance(self.until, str):
-            return ex.constant_value(self.until)
-        return float(self.until)
-
-    @property
-    def node(self) -> ex.Node:
-        return ex.parse(self.expr) if isinstance(self.expr, str) else ("num", float(self.expr))
-
-
-def _pieces(v: Any) -> Any:
-    """A bare expression is shorthand for one piece."""
-    if isinstance(v, str | int | float) and not isinstance(v, bool):
-        return [{"expr": v}]
-    return v
-
-
-def _check_order(pieces: list[Piece]) -> list[Piece]:
-    if not pieces:
-        raise ValueError("needs at least one piece")
-    last = -math.inf
-    for i, p in enumerate(pieces):
-        u = p.until_value
-        if p.until is None and i != len(pieces) - 1:
-            raise ValueError(f"only the last piece may omit 'until' (piece {i} has none)")
-        if u <= last:
-            raise ValueError(f"'until' values must increase (piece {i}: {u} after {last})")
-        last = u
-    return pieces
 
 
 class Signal(StrictModel):
@@ -97,6 +36,7 @@ class Simulation(StrictModel):
     integrator: Literal["rk4", "euler", "midpoint", "heun", "rk3"] = "rk4"
     max_position: float = Field(1.0e4, gt=0.0)  # m; beyond it the run stops as diverged
     max_speed: float = Field(1.0e3, gt=0.0)  # m/s and rad/s
+    seed: int = Field(0, ge=0, le=2**63 - 1)  # every random signal of a run (wind, sensors)
 
     @model_validator(mode="after")
     def _grid(self) -> Simulation:
@@ -150,7 +90,7 @@ class InitialState(StrictModel):
 
 
 def _piece_list_validator(v: Any) -> Any:
-    return _pieces(v)
+    return piece_list(v)
 
 
 class Reference(StrictModel):
@@ -160,7 +100,7 @@ class Reference(StrictModel):
     psi: list[Piece]
 
     _pre = field_validator("x", "y", "z", "psi", mode="before")(_piece_list_validator)
-    _order = field_validator("x", "y", "z", "psi")(lambda v: _check_order(v))
+    _order = field_validator("x", "y", "z", "psi")(lambda v: check_order(v))
 
 
 class Disturbance(StrictModel):
@@ -177,7 +117,7 @@ class Disturbance(StrictModel):
 
     _pre = field_validator("x", "y", "z", "phi", "theta", "psi", mode="before")(
         _piece_list_validator)
-    _order = field_validator("x", "y", "z", "phi", "theta", "psi")(lambda v: _check_order(v))
+    _order = field_validator("x", "y", "z", "phi", "theta", "psi")(lambda v: check_order(v))
 
 
 class Header(StrictModel):
@@ -217,11 +157,13 @@ class Scenario(StrictModel):
     initial_state: InitialState = InitialState()
     reference: Reference
     disturbance: Disturbance = Disturbance()
+    wind: Wind = Wind()
+    sensors: Sensors = Sensors()
 
     @model_validator(mode="after")
     def _cover(self) -> Scenario:
-        for group in ("reference", "disturbance"):
-            sig = getattr(self, group)
+        for group in ("reference", "disturbance", "wind.mean"):
+            sig = self.wind.mean if group == "wind.mean" else getattr(self, group)
             for ch in type(sig).model_fields:
                 pieces = getattr(sig, ch)
                 if not isinstance(pieces, list):

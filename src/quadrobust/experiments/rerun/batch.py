@@ -82,11 +82,7 @@ def _controllers(run: dict[str, Any], src: str) -> list[str]:
 
 
 def _subplan(plan: Any, ids: list[int]) -> Any:
-    from quadrobust.experiments.montecarlo import BatchPlan
-
-    gains = {c: [g[i] for i in ids] for c, g in plan.gains.items()} if plan.gains else None
-    return BatchPlan(plan.plants[ids], plan.x0[ids], plan.scales[ids],
-                     [plan.labels[i] for i in ids], gains)
+    return plan.subset(ids)
 
 
 def _fly(loaded: Any, controllers: list[str], plan: Any, nominal: np.ndarray,
@@ -175,12 +171,11 @@ def _parquet(folder: Path, report: Report, name: str, stored_csv: Table | None) 
 def rerun_montecarlo(folder: Path, report: Report, wanted: int, changed: set[str],
                      progress: Any = None) -> dict[str, Any]:
     from quadrobust.analysis.statistics import summarise
-    from quadrobust.analysis.study_config import load_study, sample_runs
+    from quadrobust.analysis.study_config import load_study
     from quadrobust.control.contract import get_controller
-    from quadrobust.experiments.montecarlo import BatchPlan
+    from quadrobust.experiments.montecarlo import study_plan
     from quadrobust.io.folder import write_json
     from quadrobust.io.tables import write_rows
-    from quadrobust.scenario.compile import compile_scenario
 
     src = str(folder / "run.toml")
     run = read_run(folder)
@@ -203,10 +198,7 @@ def rerun_montecarlo(folder: Path, report: Report, wanted: int, changed: set[str
         return run
     study = load_study(str(folder / "study.toml"))
     loaded, nominal = _scenario(folder)
-    comp = compile_scenario(loaded)
-    plants, x0s, scales, labels, base = sample_runs(study, loaded.vehicle, comp.x0, n, seed)
-    plan = BatchPlan(plants, x0s, scales, labels,
-                     {c: [g] * n for c, g in gains.items()} if gains else None)
+    plan, base = study_plan(study, loaded, n, seed, gains, str(folder / "study.toml"))
     ids = sample_ids(n, wanted)
     fresh = _fly(loaded, controllers, plan, base.pack() if nominal is None else nominal, ids,
                  progress)

@@ -1,0 +1,166 @@
+"""The scenario's [wind] and [sensors] compiled for the engine: the deterministic wind on the
+sample grid, the run's weather vector (model/weather.py: WEATHER) and sensor vector
+(model/sensing.py: SENSORS), with the run's random-stream keys.
+
+Keys: every random signal of a run is drawn from a stream whose 64-bit key comes from NumPy's
+SeedSequence(simulation.seed, spawn_key=(stream, *run)), with stream 0 the turbulence and 1 the
+sensors, and `run` empty for a single run or (study seed, run index) in a Monte Carlo study. The
+key does not involve the controller: every controller of run i meets the same wind and noise
+(common random numbers).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadrobust.errors import ConfigError
+from quadrobust.model import layout as L
+from quadrobust.model import weather as wx
+from quadrobust.model.random_streams import key_halves, spawn_keys
+from quadrobust.model.sensing import QUANTITY_SLICES, SENSORS, SX
+from quadrobust.scenario.config import LoadedScenario
+from quadrobust.scenario.weather_config import QUANTITIES
+
+TURBULENCE_STREAM = 0
+SENSOR_STREAM = 1
+MIN_AIRSPEED = 0.5  # m/s; below it frozen turbulence (omega = V Omega) has no meaning
+
+
+@dataclass(frozen=True)
+class CompiledWeather:
+    wind: np.ndarray  # (N+1, 6): mean wind, then the gusts at their stated amplitudes (m/s)
+    weather: np.ndarray  # (N_WEATHER,) of the single run
+    sensors: np.ndarray  # (SENSORS.size,) of the single run
+    wind_on: bool
+    sensing_on: bool
+    turbulence: dict[str, object]  # the resolved turbulence settings (reports, figures)
+    seed: int  # simulation.seed, the root of the run's streams
+
+
+def stream_keys(seed: int, stream: int, runs: tuple[int, ...] | None = None,
+                study_seed: int = 0) -> np.ndarray:
+    """One key per run: a single run's (runs None) or those of study runs `runs`."""
+    if runs is None:
+        return spawn_keys(seed, stream)
+    return np.array([spawn_keys(seed, stream, study_seed, i)[0] for i in runs], dtype=np.uint64)
+
+
+def _mean_wind(loaded: LoadedScenario, t: np.ndarray, dt: float) -> np.ndarray:
+    from quadrobust.scenario.compile import evaluate_pieces
+
+    w = np.zeros((t.size, 3))
+    mean = loaded.config.wind.mean
+    for j, ch in enumerate("xyz"):
+        try:
+            w[:, j] = evaluate_pieces(getattr(mean, ch), t, t, dt)
+        except Exception as exc:  # an expression's own error names its problem
+            raise ConfigError(loaded.source, str(exc), key=f"wind.mean.{ch}") from None
+    if not np.all(np.isfinite(w)):
+        k = int(np.argwhere(~np.isfinite(w))[0][0])
+        raise ConfigError(loaded.source, f"the mean wind is not finite at t = {t[k]:.6g} s",
+                          key="wind.mean")
+    return w
+
+
+def _gusts(loaded: LoadedScenario, t: np.ndarray) -> np.ndarray:
+    g = np.zeros((t.size, 3))
+    for gust in loaded.config.wind.gust:
+        shape = wx.gust_profile(t, gust.onset, gust.length, gust.shape == "rise")
+        g += gust.amplitude * shape[:, None] * np.array(gust.unit_direction())[None, :]
+    return g
+
+
+def resolve_turbulence(loaded: LoadedScenario, reference: np.ndarray, mean: np.ndarray
+                       ) -> dict[str, object]:
+    """Intensities, scale lengths, altitude and airspeed of the turbulence (stated or derived,
+    docs/scenarios.md), with the key that each came from for the messages."""
+    tb = loaded.config.wind.turbulence
+    src = loaded.source
+    if tb.altitude == "reference":
+        altitude = float(np.mean(reference[:, L.R.r + 2]))
+        altitude_from = "the mean altitude of the reference"
+    else:
+        altitude = float(tb.altitude)
+        altitude_from = "wind.turbulence.altitude"
+    if tb.intensity is not None:
+        if altitude >= wx.LOW_ALTITUDE_MAX:
+            raise ConfigError(src, f"{altitude_from} is {altitude:.4g} m, above the 1000 ft "
+                              f"({wx.LOW_ALTITUDE_MAX:.1f} m) of the low-altitude form: give "
+                              "explicit sigma and length", key="wind.turbulence.intensity")
+        h = max(altitude, wx.LOW_ALTITUDE_MIN)  # the form is stated from 10 ft up
+        sigma, length = wx.low_altitude_turbulence(h, wx.W20_KNOTS[tb.intensity] * wx.KNOT)
+    else:
+        h = altitude
+        sigma, length = np.array(tb.sigma), np.array(tb.length)
+    if tb.airspeed == "auto":
+        rel = reference[:, L.R.dr : L.R.dr + 3] - mean
+        airspeed = float(np.mean(np.linalg.norm(rel, axis=1)))
+        if airspeed < MIN_AIRSPEED:
+            raise ConfigError(src, f"the mean airspeed along the reference is {airspeed:.3g} "
+                              f"m/s, below {MIN_AIRSPEED} m/s, where frozen turbulence has no "
+                              "time scale: give wind.turbulence.airspeed (m/s)",
+                              key="wind.turbulence.airspeed")
+    else:
+        airspeed = float(tb.airspeed)
+    return {"model": tb.model, "sigma": sigma, "length": length, "airspeed": airspeed,
+            "altitude": h, "direction": mean.mean(axis=0)}
+
+
+def weather_vector(turb: dict[str, object] | None, key: int, dt: float) -> np.ndarray:
+    wp = np.zeros(wx.N_WEATHER)
+    wp[wx.WX.key_hi], wp[wx.WX.key_lo] = key_halves(key)
+    wp[wx.WX.gust_scale] = 1.0
+    if turb is not None:
+        wx.pack_turbulence(wp, str(turb["model"]), np.asarray(turb["sigma"]),
+                           np.asarray(turb["length"]), float(turb["airspeed"]),
+                           wx.turbulence_frame(np.asarray(turb["direction"])), dt)
+    return wp
+
+
+def sensor_vector(loaded: LoadedScenario, key: int) -> np.ndarray:
+    cfg = loaded.config
+    sn = cfg.sensors
+    dt = cfg.simulation.control_period
+    sp = np.zeros(SENSORS.size)
+    sp[SX.key_hi], sp[SX.key_lo] = key_halves(key)
+    every = 1
+    if sn.sample_rate is not None:
+        ratio = 1.0 / (sn.sample_rate * dt)
+        every = int(round(ratio))
+        if every < 1 or abs(ratio - every) > 1e-6 * ratio:
+            raise ConfigError(loaded.source, f"{sn.sample_rate} Hz is not the control rate "
+                              f"{1 / dt:.6g} Hz divided by a whole number", key="sensors.sample_rate")
+    sp[SX.every] = every
+    sp[SX.latency] = sn.latency
+    for q in QUANTITIES:
+        ch = getattr(sn, q)
+        s = QUANTITY_SLICES[q]
+        sp[SX.noise + s.start : SX.noise + s.stop] = ch.noise
+        sp[SX.bias0 + s.start : SX.bias0 + s.stop] = ch.bias
+        # a reading every `every` samples: the bias walks by N(0, q^2 every dt) between them
+        sp[SX.walk + s.start : SX.walk + s.stop] = np.array(ch.bias_walk) * math.sqrt(every * dt)
+    return sp
+
+
+def compile_weather(loaded: LoadedScenario, t: np.ndarray, reference: np.ndarray
+                    ) -> CompiledWeather:
+    cfg = loaded.config
+    dt = cfg.simulation.control_period
+    wind_on = not cfg.wind.is_calm()
+    sensing_on = not cfg.sensors.is_perfect()
+    seed = cfg.simulation.seed
+    wind = np.zeros((t.size, 6)) if wind_on else np.zeros((1, 6))
+    turb = None
+    if wind_on:
+        wind[:, :3] = _mean_wind(loaded, t, dt)
+        wind[:, 3:] = _gusts(loaded, t)
+        if cfg.wind.turbulence.on:
+            turb = resolve_turbulence(loaded, reference, wind[:, :3])
+    weather = weather_vector(turb, int(stream_keys(seed, TURBULENCE_STREAM)[0]), dt)
+    sensors = sensor_vector(loaded, int(stream_keys(seed, SENSOR_STREAM)[0]))
+    return CompiledWeather(wind=np.ascontiguousarray(wind), weather=weather, sensors=sensors,
+                           wind_on=wind_on, sensing_on=sensing_on, turbulence=turb or {},
+                           seed=seed)
