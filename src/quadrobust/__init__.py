@@ -13,7 +13,7 @@ from typing import Any
 
 from quadrobust.kernel_cache import invalidate_stale_kernels
 
-__version__ = "0.4.0"
+__version__ = "0.5.0"
 
 invalidate_stale_kernels()  # before any kernel module is imported (kernel_cache.py says why)
 

@@ -89,6 +89,8 @@ def compare(
     export_every: Annotated[int, typer.Option(
         help="write every N-th 1 ms sample of each run's time series (metrics use all)")] = 1,
     plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
+    measured: Annotated[bool, typer.Option(
+        help="with [sensors]: a figure per controller of the true and measured signals")] = False,
 ) -> None:
     """Compare controllers on one scenario: runs, figures, metrics and report."""
     from quadrobust.experiments.reproduce import run_compare
@@ -113,6 +115,6 @@ def compare(
         with bar:
             records = run_compare(scenario, names, out_dir, gain_models, plant, duration,
                                   overwrite, formats, update, export_every, inputs=inputs,
-                                  overrides=overrides)
+                                  overrides=overrides, measured=measured)
         out.print(_study_table(records))
         out.print(f"wrote {G.printable(out_dir)} (report: {out_dir / 'report.html'})")

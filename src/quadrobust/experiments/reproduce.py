@@ -39,6 +39,21 @@ REAL_PLANT_CASES = [
          "real plant", overrides=REAL_PLANT),
 ]
 
+# The weather and sensing scenarios (variant "weather"): the helix in moderate Dryden
+# turbulence, scenario 1 with 1-cosine gusts, and both chapter scenarios made realistic (rigid
+# body, rotor limits, 20 ms motors, motion-capture noise and a one-period latency).
+WEATHER_VARIANT = "weather"
+WEATHER_CASES = [
+    Case(WEATHER_VARIANT, "helix_turbulence", "helix, moderate Dryden turbulence, 3 m/s mean wind",
+         "wind"),
+    Case(WEATHER_VARIANT, "scenario1_gusts", "scenario 1 with 1-cosine gusts at the step changes",
+         "wind"),
+    Case(WEATHER_VARIANT, "scenario1_realistic", "rigid body, limits, motors, mocap noise, "
+         "one-period latency", "sensing"),
+    Case(WEATHER_VARIANT, "scenario2_realistic", "rigid body, limits, motors, mocap noise, "
+         "one-period latency", "sensing"),
+]
+
 TUNED_DIR = Path(__file__).resolve().parents[1] / "control" / "gains" / "tuned"
 TUNED_CASES = [
     Case("tuned", "scenario1", "each controller at its shipped tuned gains", "issue: fair tuning",
@@ -49,8 +64,9 @@ TUNED_CASES = [
 
 
 def write_study(records: list[RunRecord], cases: list[Case], tmp: Path, formats: tuple[str, ...],
-                title: str, export_every: int = 1) -> None:
+                title: str, export_every: int = 1, measured: bool = True) -> None:
     from quadrobust.plots.figures import scenario_figures
+    from quadrobust.plots.weather import weather_figures
     from quadrobust.report.chapter_report import report_blocks
     from quadrobust.report.render import write_report
 
@@ -66,6 +82,15 @@ def write_study(records: list[RunRecord], cases: list[Case], tmp: Path, formats:
     for name, recs in baseline.items():
         figures[name] = scenario_figures(recs, [r.summary for r in recs], figs,
                                          recs[0].loaded.config.scenario.title or name)
+    weather: dict[str, list[RunRecord]] = {}
+    for r in records:
+        if r.variant in ("baseline", WEATHER_VARIANT):
+            weather.setdefault(r.scenario, []).append(r)
+    for name, recs in weather.items():
+        extra = weather_figures(recs, figs, recs[0].loaded.config.scenario.title or name,
+                                measured=measured)
+        if extra:
+            figures.setdefault(name, []).extend(extra)
     write_report(report_blocks(title, records, cases, figures), tmp, title)
 
 
@@ -75,7 +100,8 @@ def run_reproduce(out_dir: Path, overwrite: bool = False, formats: tuple[str, ..
                   export_every: int = 10, tuned: bool = False,
                   gains: dict[str, Any] | None = None,
                   inputs: tuple[str, ...] = ()) -> list[RunRecord]:
-    cases = list(cases or CHAPTER_CASES + REAL_PLANT_CASES) + (TUNED_CASES if tuned else [])
+    cases = list(cases or CHAPTER_CASES + REAL_PLANT_CASES + WEATHER_CASES) + (
+        TUNED_CASES if tuned else [])
     controllers = controllers or CONTROLLERS
     with atomic_folder(out_dir, overwrite, inputs) as tmp:
         records = run_cases(cases, controllers, gains, progress=progress)
@@ -88,11 +114,12 @@ def run_compare(scenario: str, controllers: list[str], out_dir: Path, gains: dic
                 plant: Vehicle | None, duration: float | None, overwrite: bool = False,
                 formats: tuple[str, ...] = ("csv",), progress: Any = None,
                 export_every: int = 1, inputs: tuple[str, ...] = (),
-                overrides: dict[str, Any] | None = None) -> list[RunRecord]:
+                overrides: dict[str, Any] | None = None,
+                measured: bool = False) -> list[RunRecord]:
     cases = [Case("baseline", scenario, "as given", "", overrides=dict(overrides or {}),
                   duration=duration)]
     with atomic_folder(out_dir, overwrite, inputs) as tmp:
         records = run_cases(cases, controllers, gains, plant, progress)
         write_study(records, cases, tmp, formats, f"Comparison on {records[0].scenario}",
-                    export_every)
+                    export_every, measured=measured)
     return records

@@ -10,6 +10,7 @@ from quadrobust.analysis.runs import RunRecord
 from quadrobust.model.vehicle import UNITS
 from quadrobust.report.findings import findings, ranking
 from quadrobust.report.render import Block
+from quadrobust.report.weather_report import WEATHER_VARIANT, weather_blocks
 
 CHOICES = [
     "Disturbances enter as accelerations (m/s^2, rad/s^2), not divided by m (E1).",
@@ -116,7 +117,9 @@ REAL_PLANT_VARIANT = "rigid_body"  # experiments/reproduce.py: REAL_PLANT_CASES
 
 
 def _chapter_plant(records: list[RunRecord]) -> list[RunRecord]:
-    return [r for r in records if r.variant != REAL_PLANT_VARIANT]
+    """The runs of the chapter's own plant and scenarios (not the rigid-body or weather
+    variants, which have their own sections)."""
+    return [r for r in records if r.variant not in (REAL_PLANT_VARIANT, WEATHER_VARIANT)]
 
 
 def real_plant_blocks(records: list[RunRecord]) -> list[Block]:
@@ -230,6 +233,7 @@ def report_blocks(title: str, records: list[RunRecord], cases: list[Any],
                             "docs/equations.md of the quadrobust repository.")]
     blocks += findings_blocks(records)
     blocks += real_plant_blocks(records)
+    blocks += weather_blocks(records)
     blocks += tuned_blocks(records)
     blocks += setup_blocks(records, cases)
     blocks.append(("h", 2, "Figures"))
