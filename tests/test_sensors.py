@@ -206,3 +206,20 @@ def test_every_registered_controller_flies_the_weather_scenarios(name: str) -> N
         cols = [r.columns.index(n) for n in (*L.STATE_NAMES, *L.INPUT_NAMES)]
         assert r.status_code == 0 and np.all(np.isfinite(r.data[:, cols])), c
         assert "wind_x" in r.columns or "x_meas" in r.columns
+
+
+def test_a_turbulence_factor_on_zero_intensity_is_refused(make_scenario) -> None:
+    loaded = load_scenario(_with(make_scenario, '[wind.mean]\nx = "3"\n[wind.turbulence]\n'
+                                 'model = "dryden"\nsigma = 0.0\nlength = 5.0', duration=1.0))
+    study = validate(Study, {"weather": {"turbulence_scale": {"spread": {"relative": 0.5}}}}, "t")
+    with pytest.raises(ConfigError, match="non-zero intensity"):
+        study_plan(study, loaded, 2, seed=0, gains=None)
+
+
+def test_compare_survives_runs_that_stop_at_once(make_scenario, tmp_path) -> None:
+    """Noise so large that the controllers' output is not finite at the first sample: the
+    runs hold no rows; tables, figures and report are still written."""
+    path = _with(make_scenario, "[sensors]\nposition = { noise = 1e308 }", duration=1.0)
+    res = runner.invoke(app, ["compare", path, "--out", str(tmp_path / "c")])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "c" / "report.html").is_file()

@@ -208,3 +208,41 @@ def test_turbulence_settings_are_checked(make_scenario) -> None:
     high = hover + "altitude = 400.0\nairspeed = 5.0\n"
     with pytest.raises(ConfigError, match="1000 ft"):
         simulate(_wind_scenario(make_scenario, high, name="h4", duration=1.0), "bsc")
+
+
+@pytest.mark.parametrize("text, key, fragment", [
+    ('model = "dryden"\nsigma = 1.0\nlength = 1e6\nairspeed = 0.01', "wind.turbulence",
+     "time scale L/V"),
+    ('model = "von_karman"\nsigma = 1.0\nlength = 1e-9\nairspeed = 3.0', "wind.turbulence",
+     "time scale L/V"),
+    ('model = "dryden"\nintensity = "severe"\nlength = 5.0', "wind.turbulence", "not both"),
+    ('model = "dryden"\nsigma = 1.0\nlength = 5.0\naltitude = 50.0', "wind.turbulence",
+     "ignored"),
+    ('airspeed = 3.0', "wind.turbulence", "need a model"),
+    ('model = "dryden"\nsigma = [1.0, 2.0]\nlength = 5.0', "wind.turbulence.sigma",
+     "expected 3 numbers"),
+    ('model = "dryden"\nintensity = "light"\nairspeed = "fast"', "wind.turbulence.airspeed",
+     '"auto"'),
+    ('model = "dryden"\nsigma = 1e4\nlength = 5.0', "wind.turbulence.sigma", "[0, 1000]"),
+])
+def test_bad_turbulence_is_refused_naming_its_key(make_scenario, text, key, fragment) -> None:
+    path = _wind_scenario(make_scenario, "[wind.mean]\nx = \"3\"\n[wind.turbulence]\n" + text,
+                          duration=1.0)
+    with pytest.raises(ConfigError) as exc:
+        simulate(path, "bsc")
+    assert exc.value.key.startswith(key) and fragment in str(exc.value), str(exc.value)
+
+
+def test_wind_speeds_are_bounded_and_huge_directions_normalised(make_scenario) -> None:
+    with pytest.raises(ConfigError, match="1000 m/s") as exc:
+        simulate(_wind_scenario(make_scenario, '[wind.mean]\nx = "1e200"', name="m",
+                                duration=1.0), "bsc")
+    assert exc.value.key == "wind.mean"
+    r = simulate(_wind_scenario(make_scenario, "[[wind.gust]]\nonset = 0.2\nlength = 0.3\n"
+                                "amplitude = 5.0\ndirection = [1e200, 0, 0]", name="g",
+                                duration=1.0), "bsc")
+    assert r["wind_x"][-1] == pytest.approx(5.0)
+    with pytest.raises(ConfigError, match="expected 3 numbers"):
+        load_scenario(_wind_scenario(make_scenario, "[[wind.gust]]\nonset = 0.2\nlength = 0.3"
+                                     "\namplitude = 5.0\ndirection = 1.0", name="d",
+                                     duration=1.0))

@@ -124,6 +124,11 @@ class Event:
     channel: str = ""
 
 
+def _amax(a: np.ndarray) -> float:
+    """max of an array, NaN when a window holds no sample (a run stopped at once)."""
+    return float(np.max(a)) if a.size else float("nan")
+
+
 def window_metrics(sig: dict[str, np.ndarray], dt: float, mask: np.ndarray,
                    mass_gravity: float, omega_max: float) -> dict[str, float]:
     """All window metrics of spec §7 over the samples in `mask`."""
@@ -141,8 +146,8 @@ def window_metrics(sig: dict[str, np.ndarray], dt: float, mask: np.ndarray,
         tail = t >= t[-1] - 2.0 if t.size else t
         m[f"ess_{a}"] = float(np.mean(e[tail])) if e.size else float("nan")
     pos2 = err["x"] ** 2 + err["y"] ** 2 + err["z"] ** 2
-    m["rmse_pos"] = float(np.sqrt(np.mean(pos2)))
-    m["emax_pos"] = float(np.sqrt(np.max(pos2)))
+    m["rmse_pos"] = float(np.sqrt(np.mean(pos2))) if pos2.size else float("nan")
+    m["emax_pos"] = float(np.sqrt(_amax(pos2)))
     for name in INPUTS:
         u = sig[name][mask]
         m[f"energy_{name}"] = float(dt * np.sum((u - mass_gravity) ** 2 if name == "u_m" else u**2))
@@ -151,7 +156,7 @@ def window_metrics(sig: dict[str, np.ndarray], dt: float, mask: np.ndarray,
         m[f"ci_{name}"] = chattering_index(u, dt)
         m[f"hf_{name}"] = high_frequency_fraction(u, dt)
         m[f"switch_rate_{name}"] = switching_rate(u, dur)
-        m[f"umax_{name}"] = float(np.max(np.abs(u)))
+        m[f"umax_{name}"] = _amax(np.abs(u))
     m["energy_u_m_raw"] = float(dt * np.sum(sig["u_m"][mask] ** 2))
     rotors = np.stack([sig[f"w{i}"][mask] for i in range(1, 5)])
     # the commanded squared speeds (signed: w_cmd |w_cmd|); logs without them: the applied ones
@@ -161,9 +166,9 @@ def window_metrics(sig: dict[str, np.ndarray], dt: float, mask: np.ndarray,
     over = np.any((sq > omega_max**2) | (sq < 0), axis=0)
     m["infeasible_time"] = float(dt * np.count_nonzero(over))
     m["infeasible_fraction"] = m["infeasible_time"] / dur if dur else float("nan")
-    m["peak_omega"] = float(rotors.max())
+    m["peak_omega"] = _amax(rotors)
     m["peak_omega_ratio"] = m["peak_omega"] / omega_max
-    m["max_tilt"] = float(np.max(np.hypot(sig["phi"][mask], sig["theta"][mask])))
+    m["max_tilt"] = _amax(np.hypot(sig["phi"][mask], sig["theta"][mask]))
     for a in ("x", "y", "z", "phi", "theta", "psi"):
         if f"s_{a}" in sig:
             m[f"rms_s_{a}"] = rmse(sig[f"s_{a}"][mask])

@@ -61,7 +61,7 @@ def analyse(result: Result, loaded: LoadedScenario, variant: str = "baseline") -
     t = sig["t"]
     # samples k = 0..N-1 (the inputs of the final logged sample t_N act over no period), the
     # same samples as the in-kernel accumulators; a diverged run ends at its stop time
-    end = float(result.t_stop) if result.t_stop > 0 else float(t[-1]) + dt
+    end = float(result.t_stop) if result.t_stop > 0 or t.size == 0 else float(t[-1]) + dt
     mg = plant.mass * plant.gravity
     omega_max = plant.omega_max
     windows = {

@@ -30,9 +30,11 @@ def check_weather(study: Study, comp: CompiledScenario, source: str) -> None:
     """A factor on something the scenario does not have would vary nothing: refused."""
     w = study.weather
     cw = comp.weather
-    needs = {"turbulence_scale": (cw.weather[WX.turbulence_on] != 0.0,
-                                  "the scenario has no [wind.turbulence]"),
-             "gust_scale": (bool(np.any(cw.wind[:, 3:])), "the scenario has no [[wind.gust]]"),
+    needs = {"turbulence_scale": (cw.weather[WX.turbulence_on] != 0.0 and bool(np.any(
+                                      cw.weather[WEATHER.span("sigma")] > 0.0)),
+                                  "the scenario has no [wind.turbulence] of non-zero intensity"),
+             "gust_scale": (bool(np.any(cw.wind[:, 3:])),
+                            "the scenario has no [[wind.gust]] that acts within the run"),
              "noise_scale": (bool(np.any(cw.sensors[SENSORS.span("noise")])),
                              "the scenario's [sensors] have no noise")}
     for name, (present, why) in needs.items():

@@ -27,6 +27,7 @@ in the stationary distribution. The draws come from the run's stream (model/rand
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 from numba import njit
@@ -137,7 +138,19 @@ def discrete_filter(num: np.ndarray, den: np.ndarray, dt: float
     p = linalg.solve_continuous_lyapunov(a, -bqb)
     c = c.reshape(-1)
     var = float(c @ p @ c)
-    return ad, _factor(qd), c / math.sqrt(var), _factor(p)
+    if not (math.isfinite(var) and var > 0.0):
+        raise ValueError(f"the shaping filter's variance is {var:.3g}")
+    c = c / math.sqrt(var)
+    ld = _factor(qd)
+    # the discrete recursion must hold the same stationary variance (1): a check of the whole
+    # discretisation, which loses accuracy for time scales far from the period
+    with warnings.catch_warnings():  # ill-conditioned near Ad = I: the check below decides
+        warnings.simplefilter("ignore", linalg.LinAlgWarning)
+        pd = linalg.solve_discrete_lyapunov(ad, ld @ ld.T)
+    check = float(c @ pd @ c)
+    if not (np.all(np.isfinite(ad)) and abs(check - 1.0) < 1e-6):
+        raise ValueError(f"the discretised filter's stationary variance is {check:.6g}, not 1")
+    return ad, ld, c, _factor(p)
 
 
 def turbulence_frame(direction: np.ndarray) -> np.ndarray:

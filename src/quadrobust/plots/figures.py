@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 from matplotlib.figure import Figure
 
 from quadrobust.analysis.metrics import errors
@@ -175,7 +176,8 @@ def metrics_bars(rows: list[dict], title: str) -> Figure:
         vals = [r[key] for r in rows]
         ax.bar(range(len(rows)), vals, color=[_color(c, i) for i, c in enumerate(ctrls)])
         ax.set_xticks(range(len(rows)), [_label(c) for c in ctrls])
-        ax.set_yscale("log")
+        if all(isinstance(v, float) and v > 0 and np.isfinite(v) for v in vals):
+            ax.set_yscale("log")  # else (a run stopped at once: NaN or 0) a linear axis
         ax.set_title(label, fontsize=7)
     fig.suptitle(f"{title}: key metrics (whole run)", fontsize=8)
     return fig
@@ -193,7 +195,8 @@ def save(fig: Figure, stem: Path, formats: tuple[str, ...] = ("png", "pdf")) -> 
 def zoom_window(runs: list[RunRecord]) -> tuple[float, float]:
     """0.5 s after the first disturbance onset (or the first 0.5 s after 5 s)."""
     onsets = [e.time for e in runs[0].events if e.kind == "disturbance"]
-    t0 = onsets[0] if onsets else min(5.0, float(runs[0].result.t[-1]) / 2)
+    t = runs[0].result.t
+    t0 = onsets[0] if onsets else (min(5.0, float(t[-1]) / 2) if t.size else 0.0)
     return t0, t0 + 0.5
 
 

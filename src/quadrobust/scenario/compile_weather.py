@@ -22,11 +22,12 @@ from quadrobust.model import weather as wx
 from quadrobust.model.random_streams import key_halves, spawn_keys
 from quadrobust.model.sensing import QUANTITY_SLICES, SENSORS, SX
 from quadrobust.scenario.config import LoadedScenario
-from quadrobust.scenario.weather_config import QUANTITIES
+from quadrobust.scenario.weather_config import MAX_WIND, QUANTITIES
 
 TURBULENCE_STREAM = 0
 SENSOR_STREAM = 1
 MIN_AIRSPEED = 0.5  # m/s; below it frozen turbulence (omega = V Omega) has no meaning
+MAX_TIME_SCALE_PERIODS = 1e7  # L/V up to 1e7 control periods: the discretisation stays exact
 
 
 @dataclass(frozen=True)
@@ -58,10 +59,11 @@ def _mean_wind(loaded: LoadedScenario, t: np.ndarray, dt: float) -> np.ndarray:
             w[:, j] = evaluate_pieces(getattr(mean, ch), t, t, dt)
         except Exception as exc:  # an expression's own error names its problem
             raise ConfigError(loaded.source, str(exc), key=f"wind.mean.{ch}") from None
-    if not np.all(np.isfinite(w)):
-        k = int(np.argwhere(~np.isfinite(w))[0][0])
-        raise ConfigError(loaded.source, f"the mean wind is not finite at t = {t[k]:.6g} s",
-                          key="wind.mean")
+    speed = np.linalg.norm(w, axis=1) if w.size else w
+    if not np.all(np.isfinite(w)) or np.any(speed > MAX_WIND):
+        k = int(np.argwhere(~(np.isfinite(speed) & (speed <= MAX_WIND)))[0][0])
+        raise ConfigError(loaded.source, f"the mean wind is not finite or faster than "
+                          f"{MAX_WIND:g} m/s at t = {t[k]:.6g} s", key="wind.mean")
     return w
 
 
@@ -105,6 +107,15 @@ def resolve_turbulence(loaded: LoadedScenario, reference: np.ndarray, mean: np.n
                               key="wind.turbulence.airspeed")
     else:
         airspeed = float(tb.airspeed)
+    dt = loaded.config.simulation.control_period
+    for j, comp in enumerate(wx.COMPONENTS):
+        scale = float(length[j]) / airspeed
+        if not dt <= scale <= MAX_TIME_SCALE_PERIODS * dt:
+            raise ConfigError(src, f"the time scale L/V of component {comp} is {scale:.3g} s "
+                              f"(length {float(length[j]):.4g} m / airspeed {airspeed:.4g} m/s); "
+                              f"it must lie between the control period ({dt:g} s) and "
+                              f"{MAX_TIME_SCALE_PERIODS:.0e} periods for an exact "
+                              "discretisation", key="wind.turbulence")
     return {"model": tb.model, "sigma": sigma, "length": length, "airspeed": airspeed,
             "altitude": h, "direction": mean.mean(axis=0)}
 
@@ -157,9 +168,17 @@ def compile_weather(loaded: LoadedScenario, t: np.ndarray, reference: np.ndarray
     if wind_on:
         wind[:, :3] = _mean_wind(loaded, t, dt)
         wind[:, 3:] = _gusts(loaded, t)
+        if np.any(np.linalg.norm(wind[:, 3:], axis=1) > MAX_WIND):
+            raise ConfigError(loaded.source, f"the gusts add up to more than {MAX_WIND:g} m/s",
+                              key="wind.gust")
         if cfg.wind.turbulence.on:
             turb = resolve_turbulence(loaded, reference, wind[:, :3])
-    weather = weather_vector(turb, int(stream_keys(seed, TURBULENCE_STREAM)[0]), dt)
+    try:
+        weather = weather_vector(turb, int(stream_keys(seed, TURBULENCE_STREAM)[0]), dt)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise ConfigError(loaded.source, f"the turbulence filters cannot be discretised at the "
+                          f"control period ({exc}); bring L/V closer to the period",
+                          key="wind.turbulence") from None
     sensors = sensor_vector(loaded, int(stream_keys(seed, SENSOR_STREAM)[0]))
     return CompiledWeather(wind=np.ascontiguousarray(wind), weather=weather, sensors=sensors,
                            wind_on=wind_on, sensing_on=sensing_on, turbulence=turb or {},

@@ -19,13 +19,32 @@ MAX_GUSTS = 100
 Vector3 = tuple[float, float, float]
 
 
-def _vector(v: Any) -> Any:
-    """A scalar is shorthand for the same value on the three axes."""
-    if isinstance(v, int | float) and not isinstance(v, bool):
+MIN_DIRECTION = 1e-12  # a gust direction's norm must reach it (the zero vector has none)
+MAX_WIND = 1000.0  # m/s: no wind speed, gust or turbulence intensity beyond it
+
+
+def _three(v: Any, scalar: bool) -> Any:
+    """Three numbers; a scalar is shorthand for the same value on the three axes (`scalar`)."""
+    if scalar and isinstance(v, int | float) and not isinstance(v, bool):
         return (v, v, v)
-    if isinstance(v, list):
+    if isinstance(v, list | tuple):
+        if len(v) != 3:
+            raise ValueError(f"expected 3 numbers (x, y, z or u, v, w), got {len(v)}")
         return tuple(v)
-    return v
+    raise ValueError("expected 3 numbers (x, y, z or u, v, w)" + (" or one number" if scalar
+                                                                 else ""))
+
+
+def _vector(v: Any) -> Any:
+    return _three(v, scalar=True)
+
+
+def _number_or(word: str, unit: str) -> Any:
+    def check(v: Any) -> Any:
+        if v == word or (isinstance(v, int | float) and not isinstance(v, bool)):
+            return v
+        raise ValueError(f'expected a number ({unit}) or "{word}"')
+    return check
 
 
 class MeanWind(StrictModel):
@@ -53,12 +72,14 @@ class Turbulence(StrictModel):
     airspeed: float | Literal["auto"] = "auto"  # m/s; "auto": mean |dr/dt - mean wind|
 
     _vec = field_validator("sigma", "length", mode="before")(_vector)
+    _alt = field_validator("altitude", mode="before")(_number_or("reference", "m"))
+    _air = field_validator("airspeed", mode="before")(_number_or("auto", "m/s"))
 
     @field_validator("sigma")
     @classmethod
     def _sigma(cls, v: Vector3 | None) -> Vector3 | None:
-        if v is not None and min(v) < 0.0:
-            raise ValueError("the intensities must be >= 0 m/s")
+        if v is not None and (min(v) < 0.0 or max(v) > MAX_WIND):
+            raise ValueError(f"the intensities must lie in [0, {MAX_WIND:g}] m/s")
         return v
 
     @field_validator("length")
@@ -78,12 +99,17 @@ class Turbulence(StrictModel):
     @model_validator(mode="after")
     def _choice(self) -> Turbulence:
         if self.model == "none":
-            if self.intensity is not None or self.sigma is not None or self.length is not None:
-                raise ValueError("intensity, sigma and length need a model ('dryden' or "
-                                 "'von_karman')")
+            if self.intensity is not None or self.sigma is not None or self.length is not None \
+                    or self.altitude != "reference" or self.airspeed != "auto":
+                raise ValueError("intensity, sigma, length, altitude and airspeed need a model "
+                                 "('dryden' or 'von_karman')")
             return self
-        if self.intensity is not None and self.sigma is not None:
-            raise ValueError("give either 'intensity' or 'sigma', not both")
+        if self.intensity is not None and (self.sigma is not None or self.length is not None):
+            raise ValueError("give either 'intensity' (sigma and length from the altitude) or "
+                             "'sigma' with 'length', not both")
+        if self.sigma is not None and self.altitude != "reference":
+            raise ValueError("'altitude' sets the intensity and lengths of an 'intensity'; with "
+                             "explicit sigma and length it would be ignored: leave it out")
         if self.intensity is None and self.sigma is None:
             raise ValueError(f"model '{self.model}' needs 'intensity' (light, moderate, "
                              "severe) or 'sigma' (m/s for u, v, w)")
@@ -103,23 +129,23 @@ class Gust(StrictModel):
 
     onset: float = Field(ge=0.0)
     length: float = Field(gt=0.0)
-    amplitude: float
+    amplitude: float = Field(ge=-MAX_WIND, le=MAX_WIND)  # m/s
     direction: Vector3 = (1.0, 0.0, 0.0)
     shape: Literal["rise", "pulse"] = "rise"
 
-    _vec = field_validator("direction", mode="before")(
-        lambda v: tuple(v) if isinstance(v, list) else v)
+    _vec = field_validator("direction", mode="before")(lambda v: _three(v, scalar=False))
 
     @field_validator("direction")
     @classmethod
     def _unit(cls, v: Vector3) -> Vector3:
-        n = math.sqrt(sum(c * c for c in v))
-        if not n > 1e-12:
-            raise ValueError("the direction must not be the zero vector")
+        if not math.hypot(*v) >= MIN_DIRECTION:  # hypot: no overflow for huge entries
+            raise ValueError(f"the direction's length must be at least {MIN_DIRECTION:g} (any "
+                             "scale; it is normalised), got "
+                             f"{math.hypot(*v):.3g}")
         return v
 
     def unit_direction(self) -> tuple[float, float, float]:
-        n = math.sqrt(sum(c * c for c in self.direction))
+        n = math.hypot(*self.direction)
         return (self.direction[0] / n, self.direction[1] / n, self.direction[2] / n)
 
 
