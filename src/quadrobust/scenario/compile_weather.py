@@ -49,6 +49,11 @@ def stream_keys(seed: int, stream: int, runs: tuple[int, ...] | None = None,
     return np.array([spawn_keys(seed, stream, study_seed, i)[0] for i in runs], dtype=np.uint64)
 
 
+def _speed(w: np.ndarray) -> np.ndarray:
+    """|w| of each row without overflow for huge entries (a refused wind is not a warning)."""
+    return np.hypot(np.hypot(w[:, 0], w[:, 1]), w[:, 2])
+
+
 def _mean_wind(loaded: LoadedScenario, t: np.ndarray, dt: float) -> np.ndarray:
     from quadrobust.scenario.compile import evaluate_pieces
 
@@ -59,7 +64,7 @@ def _mean_wind(loaded: LoadedScenario, t: np.ndarray, dt: float) -> np.ndarray:
             w[:, j] = evaluate_pieces(getattr(mean, ch), t, t, dt)
         except Exception as exc:  # an expression's own error names its problem
             raise ConfigError(loaded.source, str(exc), key=f"wind.mean.{ch}") from None
-    speed = np.linalg.norm(w, axis=1) if w.size else w
+    speed = _speed(w)
     if not np.all(np.isfinite(w)) or np.any(speed > MAX_WIND):
         k = int(np.argwhere(~(np.isfinite(speed) & (speed <= MAX_WIND)))[0][0])
         raise ConfigError(loaded.source, f"the mean wind is not finite or faster than "
@@ -168,7 +173,7 @@ def compile_weather(loaded: LoadedScenario, t: np.ndarray, reference: np.ndarray
     if wind_on:
         wind[:, :3] = _mean_wind(loaded, t, dt)
         wind[:, 3:] = _gusts(loaded, t)
-        if np.any(np.linalg.norm(wind[:, 3:], axis=1) > MAX_WIND):
+        if np.any(_speed(wind[:, 3:]) > MAX_WIND):
             raise ConfigError(loaded.source, f"the gusts add up to more than {MAX_WIND:g} m/s",
                               key="wind.gust")
         if cfg.wind.turbulence.on:
