@@ -30,9 +30,9 @@ def _bare(**extra):
     return load_vehicle("A", over)
 
 
-def _advance(plant, state, p, w, n_steps=1, dist=None, substeps=1):
+def _advance(plant, state, p, w, n_steps=1, dist=None, substeps=1, wind=(0.0, 0.0, 0.0)):
     """n_steps periods H of `plant` (RK4, `substeps` sub-steps each) with the rotor speeds w
-    held (no motor dynamics)."""
+    and the wind (m/s, world) held (no motor dynamics)."""
     n_stage = RK4.b.size
     d = np.zeros((1, n_stage * substeps, 6)) if dist is None else np.tile(
         dist, (1, n_stage * substeps, 1))
@@ -41,6 +41,7 @@ def _advance(plant, state, p, w, n_steps=1, dist=None, substeps=1):
     rot = plant.state.span("rotors")
     held = np.zeros(HELD.size)
     held[HELD.span("dist_scale")] = 1.0
+    held[HELD.span("wind")] = wind
     for _ in range(n_steps):
         state[rot] = w
         held[HELD.span("w_cmd")] = w
@@ -81,17 +82,18 @@ def _speeds(v, t):
                          1.0 + 0.0028 * math.cos(1.5 * t), 1.0 + 0.0052 * math.cos(2.0 * t) + 0.002])
 
 
-def _fly_both(v, quad, seconds):
+def _fly_both(v, quad, seconds, wind=(0.0, 0.0, 0.0)):
     p = v.pack()
     ours = rb.initial_state(np.zeros((1, 12)), p[None, :])[0]
     ours[rb.STATE.span("velocity")] = (0.3, -0.2, 0.1)
     theirs = np.zeros(20)  # RotorPy's x, v, q (i, j, k, w), w, wind, rotor speeds
     theirs[3:6] = (0.3, -0.2, 0.1)
     theirs[9] = 1.0
+    theirs[13:16] = wind  # RotorPy's wind state: constant (zero slope), air velocity v - wind
     max_tilt = 0.0
     for k in range(int(round(seconds / H))):
         w = _speeds(v, k * H)
-        _advance(rb.PLANT, ours, p, w)
+        _advance(rb.PLANT, ours, p, w, wind=wind)
         theirs[16:20] = w  # held: RotorPy's rotor ODE has zero slope at its command
 
         def f(s, w=w):
@@ -133,6 +135,23 @@ def test_rigid_body_rotor_drag_equals_rotorpy_rotor_drag():
     assert np.linalg.norm(theirs[3:6]) > 1.0  # it flew fast enough for the drag to matter
     q_theirs = np.array([theirs[9], theirs[6], theirs[7], theirs[8]])
     np.testing.assert_allclose(ours[S.position : S.position + 3], theirs[0:3], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ours[S.quaternion : S.quaternion + 4], q_theirs, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ours[S.rates : S.rates + 3], theirs[10:13], rtol=0, atol=1e-9)
+
+
+def test_rigid_body_in_wind_equals_rotorpy_in_wind():
+    """A constant wind of (4, -3, 1) m/s in both: RotorPy's rotor drag acts on each hub's
+    body-frame air velocity R^T (v - w) + omega x r_i, as ours (W10); 2 s."""
+    k_rd = 1.19e-4
+    v = _bare(rotor_drag=k_rd)
+    wind = (4.0, -3.0, 1.0)
+    ours, theirs, _ = _fly_both(v, _rotorpy(v, rotor_drag=k_rd), 2.0, wind=wind)
+    calm, _, _ = _fly_both(v, _rotorpy(v, rotor_drag=k_rd), 2.0)
+    assert np.max(np.abs(ours[S.position : S.position + 3] - calm[S.position : S.position + 3])
+                  ) > 0.1  # the wind moved it
+    q_theirs = np.array([theirs[9], theirs[6], theirs[7], theirs[8]])
+    np.testing.assert_allclose(ours[S.position : S.position + 3], theirs[0:3], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ours[S.velocity : S.velocity + 3], theirs[3:6], rtol=0, atol=1e-9)
     np.testing.assert_allclose(ours[S.quaternion : S.quaternion + 4], q_theirs, rtol=0, atol=1e-9)
     np.testing.assert_allclose(ours[S.rates : S.rates + 3], theirs[10:13], rtol=0, atol=1e-9)
 
