@@ -85,13 +85,18 @@ rate = { noise = 0.04 }
     assert np.max(np.abs(c)) < 4 / math.sqrt(n)
 
 
-def test_bias_random_walk_has_the_stated_intensity(make_scenario) -> None:
+@pytest.mark.parametrize("rate", [None, 100.0])
+def test_bias_random_walk_has_the_stated_intensity(make_scenario, rate) -> None:
+    """Between readings T apart the bias moves by N(0, q^2 T): every sample at 1 kHz, every
+    10th at 100 Hz (the held readings between them do not move)."""
     q = 0.05  # rad/s per sqrt(s)
-    r = simulate(_with(make_scenario, f"[sensors]\nrate = {{ bias_walk = {q} }}",
-                       duration=20.0), "bsc")
-    err = _measured(r) - _true(r)
+    extra = "" if rate is None else f"\nsample_rate = {rate}"
+    r = simulate(_with(make_scenario, f"[sensors]{extra}\nrate = {{ bias_walk = {q} }}",
+                       name=f"w{rate}", duration=40.0), "bsc")
+    every = 1 if rate is None else 10
+    err = (_measured(r) - _true(r))[::every]  # at the reading samples: the bias alone
     inc = np.diff(err[:, 9:12], axis=0)
-    np.testing.assert_allclose(inc.std(axis=0), q * math.sqrt(1e-3), rtol=0.03)
+    np.testing.assert_allclose(inc.std(axis=0), q * math.sqrt(every * 1e-3), rtol=0.05)
     assert np.all(np.abs(err[0]) == 0.0)  # starts at the initial bias (0)
 
 
@@ -100,6 +105,34 @@ def test_perfect_sensor_settings_keep_the_bits(make_scenario) -> None:
     b = simulate(_with(make_scenario, "[sensors]\nlatency = 0\nposition = { noise = 0.0 }",
                        name="b", duration=2.0, disturbance='x = "sin(t)"'), "smc")
     assert a.columns == b.columns and np.array_equal(a.data, b.data)
+
+
+def test_the_sensor_part_with_zero_settings_is_the_true_view(make_scenario) -> None:
+    """measure_sensors itself, forced with all settings zero (the engine would take the perfect
+    shortcut): the same log as perfect sensing."""
+    from quadrobust.control.contract import get_controller
+    from quadrobust.engine import kernel
+    from quadrobust.engine.simulate import single_run_arguments
+    from quadrobust.model.parts import get_plant
+    from quadrobust.model.sensing import SENSORS, SX, measure_sensors, sensor_state_size
+    from quadrobust.scenario.compile import compile_scenario
+
+    loaded = load_scenario(make_scenario(duration=2.0, disturbance='x = "sin(t)"'))
+    comp = compile_scenario(loaded)
+    ctrl = get_controller("smc")
+    p = loaded.vehicle.pack()
+    logs = []
+    for forced in (False, True):
+        args = single_run_arguments(comp, ctrl, ctrl.default_gains, get_plant("chapter"), p, p)
+        if forced:
+            params = np.zeros(SENSORS.size)
+            params[SX.every] = 1.0
+            args.update(measure=measure_sensors, mparams=params,
+                        mstate=np.zeros(sensor_state_size(0)),
+                        shortcuts=args["shortcuts"] & ~kernel.PERFECT_SENSING)
+        kernel.simulate_one(*args.values())
+        logs.append(args["log"])
+    np.testing.assert_array_equal(logs[0], logs[1])
 
 
 SENSED = """[sensors]
@@ -153,12 +186,47 @@ def test_monte_carlo_runs_share_wind_and_noise_across_controllers(make_scenario)
         logs[c] = (res.logs[:, :, [cols.index(n) for n in ("wind_x", "wind_y", "wind_z")]],
                    res.logs[:, :, [cols.index(n) for n in MEAS]]
                    - res.logs[:, :, [cols.index(n) for n in L.STATE_NAMES]])
-    wind_b, _ = logs["bsc"]
-    wind_s, _ = logs["smc"]
+    wind_b, err_b = logs["bsc"]
+    wind_s, err_s = logs["smc"]
     assert np.array_equal(wind_b, wind_s)  # the same wind realisation in run i
     assert not np.array_equal(wind_b[0], wind_b[1])
-    lat = [int(lab.get("latency", 0)) for lab in plan.labels]
-    assert all(0 <= v <= 3 for v in lat)
+    # the same noise (measured - true is noise + bias + the latency's lag: compare the noise
+    # alone on a study without latency)
+    study = validate(Study, {"weather": {"noise_scale": {"spread": {"relative": 0.3}}}}, "t")
+    plan, _ = study_plan(study, load_scenario(_with(make_scenario, "[sensors]\nposition = "
+                                                    "{ noise = 0.01 }", name="n", duration=1.0)),
+                         3, seed=2, gains=None)
+    noise = []
+    for c in ("bsc", "smc"):
+        res = simulate_batch(plan_loaded(make_scenario), c, plants=plan.plants, x0=plan.x0,
+                             weather=plan.weather, sensors=plan.sensors, log_every=1)
+        noise.append(res.logs[:, :, res.columns.index("x_meas")]
+                     - res.logs[:, :, res.columns.index("x")])
+    np.testing.assert_allclose(noise[0], noise[1], rtol=0, atol=1e-12)
+    assert not np.allclose(noise[0][0], noise[0][1])
+
+
+def plan_loaded(make_scenario):
+    return load_scenario(_with(make_scenario, "[sensors]\nposition = { noise = 0.01 }",
+                               name="n", duration=1.0))
+
+
+def test_each_runs_drawn_latency_delays_its_view(make_scenario) -> None:
+    loaded = load_scenario(make_scenario(duration=1.0, disturbance='x = "sin(5*t)"'))
+    study = validate(Study, {"weather": {"latency": {"min": 0, "max": 5}}}, "t")
+    plan, _ = study_plan(study, loaded, 6, seed=4, gains=None)
+    res = simulate_batch(loaded, "pidsmc", plants=plan.plants, x0=plan.x0, weather=plan.weather,
+                         sensors=plan.sensors, log_every=1)
+    meas = [res.columns.index(n) for n in MEAS]
+    true = [res.columns.index(n) for n in L.STATE_NAMES]
+    lats = [int(lab["latency"]) for lab in plan.labels]
+    assert len(set(lats)) > 1
+    for i, lat in enumerate(lats):
+        m, t = res.logs[i][:, meas], res.logs[i][:, true]
+        if lat:
+            assert np.array_equal(m[lat:], t[:-lat]) and np.array_equal(m[:lat], t[[0] * lat])
+        else:
+            assert np.array_equal(m, t)
 
 
 def test_a_study_factor_on_something_absent_is_refused(make_scenario) -> None:

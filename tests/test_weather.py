@@ -14,22 +14,22 @@ from scipy import signal
 from quadrobust.engine.simulate import simulate
 from quadrobust.errors import ConfigError
 from quadrobust.model import weather as wx
-from quadrobust.model.random_streams import key_halves, normal, normal_reference, spawn_keys
+from quadrobust.model.random_streams import key_entries, normal, normal_reference, spawn_keys
 from quadrobust.scenario.config import load_scenario
 
 
 @njit(cache=True)
-def _draws(key, n):
+def _draws(k1, k2, n):
     out = np.empty(n)
     for i in range(n):
-        out[i] = normal(key, np.uint64(i))
+        out[i] = normal(k1, k2, i)  # an int64 counter: cast inside
     return out
 
 
 def _weather(model: str, sigma: np.ndarray, length: np.ndarray, airspeed: float, dt: float,
              seed: int = 3) -> np.ndarray:
     wp = np.zeros(wx.N_WEATHER)
-    wp[wx.WX.key_hi], wp[wx.WX.key_lo] = key_halves(int(spawn_keys(seed)[0]))
+    wp[wx.WEATHER.span("key")] = key_entries(spawn_keys(seed))
     wx.pack_turbulence(wp, model, sigma, length, airspeed, wx.turbulence_frame(
         np.array([1.0, 0.0, 0.0])), dt)
     return wp
@@ -38,8 +38,8 @@ def _weather(model: str, sigma: np.ndarray, length: np.ndarray, airspeed: float,
 def test_streams_match_the_numpy_reference_and_are_standard_normal() -> None:
     from scipy import stats
 
-    key = int(spawn_keys(11)[0])
-    a = _draws(np.uint64(key), 200_000)
+    key = spawn_keys(11)
+    a = _draws(key[0], key[1], 200_000)
     b = normal_reference(key, np.arange(200_000))
     assert np.max(np.abs(a - b)) < 1e-14  # libm and NumPy's cos and log: a few ulp at most
     assert abs(a.mean()) < 4 / math.sqrt(a.size)
@@ -47,8 +47,13 @@ def test_streams_match_the_numpy_reference_and_are_standard_normal() -> None:
     assert stats.kstest(a, "norm").pvalue > 1e-3
     lag1 = np.corrcoef(a[:-1], a[1:])[0, 1]
     assert abs(lag1) < 4 / math.sqrt(a.size)
-    other = _draws(np.uint64(int(spawn_keys(12)[0])), 1000)
+    k2 = spawn_keys(12)
+    other = _draws(k2[0], k2[1], 1000)
     assert abs(np.corrcoef(a[:1000], other)[0, 1]) < 0.15  # another key: another stream
+    # keys whose first words differ by a multiple of gamma: SplitMix64 alone would give the same
+    # stream shifted by one draw; the second word keeps them apart
+    shifted = _draws(np.uint64(int(key[0]) + 0x9E3779B97F4A7C15 * 2 & (2**64 - 1)), k2[1], 1000)
+    assert not np.any(np.isin(shifted, a[:1002]))
 
 
 SIGMA = np.array([2.0, 1.5, 1.0])
@@ -66,7 +71,7 @@ def record(request):
 def test_turbulence_has_the_stated_variance(record) -> None:
     model, y = record
     std = y.std(axis=0)
-    # 3e6 samples at 0.01 s span 3e4 s = 1000 to 18000 correlation times L/V: a few per cent
+    # 3e6 samples at 0.01 s span 3e4 s = 3000 (u, v) to 18000 (w) correlation times L/V
     np.testing.assert_allclose(std, SIGMA, rtol=0.04)
     assert np.all(np.abs(y.mean(axis=0)) < 0.1 * SIGMA)
 
@@ -103,13 +108,59 @@ def test_dryden_autocorrelation_length_is_the_scale_length() -> None:
 
 
 def test_low_altitude_intensity_and_lengths() -> None:
-    """MIL-F-8785C at 20 ft, moderate (W20 = 30 kt): sigma_w = 3 kt, L_w = 20 ft."""
+    """MIL-F-8785C at 20 ft, moderate (W20 = 30 kt): sigma_w = 3 kt, L_w = 20 ft, L_u = 143.59
+    ft, sigma_u / sigma_w = 1.9291 (by hand: 0.19346^1.2 = 0.13929, 0.19346^0.4 = 0.51838); at
+    1000 ft the form becomes isotropic (L = 1000 ft, equal sigmas)."""
     sigma, length = wx.low_altitude_turbulence(20 * wx.FT, 30 * wx.KNOT)
     assert sigma[2] == pytest.approx(3 * wx.KNOT)
     assert length[2] == pytest.approx(20 * wx.FT)
-    base = 0.177 + 0.000823 * 20
-    assert sigma[0] == pytest.approx(3 * wx.KNOT / base**0.4)
-    assert length[0] == pytest.approx(20 / base**1.2 * wx.FT)
+    assert length[0] / wx.FT == pytest.approx(143.59, abs=0.01)
+    assert sigma[0] / sigma[2] == pytest.approx(1.9291, abs=2e-4)
+    sigma, length = wx.low_altitude_turbulence(1000 * wx.FT, 45 * wx.KNOT)
+    np.testing.assert_allclose(length / wx.FT, 1000.0, rtol=1e-12)
+    np.testing.assert_allclose(sigma, 4.5 * wx.KNOT, rtol=1e-12)
+
+
+@pytest.mark.parametrize("model", ["dryden", "von_karman"])
+def test_shaping_filters_against_the_spectra(model: str) -> None:
+    """|H(jw)|^2 of the unit filters (white noise of intensity pi) against W1-W4 on a grid:
+    Dryden exactly, with variance 1 before any scaling (the W5 gains); von Karman's rational
+    approximation within 5 % up to L w / V = 10 and 20 % to 30, its variance within 4 % of 1."""
+    from scipy import integrate
+
+    length, airspeed = 20.0, 4.0
+    x = np.logspace(-3, np.log10(30.0), 400)
+    omega = x * airspeed / length
+    for comp in wx.COMPONENTS:
+        num, den = wx.shaping_filter(model, comp, length, airspeed)
+        h2 = np.abs(np.polyval(num, 1j * omega) / np.polyval(den, 1j * omega)) ** 2
+        ratio = h2 / wx.spectrum(model, comp, 1.0, length, airspeed, omega)
+        def h2_at(w, num=num, den=den):
+            return abs(np.polyval(num, 1j * w) / np.polyval(den, 1j * w)) ** 2
+
+        var = integrate.quad(h2_at, 0, np.inf, limit=500)[0]
+        if model == "dryden":
+            np.testing.assert_allclose(ratio, 1.0, rtol=1e-12)
+            assert var == pytest.approx(1.0, rel=1e-8)
+        else:
+            assert np.max(np.abs(ratio[x <= 10] - 1.0)) < 0.05
+            assert np.max(np.abs(ratio - 1.0)) < 0.2
+            assert var == pytest.approx(1.0, rel=0.04)
+
+
+def test_discrete_filters_have_the_analytic_dryden_autocorrelation() -> None:
+    """The discretised filter's lag covariance c Ad^k P c' against R_u = e^{-tau/T} and R_v =
+    (1 - tau/(2T)) e^{-tau/T}, T = L/V, to 1e-8 (deterministic: W7's exactness)."""
+    dt, length, airspeed = 1e-3, 30.0, 3.0
+    t_scale = length / airspeed
+    for comp, analytic in (("u", lambda tau: np.exp(-tau / t_scale)),
+                           ("v", lambda tau: (1 - tau / (2 * t_scale)) * np.exp(-tau / t_scale))):
+        ad, ld, c, ls = wx.discrete_filter(*wx.shaping_filter("dryden", comp, length, airspeed),
+                                           dt)
+        p = ls @ ls.T
+        for lag in (0, 1, 100, 5000, 20000, 60000):
+            r = float(c @ np.linalg.matrix_power(ad, lag) @ p @ c)
+            assert r == pytest.approx(float(analytic(lag * dt)), abs=1e-8), (comp, lag)
 
 
 def _wind_scenario(make_scenario, wind: str, **kw) -> str:

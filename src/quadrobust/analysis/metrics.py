@@ -31,7 +31,10 @@ def errors(sig: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def rmse(e: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(e**2))) if e.size else float("nan")
+    if not e.size:
+        return float("nan")
+    with np.errstate(over="ignore"):  # a diverging run's huge errors: inf, not a warning
+        return float(np.sqrt(np.mean(e**2)))
 
 
 def iae(e: np.ndarray, dt: float) -> float:

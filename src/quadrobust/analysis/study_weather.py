@@ -12,7 +12,7 @@ import numpy as np
 
 from quadrobust.analysis.study_config import WEATHER_FACTORS, Study
 from quadrobust.errors import ConfigError
-from quadrobust.model.random_streams import key_halves
+from quadrobust.model.random_streams import key_entries
 from quadrobust.model.sensing import SENSORS, SX
 from quadrobust.model.weather import WEATHER, WX
 from quadrobust.scenario.compile import CompiledScenario
@@ -60,8 +60,8 @@ def study_weather(study: Study, comp: CompiledScenario, labels: list[dict[str, f
     noise = SENSORS.span("noise")
     sigma = WEATHER.span("sigma")
     for i, drawn in enumerate(labels):
-        weather[i, WX.key_hi], weather[i, WX.key_lo] = key_halves(int(tk[i]))
-        sensors[i, SX.key_hi], sensors[i, SX.key_lo] = key_halves(int(sk[i]))
+        weather[i, WEATHER.span("key")] = key_entries(tk[i])
+        sensors[i, SENSORS.span("key")] = key_entries(sk[i])
         weather[i, sigma] *= drawn.get("turbulence_scale", w.turbulence_scale.nominal)
         weather[i, WX.gust_scale] = drawn.get("gust_scale", w.gust_scale.nominal)
         sensors[i, noise] *= drawn.get("noise_scale", w.noise_scale.nominal)

@@ -2,12 +2,15 @@
 
 A run's random signals are drawn inside the kernel, sample by sample, so that a study of a
 million runs holds no noise arrays (80 s at 1 kHz of 12 noisy channels would be 7.7 MB a run).
-Draw n of a stream is a pure function of (key, n): SplitMix64's output function (Steele, Lea &
-Flood 2014, the generator of Java's SplittableRandom) applied to key + (n + 1) * gamma, i.e.
-the n-th output of the SplitMix64 generator started at `key`. So a draw does not depend on the
-thread that makes it, on the chunking or on the order of the runs, only on the run's key. Keys
-are 64-bit words spawned from the scenario seed by NumPy's SeedSequence (scenario/compile.py).
-Normals are Box-Muller pairs, the cosine branch (two uniforms a normal).
+A stream's key is two 64-bit words (k1, k2) spawned from the scenario seed by NumPy's
+SeedSequence (scenario/compile_weather.py). Word j of the stream is mix(mix(k1 + (j + 1) gamma)
+XOR k2), mix being SplitMix64's output function (Steele, Lea & Flood 2014, the generator of
+Java's SplittableRandom): the inner term is the j-th output of SplitMix64 started at k1, and the
+outer mix with k2 keeps two streams apart even where their k1 differ by a multiple of gamma
+(their k2 must then coincide too: a chance of 2^-64 a pair). A draw is a pure function of
+(key, j), so it does not depend on the thread that makes it, on the chunking or on the order of
+the runs. Uniforms are (top 52 bits + 1/2) 2^-52, strictly inside (0, 1); normals are
+Box-Muller pairs, the cosine branch (two uniforms a normal).
 
 Why by hand (docs/design-notes.md): NumPy's generators cannot be called from a Numba function
 passed as a first-class function value, and Numba's own np.random is one Mersenne Twister per
@@ -27,11 +30,11 @@ _M2 = np.uint64(0x94D049BB133111EB)
 _S30 = np.uint64(30)
 _S27 = np.uint64(27)
 _S31 = np.uint64(31)
-_S11 = np.uint64(11)
+_S12 = np.uint64(12)
 _S32 = np.uint64(32)
 _ONE = np.uint64(1)
 _TWO = np.uint64(2)
-_INV53 = 1.0 / 9007199254740992.0  # 2^-53
+_INV52 = 1.0 / 4503599627370496.0  # 2^-52
 
 
 @njit(uint64(uint64), cache=True, error_model="numpy", inline="always")
@@ -43,52 +46,61 @@ def mix64(z):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def uniform(key, n):
-    """Draw n of stream `key`, uniform on (0, 1): 53 bits, never 0 or 1."""
-    z = mix64(key + (n + _ONE) * GAMMA)
-    return (float(z >> _S11) + 0.5) * _INV53
+def uniform(k1, k2, j):
+    """Word j of stream (k1, k2) as a uniform on (0, 1), 52 bits, never 0 or 1. Every argument
+    is cast to uint64 (Numba types uint64 + int64 as float64)."""
+    k1 = np.uint64(k1)
+    j = np.uint64(j)
+    z = mix64(mix64(k1 + (j + _ONE) * GAMMA) ^ np.uint64(k2))
+    return (float(z >> _S12) + 0.5) * _INV52
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def normal(key, n):
-    """Normal draw n of stream `key` (mean 0, variance 1): Box-Muller on uniforms 2n, 2n+1."""
+def normal(k1, k2, n):
+    """Normal draw n of stream (k1, k2), mean 0, variance 1: Box-Muller on words 2n, 2n+1."""
     m = np.uint64(n) * _TWO
-    u1 = uniform(key, m)
-    u2 = uniform(key, m + _ONE)
+    u1 = uniform(k1, k2, m)
+    u2 = uniform(k1, k2, m + _ONE)
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def key_from(hi, lo):
-    """The 64-bit key held in two float64 entries of a parameter vector (32 bits each)."""
-    return (np.uint64(hi) << _S32) | np.uint64(lo)
+def key_from(a, at):
+    """The stream key (k1, k2) held in four float64 entries a[at:at+4] (32 bits each)."""
+    k1 = (np.uint64(a[at]) << _S32) | np.uint64(a[at + 1])
+    k2 = (np.uint64(a[at + 2]) << _S32) | np.uint64(a[at + 3])
+    return k1, k2
 
 
-def key_halves(key: int) -> tuple[float, float]:
-    """A 64-bit key as the two float64 entries key_from reads (both exact integers)."""
-    key = int(key) & 0xFFFFFFFFFFFFFFFF
-    return float(key >> 32), float(key & 0xFFFFFFFF)
+def key_entries(key: np.ndarray) -> np.ndarray:
+    """A key (k1, k2) as the four float64 entries key_from reads (exact integers < 2^32)."""
+    out = np.zeros(4)
+    for i, word in enumerate(np.asarray(key, dtype=np.uint64).reshape(2)):
+        w = int(word)
+        out[2 * i], out[2 * i + 1] = float(w >> 32), float(w & 0xFFFFFFFF)
+    return out
 
 
-def spawn_keys(seed: int, *spawn_key: int, n: int = 1) -> np.ndarray:
-    """n 64-bit stream keys from NumPy's SeedSequence(seed, spawn_key=...)."""
+def spawn_keys(seed: int, *spawn_key: int) -> np.ndarray:
+    """A stream key (2 uint64 words) from NumPy's SeedSequence(seed, spawn_key=...)."""
     return np.random.SeedSequence(int(seed), spawn_key=tuple(int(s) for s in spawn_key)) \
-        .generate_state(n, np.uint64)
+        .generate_state(2, np.uint64)
 
 
-def normal_reference(key: int, n: np.ndarray) -> np.ndarray:
+def normal_reference(key: np.ndarray, n: np.ndarray) -> np.ndarray:
     """The same draws as `normal`, computed in NumPy (the tests' independent implementation)."""
     def mix(z: np.ndarray) -> np.ndarray:
         z = (z ^ (z >> np.uint64(30))) * _M1
         z = (z ^ (z >> np.uint64(27))) * _M2
         return z ^ (z >> np.uint64(31))
 
+    k1, k2 = (np.uint64(w) for w in np.asarray(key, dtype=np.uint64).reshape(2))
     with np.errstate(over="ignore"):
         n = np.asarray(n, dtype=np.uint64)
-        k = np.uint64(key)
 
         def unif(m: np.ndarray) -> np.ndarray:
-            return ((mix(k + (m + _ONE) * GAMMA) >> _S11).astype(np.float64) + 0.5) * _INV53
+            z = mix(mix(k1 + (m + _ONE) * GAMMA) ^ k2)
+            return ((z >> _S12).astype(np.float64) + 0.5) * _INV52
 
         u1 = unif(n * _TWO)
         u2 = unif(n * _TWO + _ONE)

@@ -36,7 +36,7 @@ PERFECT = register_measurement(Measurement(
 QUANTITY_SLICES = {"position": slice(0, 3), "attitude": slice(3, 6), "velocity": slice(6, 9),
                    "rate": slice(9, 12)}  # in the Euler view [x y z phi theta psi, rates]
 SENSORS = Layout("Sensors", [
-    "key_hi", "key_lo",  # the run's sensor stream (model/random_streams.py)
+    ("key", 4),  # the run's sensor stream (model/random_streams.py)
     ("noise", tuple("noise_" + n for n in L.STATE_NAMES)),  # white-noise std per sample
     ("walk", tuple("walk_" + n for n in L.STATE_NAMES)),  # bias increment std per reading
     ("bias0", tuple("bias0_" + n for n in L.STATE_NAMES)),  # initial bias
@@ -60,7 +60,7 @@ def measure_sensors(t, view, params, mstate, out):
     """Sample k: every `every` samples a reading r = view + b + noise (S1, S2), then the bias
     walks b += walk e (S3); the reading is held until the next one (S4) and the controller gets
     the reading held `latency` samples ago (the first reading until then)."""
-    key = key_from(params[SX.key_hi], params[SX.key_lo])
+    k1, k2 = key_from(params, SX.key)
     k = int(mstate[SS.count])
     ring = mstate[SS.size :]
     cap = ring.size // L.N_STATE
@@ -72,11 +72,11 @@ def measure_sensors(t, view, params, mstate, out):
         for i in range(L.N_STATE):
             r = view[i] + mstate[SS.bias + i]
             if params[SX.noise + i] != 0.0:  # constant over the run: skip the draw
-                r += params[SX.noise + i] * normal(key, base + np.uint64(i))
+                r += params[SX.noise + i] * normal(k1, k2, base + np.uint64(i))
             mstate[SS.reading + i] = r
             if params[SX.walk + i] != 0.0:
                 mstate[SS.bias + i] += params[SX.walk + i] * normal(
-                    key, base + np.uint64(L.N_STATE + i))
+                    k1, k2, base + np.uint64(L.N_STATE + i))
     slot = (k % cap) * L.N_STATE
     for i in range(L.N_STATE):
         ring[slot + i] = mstate[SS.reading + i]

@@ -47,7 +47,7 @@ COMPONENTS = ("u", "v", "w")
 DRAWS_PER_SAMPLE = len(COMPONENTS) * MAX_ORDER  # fixed: a draw's counter names its sample
 
 WEATHER = Layout("Weather", [
-    "key_hi", "key_lo",  # the run's turbulence stream (random_streams.key_from)
+    ("key", 4),  # the run's turbulence stream (random_streams.key_from)
     "turbulence_on",
     ("sigma", ("sigma_u", "sigma_v", "sigma_w")),  # m/s
     "gust_scale",  # multiplies every gust's amplitude (1 as the scenario states them)
@@ -200,14 +200,14 @@ def gust_profile(t: np.ndarray, onset: float, length: float, hold: bool) -> np.n
 def turbulence_start(wp, x):
     """Draw the filters' states x (3 blocks of MAX_ORDER) from their stationary distribution,
     with draws 0..8 of the run's stream (draw 3 j + s for component j, entry s)."""
-    key = key_from(wp[WX.key_hi], wp[WX.key_lo])
+    k1, k2 = key_from(wp, WX.key)
     o = MAX_ORDER
     for j in range(3):
         n = int(wp[WX.order + j])
         for r in range(o):
             x[j * o + r] = 0.0
         for s in range(n):
-            e = normal(key, np.uint64(j * o + s))
+            e = normal(k1, k2, np.uint64(j * o + s))
             for r in range(n):
                 x[j * o + r] += wp[WX.lstat + j * o * o + r * o + s] * e
 
@@ -217,7 +217,7 @@ def turbulence_sample(wp, k, x, scratch, out):
     """Turbulence of sample k into out (world frame, m/s: frame (sigma_j y_j)), then advance
     the filters to sample k + 1 with the draws 9 (k + 1) + 3 j + s (fixed slots: a draw's
     counter names its sample and entry whatever the filters' orders). scratch: 6 entries."""
-    key = key_from(wp[WX.key_hi], wp[WX.key_lo])
+    k1, k2 = key_from(wp, WX.key)
     o = MAX_ORDER
     for j in range(3):
         y = 0.0
@@ -236,7 +236,7 @@ def turbulence_sample(wp, k, x, scratch, out):
                 acc += wp[WX.ad + j * o * o + r * o + s] * x[j * o + s]
             scratch[3 + r] = acc
         for s in range(n):  # + Ld e
-            e = normal(key, base + np.uint64(j * o + s))
+            e = normal(k1, k2, base + np.uint64(j * o + s))
             for r in range(n):
                 scratch[3 + r] += wp[WX.ld + j * o * o + r * o + s] * e
         for r in range(n):

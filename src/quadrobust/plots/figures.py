@@ -174,16 +174,53 @@ def metrics_bars(rows: list[dict], title: str) -> Figure:
     ctrls = [r["controller"] for r in rows]
     for ax, (key, label) in zip(fig.axes, BAR_METRICS, strict=True):
         vals = [r[key] for r in rows]
-        ax.bar(range(len(rows)), vals, color=[_color(c, i) for i, c in enumerate(ctrls)])
+        finite = [isinstance(v, float) and bool(np.isfinite(v)) for v in vals]
+        shown = [v if ok else 0.0 for v, ok in zip(vals, finite, strict=True)]
+        ax.bar(range(len(rows)), shown, color=[_color(c, i) for i, c in enumerate(ctrls)])
+        for i, ok in enumerate(finite):
+            if not ok:  # a run that stopped at once or overflowed: say so, draw no bar
+                ax.text(i, 0.0, "n/a", ha="center", va="bottom", fontsize=7)
         ax.set_xticks(range(len(rows)), [_label(c) for c in ctrls])
-        if all(isinstance(v, float) and v > 0 and np.isfinite(v) for v in vals):
-            ax.set_yscale("log")  # else (a run stopped at once: NaN or 0) a linear axis
+        if all(ok and v > 0 for v, ok in zip(vals, finite, strict=True)):
+            ax.set_yscale("log")  # else a linear axis
         ax.set_title(label, fontsize=7)
     fig.suptitle(f"{title}: key metrics (whole run)", fontsize=8)
     return fig
 
 
+PLOT_LIMIT = 1e150  # beyond it (a diverged run's last samples) a value is not drawn
+
+
+def _drop_unplottable(fig: Figure) -> None:
+    """A diverging run logs inf or values near the float range, on which matplotlib's tick
+    computation fails: such points are not drawn (NaN), and the axes rescale to the rest."""
+    for ax in fig.axes:
+        changed = False
+        for line in ax.get_lines():
+            if hasattr(line, "get_data_3d"):
+                data = [np.asarray(a, dtype=float) for a in line.get_data_3d()]
+            else:
+                data = [np.asarray(a, dtype=float) for a in line.get_data()]
+            bad = np.zeros(data[0].shape, dtype=bool)
+            for a in data:
+                bad |= ~(np.abs(a) < PLOT_LIMIT)
+            if bad.any():
+                data = [np.where(bad, np.nan, a) for a in data]
+                if hasattr(line, "set_data_3d"):
+                    line.set_data_3d(*data)
+                else:
+                    line.set_data(*data)
+                changed = True
+        if changed:
+            ax.relim()
+            ax.autoscale_view()
+            ys = [np.asarray(line.get_ydata(), dtype=float) for line in ax.get_lines()]
+            if not any(np.any(np.isfinite(y)) for y in ys) and not hasattr(ax, "get_zlim"):
+                ax.set_ylim(-1.0, 1.0)  # nothing left to draw: a neutral axis
+
+
 def save(fig: Figure, stem: Path, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
+    _drop_unplottable(fig)
     out = []
     for fmt in formats:
         path = stem.with_suffix(f".{fmt}")

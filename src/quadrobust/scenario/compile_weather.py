@@ -19,7 +19,7 @@ import numpy as np
 from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
 from quadrobust.model import weather as wx
-from quadrobust.model.random_streams import key_halves, spawn_keys
+from quadrobust.model.random_streams import key_entries, spawn_keys
 from quadrobust.model.sensing import QUANTITY_SLICES, SENSORS, SX
 from quadrobust.scenario.config import LoadedScenario
 from quadrobust.scenario.weather_config import MAX_WIND, QUANTITIES
@@ -43,10 +43,10 @@ class CompiledWeather:
 
 def stream_keys(seed: int, stream: int, runs: tuple[int, ...] | None = None,
                 study_seed: int = 0) -> np.ndarray:
-    """One key per run: a single run's (runs None) or those of study runs `runs`."""
+    """Stream keys (n, 2): a single run's (runs None, n = 1) or those of study runs `runs`."""
     if runs is None:
-        return spawn_keys(seed, stream)
-    return np.array([spawn_keys(seed, stream, study_seed, i)[0] for i in runs], dtype=np.uint64)
+        return spawn_keys(seed, stream)[None, :]
+    return np.array([spawn_keys(seed, stream, study_seed, i) for i in runs], dtype=np.uint64)
 
 
 def _speed(w: np.ndarray) -> np.ndarray:
@@ -125,9 +125,9 @@ def resolve_turbulence(loaded: LoadedScenario, reference: np.ndarray, mean: np.n
             "altitude": h, "direction": mean.mean(axis=0)}
 
 
-def weather_vector(turb: dict[str, object] | None, key: int, dt: float) -> np.ndarray:
+def weather_vector(turb: dict[str, object] | None, key: np.ndarray, dt: float) -> np.ndarray:
     wp = np.zeros(wx.N_WEATHER)
-    wp[wx.WX.key_hi], wp[wx.WX.key_lo] = key_halves(key)
+    wp[wx.WEATHER.span("key")] = key_entries(key)
     wp[wx.WX.gust_scale] = 1.0
     if turb is not None:
         wx.pack_turbulence(wp, str(turb["model"]), np.asarray(turb["sigma"]),
@@ -136,12 +136,12 @@ def weather_vector(turb: dict[str, object] | None, key: int, dt: float) -> np.nd
     return wp
 
 
-def sensor_vector(loaded: LoadedScenario, key: int) -> np.ndarray:
+def sensor_vector(loaded: LoadedScenario, key: np.ndarray) -> np.ndarray:
     cfg = loaded.config
     sn = cfg.sensors
     dt = cfg.simulation.control_period
     sp = np.zeros(SENSORS.size)
-    sp[SX.key_hi], sp[SX.key_lo] = key_halves(key)
+    sp[SENSORS.span("key")] = key_entries(key)
     every = 1
     if sn.sample_rate is not None:
         ratio = 1.0 / (sn.sample_rate * dt)
@@ -179,12 +179,12 @@ def compile_weather(loaded: LoadedScenario, t: np.ndarray, reference: np.ndarray
         if cfg.wind.turbulence.on:
             turb = resolve_turbulence(loaded, reference, wind[:, :3])
     try:
-        weather = weather_vector(turb, int(stream_keys(seed, TURBULENCE_STREAM)[0]), dt)
+        weather = weather_vector(turb, stream_keys(seed, TURBULENCE_STREAM)[0], dt)
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise ConfigError(loaded.source, f"the turbulence filters cannot be discretised at the "
                           f"control period ({exc}); bring L/V closer to the period",
                           key="wind.turbulence") from None
-    sensors = sensor_vector(loaded, int(stream_keys(seed, SENSOR_STREAM)[0]))
+    sensors = sensor_vector(loaded, stream_keys(seed, SENSOR_STREAM)[0])
     return CompiledWeather(wind=np.ascontiguousarray(wind), weather=weather, sensors=sensors,
                            wind_on=wind_on, sensing_on=sensing_on, turbulence=turb or {},
                            seed=seed)
