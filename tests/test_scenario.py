@@ -136,3 +136,22 @@ def test_builtins_resolve_and_round_trip(tmp_path):
         a, b = compile_scenario(s), compile_scenario(again)
         assert np.array_equal(a.reference, b.reference)
         assert np.array_equal(a.disturbance_stages, b.disturbance_stages)
+
+
+@pytest.mark.parametrize("name", ["scenario1", "helix_turbulence", "scenario2_realistic"])
+def test_show_output_loads_back_as_the_same_scenario(name, tmp_path):
+    """`quadrobust show NAME` prints a file that loads as the same resolved scenario and
+    vehicle (the vehicle as comments)."""
+    from typer.testing import CliRunner
+
+    from quadrobust.cli import app
+
+    res = CliRunner().invoke(app, ["show", name])
+    assert res.exit_code == 0, res.output
+    path = tmp_path / "shown.toml"
+    path.write_text(res.output, encoding="utf-8")
+    again = load_scenario(str(path))
+    original = load_scenario(name)
+    assert again.resolved() == original.resolved()
+    assert again.vehicle.resolved() == original.vehicle.resolved()
+    assert "# mass = " in res.output

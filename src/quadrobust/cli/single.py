@@ -110,14 +110,17 @@ def scenarios() -> None:
 
 @app.command()
 def show(name: Annotated[str, typer.Argument(help="built-in scenario name or path")]) -> None:
-    """Print a scenario fully resolved (every default filled in), with its vehicle."""
+    """Print a scenario fully resolved (every default filled in), with its vehicle as comments:
+    the output loads back as the same scenario."""
     from quadrobust.io import tomlw
     from quadrobust.scenario.config import load_scenario
 
     with G.guard():
         s = load_scenario(name)
     typer.echo(tomlw.dumps(s.resolved()))
-    typer.echo("# resolved vehicle\n" + tomlw.dumps({"vehicle": s.vehicle.resolved()}))
+    vehicle = tomlw.dumps({"vehicle": s.vehicle.resolved()})
+    typer.echo("# the resolved vehicle (from [scenario] vehicle and [vehicle_overrides]):\n"
+               + "\n".join(f"# {line}" if line else "#" for line in vehicle.splitlines()))
 
 
 @app.command()
