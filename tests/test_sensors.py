@@ -291,3 +291,11 @@ def test_compare_survives_runs_that_stop_at_once(make_scenario, tmp_path) -> Non
     res = runner.invoke(app, ["compare", path, "--out", str(tmp_path / "c")])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "c" / "report.html").is_file()
+
+
+def test_a_study_factor_cannot_take_the_wind_beyond_its_bound() -> None:
+    loaded = load_scenario("helix_turbulence", duration=1.0)
+    study = validate(Study, {"weather": {"turbulence_scale": {"nominal": 1000.0}}}, "t")
+    with pytest.raises(ConfigError, match="1000 m/s") as exc:
+        study_plan(study, loaded, 2, seed=0, gains=None)
+    assert exc.value.key == "weather.turbulence_scale"

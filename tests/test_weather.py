@@ -125,7 +125,8 @@ def test_low_altitude_intensity_and_lengths() -> None:
 def test_shaping_filters_against_the_spectra(model: str) -> None:
     """|H(jw)|^2 of the unit filters (white noise of intensity pi) against W1-W4 on a grid:
     Dryden exactly, with variance 1 before any scaling (the W5 gains); von Karman's rational
-    approximation within 5 % up to L w / V = 10 and 20 % to 30, its variance within 4 % of 1."""
+    approximation, scaled to unit variance as it flies, within 7 % up to L w / V = 10 and 20 %
+    to 30, its raw variance within 4 % of 1."""
     from scipy import integrate
 
     length, airspeed = 20.0, 4.0
@@ -143,9 +144,10 @@ def test_shaping_filters_against_the_spectra(model: str) -> None:
             np.testing.assert_allclose(ratio, 1.0, rtol=1e-12)
             assert var == pytest.approx(1.0, rel=1e-8)
         else:
-            assert np.max(np.abs(ratio[x <= 10] - 1.0)) < 0.05
-            assert np.max(np.abs(ratio - 1.0)) < 0.2
             assert var == pytest.approx(1.0, rel=0.04)
+            ratio = ratio / var  # the scaled filter the runs fly
+            assert np.max(np.abs(ratio[x <= 10] - 1.0)) < 0.07
+            assert np.max(np.abs(ratio - 1.0)) < 0.2
 
 
 def test_discrete_filters_have_the_analytic_dryden_autocorrelation() -> None:

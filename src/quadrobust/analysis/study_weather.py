@@ -17,6 +17,7 @@ from quadrobust.model.sensing import SENSORS, SX
 from quadrobust.model.weather import WEATHER, WX
 from quadrobust.scenario.compile import CompiledScenario
 from quadrobust.scenario.compile_weather import SENSOR_STREAM, TURBULENCE_STREAM, stream_keys
+from quadrobust.scenario.weather_config import MAX_WIND
 
 
 def varies_weather(study: Study) -> bool:
@@ -42,6 +43,17 @@ def check_weather(study: Study, comp: CompiledScenario, source: str) -> None:
         if (f.spread is not None or f.nominal != 1.0) and not present:
             raise ConfigError(source, f"varies {name} but {why}: it would change nothing",
                               key=f"weather.{name}")
+    # the largest factor a run can draw keeps the wind within the scenario's own bound
+    peaks = {"turbulence_scale": float(np.max(cw.weather[WEATHER.span("sigma")])),
+             "gust_scale": float(np.max(np.hypot(np.hypot(cw.wind[:, 3], cw.wind[:, 4]),
+                                                 cw.wind[:, 5])))}
+    for name, peak in peaks.items():
+        f = getattr(w, name)
+        reach = f.nominal + (f.spread.half_width(f.nominal) if f.spread is not None else 0.0)
+        if peak > 0.0 and reach * peak > MAX_WIND:
+            raise ConfigError(source, f"{name} can reach {reach:.4g}, which takes the scenario's "
+                              f"{peak:.4g} m/s to more than {MAX_WIND:g} m/s; state a smaller "
+                              "factor or a truncation", key=f"weather.{name}")
 
 
 def study_weather(study: Study, comp: CompiledScenario, labels: list[dict[str, float]],

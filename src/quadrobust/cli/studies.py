@@ -90,7 +90,7 @@ def compare(
         help="write every N-th 1 ms sample of each run's time series (metrics use all)")] = 1,
     plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
     measured: Annotated[bool, typer.Option(
-        help="with [sensors]: a figure per controller of the true and measured signals")] = False,
+        help="with \\[sensors]: a figure per controller of the true and measured signals")] = False,
 ) -> None:
     """Compare controllers on one scenario: runs, figures, metrics and report."""
     from quadrobust.experiments.reproduce import run_compare
@@ -111,6 +111,9 @@ def compare(
         loaded = load_scenario(scenario, duration=duration, overrides=overrides)
         inputs = G.input_files(scenario, gains, vehicle, plugin, *G.scenario_inputs(loaded))
         check_target(out_dir, overwrite, inputs)
+        if measured and loaded.config.sensors.is_perfect():
+            out.print("note: --measured: the scenario's sensors are perfect (no [sensors] "
+                      "settings), so the controllers see the true state; no measured figure")
         bar, update = progress_bar()
         with bar:
             records = run_compare(scenario, names, out_dir, gain_models, plant, duration,

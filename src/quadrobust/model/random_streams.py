@@ -1,4 +1,4 @@
-"""Counter-based normal draws for the compiled parts: turbulence and sensor noise.
+"""Counter-based normal draws for the compiled parts: turbulence and sensor noise (S5).
 
 A run's random signals are drawn inside the kernel, sample by sample, so that a study of a
 million runs holds no noise arrays (80 s at 1 kHz of 12 noisy channels would be 7.7 MB a run).

@@ -39,8 +39,8 @@ def wind_along_run(runs: list[RunRecord], title: str) -> Figure:
             label="|mean + gusts|")
     ax.set_ylabel("|w| [m/s]")
     ax.set_xlabel("t [s]")
-    fig.axes[0].legend(fontsize=7, loc="upper right")
-    fig.axes[3].legend(fontsize=7, loc="upper right")
+    fig.axes[0].legend(fontsize=7, loc="best")
+    fig.axes[3].legend(fontsize=7, loc="best")
     fig.suptitle(f"{title}: wind (air velocity, world frame) along the run", fontsize=8)
     return fig
 
@@ -98,8 +98,9 @@ def measured_overlay(run: RunRecord, title: str, window: float = 1.0) -> Figure:
                 marker=".", ms=1.5, label="measured (controller's view)")
         ax.plot(t[m], res[q][m], color="k", lw=1.0, label="true")
         err = res[f"{q}_meas"] - res[q]  # noise, bias and the latency's lag, whole run
-        ax.text(0.99, 0.03, f"measured - true: mean {err.mean():.2g}, std {err.std():.2g} "
-                f"{unit}", transform=ax.transAxes, ha="right", va="bottom", fontsize=6,
+        ax.text(0.99, 0.03, f"measured - true (noise, bias and the latency's lag): mean "
+                f"{err.mean():.2g}, std {err.std():.2g} {unit}", transform=ax.transAxes,
+                ha="right", va="bottom", fontsize=6,
                 bbox={"facecolor": "white", "alpha": 0.7, "lw": 0})
         ax.set_ylabel(f"{q} [{unit}]")
     for ax in fig.axes[-2:]:

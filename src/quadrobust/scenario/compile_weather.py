@@ -2,11 +2,11 @@
 sample grid, the run's weather vector (model/weather.py: WEATHER) and sensor vector
 (model/sensing.py: SENSORS), with the run's random-stream keys.
 
-Keys: every random signal of a run is drawn from a stream whose 64-bit key comes from NumPy's
-SeedSequence(simulation.seed, spawn_key=(stream, *run)), with stream 0 the turbulence and 1 the
-sensors, and `run` empty for a single run or (study seed, run index) in a Monte Carlo study. The
-key does not involve the controller: every controller of run i meets the same wind and noise
-(common random numbers).
+Keys: every random signal of a run is drawn from a stream whose key (two 64-bit words, S5) comes
+from NumPy's SeedSequence(simulation.seed, spawn_key=(stream, *run)), with stream 0 the
+turbulence and 1 the sensors, and `run` empty for a single run or (study seed, run index) in a
+Monte Carlo study. The key does not involve the controller: every controller of run i meets
+the same wind and noise (common random numbers).
 """
 
 from __future__ import annotations
