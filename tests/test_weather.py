@@ -299,3 +299,20 @@ def test_wind_speeds_are_bounded_and_huge_directions_normalised(make_scenario) -
         load_scenario(_wind_scenario(make_scenario, "[[wind.gust]]\nonset = 0.2\nlength = 0.3"
                                      "\namplitude = 5.0\ndirection = 1.0", name="d",
                                      duration=1.0))
+
+
+def test_a_mean_wind_too_costly_to_evaluate_is_refused_before_allocating(make_scenario) -> None:
+    """The mean wind counts in the scenario's expression-work cap like the other signals."""
+    expr = " + ".join(f"sin({i}*t)*cos({i}*t)*tanh({i}*t)" for i in range(1, 26))  # 198 parts
+    # 3 channels x 198 parts x 4e7 samples = 2.4e10 node-samples, above the 1e10 cap
+    path = _wind_scenario(make_scenario, f'[wind.mean]\nx = "{expr}"\ny = "{expr}"\n'
+                          f'z = "{expr}"', duration=40000.0)
+    with pytest.raises(ConfigError, match="wind.mean") as exc:
+        load_and_compile(path)
+    assert exc.value.key == "simulation"
+
+
+def load_and_compile(path: str):
+    from quadrobust.scenario.compile import compile_scenario
+
+    return compile_scenario(load_scenario(path))

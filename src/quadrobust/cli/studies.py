@@ -97,6 +97,7 @@ def compare(
     from quadrobust.experiments.study import parse_controllers, parse_gains
     from quadrobust.io.folder import check_target
     from quadrobust.model.vehicle import load_vehicle
+    from quadrobust.scenario.compile import compile_scenario
     from quadrobust.scenario.config import load_scenario
 
     with G.guard(out_dir):
@@ -111,7 +112,7 @@ def compare(
         loaded = load_scenario(scenario, duration=duration, overrides=overrides)
         inputs = G.input_files(scenario, gains, vehicle, plugin, *G.scenario_inputs(loaded))
         check_target(out_dir, overwrite, inputs)
-        if measured and loaded.config.sensors.is_perfect():
+        if measured and not compile_scenario(loaded).weather.sensing_on:
             out.print("note: --measured: the scenario's sensors are perfect (no [sensors] "
                       "settings), so the controllers see the true state; no measured figure")
         bar, update = progress_bar()

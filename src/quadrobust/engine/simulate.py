@@ -57,23 +57,16 @@ def _parts(plant: Plant, measurement: Measurement) -> tuple[Any, ...]:
 
 
 def sensing_part(comp: CompiledScenario, sensors: np.ndarray | None = None) -> Measurement:
-    """The measurement model of the scenario: its [sensors], or the true view; per-run sensor
-    vectors (a study's) that are not all perfect need the sensors too."""
-    from quadrobust.model.sensing import SENSORS, SX
+    """The measurement model of the runs' sensor vectors (a study's per-run rows, default the
+    scenario's): the sensors part unless they all read the true view."""
+    from quadrobust.model.sensing import reads_perfectly
 
-    imperfect = comp.weather.sensing_on
-    if sensors is not None and not imperfect:
-        s = np.asarray(sensors)
-        imperfect = bool(np.any(s[:, SENSORS.span("noise")]) or np.any(s[:, SENSORS.span("walk")])
-                         or np.any(s[:, SENSORS.span("bias0")]) or np.any(s[:, SX.latency])
-                         or np.any(s[:, SX.every] != 1.0))
-    return get_measurement("sensors" if imperfect else "perfect")
+    perfect = reads_perfectly(comp.weather.sensors if sensors is None else sensors)
+    return get_measurement("perfect" if perfect else "sensors")
 
 
 def sensing_state(sensing: Measurement, mparams: np.ndarray) -> np.ndarray:
     """The measurement state of each run (rows of mparams), one length for the batch."""
-    if sensing.state.size == 0 and sensing.name == "perfect":
-        return np.zeros((mparams.shape[0], 0))
     states = [sensing.initial_state(row, np.zeros(L.N_STATE)) for row in mparams]
     width = max(s.size for s in states)
     out = np.zeros((len(states), width))

@@ -51,6 +51,15 @@ SS = SENSOR_STATE.at
 DRAWS_PER_SAMPLE = 2 * L.N_STATE  # noise, then the bias walk: fixed slots per sample
 
 
+def reads_perfectly(params: np.ndarray) -> bool:
+    """Whether sensor vectors (rows of SENSORS) all give the true view at every sample: no
+    noise, walk or bias, no latency, a reading every sample. The one test of 'perfect'."""
+    p = np.atleast_2d(params)
+    return not (np.any(p[:, SENSORS.span("noise")]) or np.any(p[:, SENSORS.span("walk")])
+                or np.any(p[:, SENSORS.span("bias0")]) or np.any(p[:, SX.latency])
+                or np.any(p[:, SX.every] != 1.0))
+
+
 def sensor_state_size(max_latency: int) -> int:
     return SENSOR_STATE.size + L.N_STATE * (max_latency + 1)
 

@@ -133,8 +133,8 @@ def derive_pieces(loaded: LoadedScenario) -> dict[tuple[str, str], list[list[ex.
     here, naming its key."""
     out: dict[tuple[str, str], list[list[ex.Node]]] = {}
     for group, channels, order in (("reference", L.REF_CHANNELS, 2),
-                                   ("disturbance", L.CHANNELS, 0)):
-        sig = getattr(loaded.config, group)
+                                   ("disturbance", L.CHANNELS, 0), ("wind.mean", "xyz", 0)):
+        sig = loaded.config.wind.mean if group == "wind.mean" else getattr(loaded.config, group)
         for ch in channels:
             lists = []
             for i, p in enumerate(getattr(sig, ch)):
@@ -151,7 +151,8 @@ def check_work(loaded: LoadedScenario, derived: dict[tuple[str, str], list[list[
     """Refuse, before allocating, a scenario whose expressions would cost more than
     MAX_EXPRESSION_WORK node-samples. Each channel is charged its largest piece at every
     sample (a bound: the pieces split the samples between them)."""
-    samples = {"reference": n + 1, "disturbance": n * stages + n + 1}  # stage and sample times
+    samples = {"reference": n + 1, "disturbance": n * stages + n + 1,  # stage and sample times
+               "wind.mean": n + 1}
     work = 0
     worst = ("", "", 0)
     for (group, ch), lists in derived.items():

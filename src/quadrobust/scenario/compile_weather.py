@@ -20,7 +20,7 @@ from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
 from quadrobust.model import weather as wx
 from quadrobust.model.random_streams import key_entries, spawn_keys
-from quadrobust.model.sensing import QUANTITY_SLICES, SENSORS, SX
+from quadrobust.model.sensing import QUANTITY_SLICES, SENSORS, SX, reads_perfectly
 from quadrobust.scenario.config import LoadedScenario
 from quadrobust.scenario.weather_config import MAX_WIND, QUANTITIES
 
@@ -59,11 +59,8 @@ def _mean_wind(loaded: LoadedScenario, t: np.ndarray, dt: float) -> np.ndarray:
 
     w = np.zeros((t.size, 3))
     mean = loaded.config.wind.mean
-    for j, ch in enumerate("xyz"):
-        try:
-            w[:, j] = evaluate_pieces(getattr(mean, ch), t, t, dt)
-        except Exception as exc:  # an expression's own error names its problem
-            raise ConfigError(loaded.source, str(exc), key=f"wind.mean.{ch}") from None
+    for j, ch in enumerate("xyz"):  # parsed and checked when loaded; non-finite values below
+        w[:, j] = evaluate_pieces(getattr(mean, ch), t, t, dt)
     speed = _speed(w)
     if not np.all(np.isfinite(w)) or np.any(speed > MAX_WIND):
         k = int(np.argwhere(~(np.isfinite(speed) & (speed <= MAX_WIND)))[0][0])
@@ -166,7 +163,6 @@ def compile_weather(loaded: LoadedScenario, t: np.ndarray, reference: np.ndarray
     cfg = loaded.config
     dt = cfg.simulation.control_period
     wind_on = not cfg.wind.is_calm()
-    sensing_on = not cfg.sensors.is_perfect()
     seed = cfg.simulation.seed
     wind = np.zeros((t.size, 6)) if wind_on else np.zeros((1, 6))
     turb = None
@@ -186,5 +182,6 @@ def compile_weather(loaded: LoadedScenario, t: np.ndarray, reference: np.ndarray
                           key="wind.turbulence") from None
     sensors = sensor_vector(loaded, stream_keys(seed, SENSOR_STREAM)[0])
     return CompiledWeather(wind=np.ascontiguousarray(wind), weather=weather, sensors=sensors,
-                           wind_on=wind_on, sensing_on=sensing_on, turbulence=turb or {},
+                           wind_on=wind_on, sensing_on=not reads_perfectly(sensors),
+                           turbulence=turb or {},
                            seed=seed)

@@ -178,9 +178,6 @@ class SensorChannel(StrictModel):
             raise ValueError("standard deviations must be >= 0")
         return v
 
-    def is_perfect(self) -> bool:
-        return not any(self.noise) and not any(self.bias) and not any(self.bias_walk)
-
 
 QUANTITIES = ("position", "velocity", "attitude", "rate")  # the Euler view's four triples
 
@@ -195,7 +192,3 @@ class Sensors(StrictModel):
     rate: SensorChannel = SensorChannel()
     latency: int = Field(0, ge=0, le=MAX_LATENCY)  # control periods
     sample_rate: float | None = Field(None, gt=0.0)  # Hz; None: every control sample
-
-    def is_perfect(self) -> bool:
-        return self.latency == 0 and self.sample_rate is None and all(
-            getattr(self, q).is_perfect() for q in QUANTITIES)
