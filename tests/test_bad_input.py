@@ -84,7 +84,7 @@ def test_missing_file_and_unknown_names(tmp_path):
     for args, frag in (
         (["run", str(tmp_path / "nope.toml"), "-c", "bsc"], "file not found"),
         (["run", "scenario9", "-c", "bsc"], "built-in: helix_turbulence, scenario1"),
-        (["run", "scenario1", "-c", "lqr"], "registered: bsc"),
+        (["run", "scenario1", "-c", "hinf"], "registered: adrc, bsc"),
         (["run", "scenario1", "-c", "bsc", "--format", "xls"], "choose from csv"),
         (["run", "scenario1", "-c", "bsc", "--log-every", "0"], "--log-every"),
     ):

@@ -80,7 +80,7 @@ def test_compare_cli_and_its_bad_input(tmp_path):
     gains = tmp_path / "g.toml"
     gains.write_text('[controller]\nname = "bsc"\n')
     for args, frag in (
-        (["compare", "scenario2", "--controllers", "bsc,lqr"], "registered: bsc"),
+        (["compare", "scenario2", "--controllers", "bsc,hinf"], "registered: adrc, bsc"),
         (["compare", "scenario7"], "built-in: helix_turbulence, scenario1"),
         (["compare", "scenario2", "--gains", f"smc={gains}"], "not 'smc'"),
         (["compare", "scenario2", "--controllers", "bsc", "--gains", f"pidsmc={gains}"],

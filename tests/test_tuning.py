@@ -60,7 +60,8 @@ def test_a_bad_start_improves(make_scenario):
 def test_smc_reaching_bound_is_a_lower_bound(make_scenario):
     s = load_scenario("scenario1")
     ev = Evaluator("smc", [s], Objective(), Study(), 1, 0)
-    for (_group, gain), lo in zip(ev.space.names, ev.space.lower, strict=True):
+    for label, lo in zip(ev.space.names, ev.space.lower, strict=True):
+        gain = label.rpartition(".")[2]
         if gain == "K":
             assert math.exp(lo) >= 1.05 * 1.0 - 1e-12  # D = 1 in scenario 1
     assert any("reaching condition" in n for n in ev.space.notes)
@@ -85,7 +86,7 @@ def test_tune_cli_writes_a_gains_file_that_loads_and_runs(tmp_path):
     assert run.exit_code == 0, run.output
     bad = runner.invoke(app, ["tune", "openloop", "--scenario", "scenario2", "--out",
                               str(tmp_path / "b")])
-    assert bad.exit_code == 2 and "tunable: bsc" in bad.output
+    assert bad.exit_code == 2 and "tunable: adrc, bsc, lqr" in bad.output
     assert not (tmp_path / "b").exists()
     assert res2.exit_code == 0
 

@@ -1,8 +1,9 @@
-"""quadrobust: robust nonlinear trajectory-tracking control of quadrotors (BsC, SMC, PIDSMC).
+"""quadrobust: robust nonlinear trajectory-tracking control of quadrotors (the chapter's BsC,
+SMC and PIDSMC, and the field's baselines: PX4-style PID, SE(3), super-twisting, ADRC, LQR).
 
 The chapter's corrected model (spec §1), its three controllers (§3) and scenarios (§4) on a
 Numba sampled-data engine. Entry points: `simulate`, `simulate_batch`, `load_scenario`,
-`load_vehicle`, `register_controller`. They are imported on first use, so importing the package
+`load_vehicle`, `register_controller`, `linearize`. They are imported on first use, so importing the package
 (for instance by the command line's `scenarios` or `show`) does not load the Numba kernels.
 """
 
@@ -13,7 +14,7 @@ from typing import Any
 
 from quadrobust.kernel_cache import invalidate_stale_kernels
 
-__version__ = "0.5.0"
+__version__ = "0.6.0"
 
 invalidate_stale_kernels()  # before any kernel module is imported (kernel_cache.py says why)
 
@@ -25,6 +26,9 @@ _EXPORTS = {
     "simulate_batch": "quadrobust.engine.simulate",
     "load_vehicle": "quadrobust.model.vehicle",
     "load_scenario": "quadrobust.scenario.config",
+    "linearize": "quadrobust.linear.linearize",
+    "trim": "quadrobust.linear.linearize",
+    "to_time_response": "quadrobust.linear.linearize",
 }
 __all__ = [*_EXPORTS, "__version__"]
 

@@ -5,6 +5,8 @@ The objective is a weighted sum of metrics, each normalised by its value at the 
 and a divergence penalty. It is averaged over the given scenarios and, for robust tuning, over
 a sample of plants. Constraints from the theory are bounds: gains stay positive (log space),
 SMC's K > D and PIDSMC's eta > K_D D with D the largest disturbance of the channel group.
+What a controller tunes it declares itself (Controller.tunable), so a new law tunes the moment it
+registers.
 """
 
 from __future__ import annotations
@@ -20,12 +22,9 @@ import numpy as np
 from pydantic import Field
 
 from quadrobust.config import StrictModel, read_toml, validate
+from quadrobust.control.contract import Tunable
 from quadrobust.errors import ConfigError
 
-GROUPS = {"xy": ("x", "y"), "z": ("z",), "attitude": ("phi", "theta"), "psi": ("psi",)}
-TUNED = {"bsc": ("c1", "c2"), "smc": ("lam", "K"), "pidsmc": ("K_P", "K_I", "eta", "zeta")}
-# gains with a lower bound from the theory: name -> margin over the disturbance bound D
-REACHING = {"smc": ("K", 1.05), "pidsmc": ("eta", 1.05)}
 SPAN = 10.0  # bounds: default / SPAN .. default * SPAN
 
 
@@ -83,49 +82,69 @@ def score(t: dict[str, Any], ref: dict[str, Any], w: Objective) -> tuple[float, 
     return total, parts
 
 
+def get_path(data: Any, path: tuple[str, ...]) -> Any:
+    for key in path:
+        data = data[key] if isinstance(data, (dict, list, tuple)) else getattr(data, key)
+    return data
+
+
 @dataclass
 class Space:
-    """The tuned coordinates: (group, gain) pairs with log bounds and the default point."""
+    """The tuned coordinates: the controller's tunables with log bounds and the default point."""
 
     controller: str
-    names: list[tuple[str, str]]
+    tunables: tuple[Tunable, ...]
     x0: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
     notes: list[str] = field(default_factory=list)
 
+    @property
+    def names(self) -> list[str]:
+        return [t.label for t in self.tunables]
+
 
 def make_space(controller: str, default: Any, disturbance_bound: dict[str, float]) -> Space:
-    if controller not in TUNED:
+    from quadrobust.control.contract import get_controller
+
+    tunables = get_controller(controller).tunable
+    if not tunables:
         raise ConfigError("CONTROLLER", f"no tuning space for '{controller}'; tunable: "
-                          f"{', '.join(TUNED)}")
-    names, x0, lo, hi, notes = [], [], [], [], []
-    for group, channels in GROUPS.items():
-        block = getattr(default.gains, channels[0])
-        for gain in TUNED[controller]:
-            v = float(getattr(block, gain))
-            lower, upper = v / SPAN, v * SPAN
-            if controller in REACHING and gain == REACHING[controller][0]:
-                d = max(disturbance_bound[c] for c in channels)
-                kd = float(getattr(block, "K_D", 1.0))
-                floor = REACHING[controller][1] * kd * d
-                if floor > lower:
-                    lower = floor
-                    notes.append(f"{group}.{gain} >= {floor:.4g} (reaching condition, D = {d:g})")
-            x = min(max(v, lower * 1.0001), upper)
-            names.append((group, gain))
-            x0.append(math.log(x))
-            lo.append(math.log(lower))
-            hi.append(math.log(upper))
-    return Space(controller, names, np.array(x0), np.array(lo), np.array(hi), notes)
+                          f"{', '.join(tunable_controllers())}")
+    x0, lo, hi, notes = [], [], [], []
+    for t in tunables:
+        v = float(get_path(default, t.paths[0]))
+        lower, upper = v / SPAN, v * SPAN
+        if t.floor is not None:
+            got = t.floor(default, disturbance_bound)
+            if got is not None and got[0] > lower:
+                lower = got[0]
+                notes.append(got[1])
+        if not lower < upper:
+            raise ConfigError("CONTROLLER", f"{controller}: {t.label} cannot be tuned: its lower "
+                              f"bound {lower:.4g} is not below {upper:.4g} (10x the default)")
+        x = min(max(v, lower * 1.0001), upper)
+        x0.append(math.log(x))
+        lo.append(math.log(lower))
+        hi.append(math.log(upper))
+    return Space(controller, tunables, np.array(x0), np.array(lo), np.array(hi), notes)
+
+
+def tunable_controllers() -> list[str]:
+    from quadrobust.control.contract import controller_names, get_controller
+
+    return [n for n in controller_names() if get_controller(n).tunable]
 
 
 def gains_at(space: Space, default: Any, x: np.ndarray) -> Any:
     """The gains model at log-coordinates x (validated, so theory constraints are checked)."""
     data = default.model_dump()
-    for (group, gain), val in zip(space.names, x, strict=True):
-        for ch in GROUPS[group]:
-            data["gains"][ch][gain] = float(math.exp(val))
+    for t, val in zip(space.tunables, x, strict=True):
+        for path in t.paths:
+            node = data
+            for key in path[:-1]:
+                node = node[key]
+            node[path[-1]] = float(math.exp(val))
     return type(default).model_validate(data)
 
 

@@ -14,7 +14,8 @@ from pydantic import AfterValidator, Field, create_model, field_validator, model
 from quadrobust.config import StrictModel, merge, read_toml, validate
 from quadrobust.control import chapter as ch
 from quadrobust.control.cascade import SWITCH_NAMES
-from quadrobust.control.contract import STEP_SIGNATURE, Controller, register_controller
+from quadrobust.control.contract import STEP_SIGNATURE, Controller, Tunable, register_controller
+from quadrobust.control.tunables import channel_tunables, reaching_floor
 from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
 from quadrobust.scenario.pieces import Piece, check_order, piece_list
@@ -196,7 +197,8 @@ def _openloop_memory(gains: OpenLoopGains, t: np.ndarray) -> np.ndarray:
 
 def cascade_controller(name: str, title: str, law: Any, gains_model: type, default_gains: Any,
                        options: Callable[[Any], tuple[str, bool]],
-                       load_gains: Callable[[str | None], Any] | None = None) -> Controller:
+                       load_gains: Callable[[str | None], Any] | None = None,
+                       tunable: tuple[Tunable, ...] = ()) -> Controller:
     """A Controller for a law of the cascade (control/chapter.py): `law` is its module (or any
     object) with GAIN_NAMES, DERIVED_NAMES, MEMORY and the compiled `step`; the gains model has
     `gains` (one table per channel), `cascade` (Cascade); options(gains) -> (switching function
@@ -213,8 +215,10 @@ def cascade_controller(name: str, title: str, law: Any, gains_model: type, defau
     return Controller(
         name=name, title=title, step=law.step, gains_model=gains_model,
         default_gains=default_gains, pack=pack, init_memory=cascade_memory(law),
-        memory_from_packed=cascade_memory(law), diagnostics=ch.DIAGNOSTICS,
+        memory_from_packed=cascade_memory(law),
+        diagnostics=getattr(law, "DIAGNOSTICS", ch.DIAGNOSTICS),
         load_gains=load_gains, oracle=lambda gm: gm.cascade.disturbance_feedforward,
+        tunable=tunable,
     )
 
 
@@ -222,15 +226,19 @@ def _register() -> None:
     from quadrobust.control import bsc, pidsmc, smc
 
     specs = [
-        ("bsc", "Backstepping (spec §3.2)", BscGains, bsc, lambda gm: ("sign", True)),
+        ("bsc", "Backstepping (spec §3.2)", BscGains, bsc, lambda gm: ("sign", True),
+         channel_tunables(("c1", "c2"))),
         ("smc", "Classical sliding mode (spec §3.3)", SmcGains, smc,
-         lambda gm: (gm.options.switching, True)),
+         lambda gm: (gm.options.switching, True),
+         channel_tunables(("lam", "K"), {"K": reaching_floor(1.05)})),
         ("pidsmc", "PID sliding mode (spec §3.4)", PidsmcGains, pidsmc,
-         lambda gm: (gm.options.switching, gm.options.antiwindup)),
+         lambda gm: (gm.options.switching, gm.options.antiwindup),
+         channel_tunables(("K_P", "K_I", "eta", "zeta"), {"eta": reaching_floor(1.05, "K_D")})),
     ]
-    for name, title, model, law, opts in specs:
+    for name, title, model, law, opts, tunable in specs:
         load = gains_loader(name, model)
-        register_controller(cascade_controller(name, title, law, model, load(None), opts, load))
+        register_controller(cascade_controller(name, title, law, model, load(None), opts, load,
+                                               tunable))
     load = gains_loader("openloop", OpenLoopGains)
     register_controller(Controller(
         name="openloop", title="Open loop: inputs as functions of time", step=openloop_step,
@@ -240,3 +248,5 @@ def _register() -> None:
 
 
 _register()
+
+from quadrobust.control import baselines  # noqa: E402, F401  (registers the baselines)

@@ -9,6 +9,7 @@ from numba import njit
 
 from quadrobust.model import layout as L
 from quadrobust.model.elementary import tanh
+from quadrobust.model.mixer import unmix
 
 SWITCH_SIGN = 0
 SWITCH_SAT = 1
@@ -100,3 +101,19 @@ def filter_discretise(omega_f, zeta_f, dt, out):
     out[3] = p11
     out[4] = s01 * w2  # Gamma = Psi B, B = (0, w^2)
     out[5] = s11 * w2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def nominal_saturated(u, nominal, wsq):
+    """True when the inputs u ask the controller's own (nominal) rotors for a speed outside
+    [omega_min, omega_max] (only where its limits are on); wsq receives the squared speeds."""
+    if nominal[L.P.limits_on] == 0.0:
+        return False
+    unmix(u, nominal, wsq)
+    lo = nominal[L.P.omega_min]
+    hi = nominal[L.P.omega_max]
+    out = False
+    for i in range(4):
+        if wsq[i] > hi * hi or wsq[i] < lo * lo:
+            out = True
+    return out

@@ -45,12 +45,26 @@ FLAG_CLAMPED = 2  # the v_z >= -0.9 g safeguard of spec §1.2 was active
 
 
 @dataclass(frozen=True)
+class Tunable:
+    """One coordinate that `tune` searches, in log space: `label` (e.g. "xy.c1"), the paths in
+    the gains model (model_dump keys) it sets, all to the same value, and an optional lower
+    bound from the theory, floor(default gains, disturbance bound per channel) -> (bound, note)
+    or None."""
+
+    label: str
+    paths: tuple[tuple[str, ...], ...]
+    floor: Callable[[Any, dict[str, float]], tuple[float, str] | None] | None = None
+
+
+@dataclass(frozen=True)
 class Controller:
     """A registered controller.
 
     name: registry key; step: the compiled kernel; gains_model: pydantic model of its gains
     file; default_gains: the validated defaults; pack: gains model -> float64 vector;
-    init_memory: (gains model, sample times t) -> initial memory; diagnostics: names of diag_out.
+    init_memory: (gains model, sample times t) -> initial memory; diagnostics: names of diag_out;
+    design: (gains model, packed nominal vehicle) -> packed gains, for a law designed from the
+    vehicle it believes in (the engine calls pack_for); tunable: what `tune` searches.
     """
 
     name: str
@@ -64,6 +78,17 @@ class Controller:
     load_gains: Callable[[str | None], Any] | None = None
     oracle: Callable[[Any], bool] = field(default=lambda g: False)
     memory_from_packed: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+    design: Callable[[Any, np.ndarray], np.ndarray] | None = None
+    tunable: tuple[Tunable, ...] = ()
+
+    def pack_for(self, gains: Any, nominal: np.ndarray) -> np.ndarray:
+        """The packed gains for a controller that believes in the packed vehicle `nominal`:
+        `design(gains, nominal)` for a law designed from the vehicle (LQR), else pack(gains)."""
+        if self.design is not None:
+            packed = self.design(gains, np.ascontiguousarray(nominal, dtype=np.float64))
+            check_vector(self.name, "design(gains, nominal)", packed)
+            return packed
+        return self.pack(gains)
 
 
 _REGISTRY: dict[str, Controller] = {}
@@ -81,13 +106,19 @@ def check_controller(c: Controller) -> None:
     if not sigs or STEP_SIGNATURE.args not in [tuple(s) for s in sigs]:
         raise ValueError(f"controller '{c.name}': step must be compiled with "
                          "numba.njit(STEP_SIGNATURE)")
-    g = c.pack(c.default_gains)
-    m = c.init_memory(c.default_gains, np.arange(3) * 1e-3)
-    for what, v in (("pack(default_gains)", g), ("init_memory(default_gains, t)", m)):
-        if not (isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype == np.float64
-                and v.size > 0 and np.all(np.isfinite(v))):
-            raise ValueError(f"controller '{c.name}': {what} must return a non-empty 1-D "
-                             "float64 array of finite values")
+    checks = [("init_memory(default_gains, t)", c.init_memory(c.default_gains,
+                                                               np.arange(3) * 1e-3))]
+    if c.design is None:  # a designed law's gains are checked when pack_for designs them
+        checks.append(("pack(default_gains)", c.pack(c.default_gains)))
+    for what, v in checks:
+        check_vector(c.name, what, v)
+
+
+def check_vector(name: str, what: str, v: Any) -> None:
+    if not (isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype == np.float64
+            and v.size > 0 and np.all(np.isfinite(v))):
+        raise ValueError(f"controller '{name}': {what} must return a non-empty 1-D "
+                         "float64 array of finite values")
 
 
 def register_controller(controller: Controller, replace: bool = False) -> Controller:

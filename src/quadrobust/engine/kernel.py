@@ -59,6 +59,8 @@ BUILTIN_ACTUATORS = 8
 WIND = 16
 # the log holds the measured view (a run whose controller sees a measurement model's output)
 LOG_MEASURED = 32
+# the plant flies every attitude (Plant.all_attitudes): no stop at |roll| or |pitch| = pi/2
+ALL_ATTITUDES = 64
 
 
 def work_size(plant_state: int, plant_work: int) -> int:
@@ -115,14 +117,14 @@ def _accumulate(acc, k, t, view, ref, u, u_prev, wsq, rotors, plant):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _check(view, max_position, max_speed):
+def _check(view, max_position, max_speed, tilt_limit):
     """Divergence status of the Euler view. The common case is one pass of comparisons that are
     all false for NaN (so they also prove the view finite); only a failing view is examined
     again, in the order of the codes."""
     phi = view[V.q + L.PHI]
     theta = view[V.q + L.THETA]
-    ok = math.isfinite(view[V.q + L.PSI]) and abs(phi) < 0.5 * math.pi \
-        and abs(theta) < 0.5 * math.pi
+    ok = math.isfinite(view[V.q + L.PSI]) and abs(phi) < tilt_limit \
+        and abs(theta) < tilt_limit
     for i in range(3):
         ok = ok & (abs(view[V.q + i]) <= max_position)
     for i in range(L.N_CHANNELS):
@@ -132,7 +134,7 @@ def _check(view, max_position, max_speed):
     for i in range(L.N_STATE):
         if not math.isfinite(view[i]):
             return E.STATUS_NONFINITE
-    if abs(phi) >= 0.5 * math.pi or abs(theta) >= 0.5 * math.pi:
+    if abs(phi) >= tilt_limit or abs(theta) >= tilt_limit:
         return E.STATUS_TILT
     for i in range(3):
         if abs(view[V.q + i]) > max_position:
@@ -189,6 +191,7 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
     for j in range(6):
         held[H.dist_scale + j] = dist_scale[j]
     view_is_state = (shortcuts & VIEW_IS_STATE) != 0
+    tilt_limit = math.inf if (shortcuts & ALL_ATTITUDES) != 0 else 0.5 * math.pi
     if view_is_state:
         view = state[0 : L.N_STATE]
     else:
@@ -271,7 +274,7 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
             advance(state, held, plant, dstages, k, substeps, h, tableau, plant_work)
         if not view_is_state:
             observe(state, plant, view)
-        code = _check(view, max_position, max_speed)
+        code = _check(view, max_position, max_speed, tilt_limit)
         if code != E.STATUS_OK:
             k_stop = k + 1
             break

@@ -86,6 +86,7 @@ def shortcuts(plant: Plant, sensing: Measurement, p: np.ndarray, wind_on: bool =
             | (kernel.CHAPTER_PLANT if in_place else 0)
             | (kernel.WIND if wind_on else 0)
             | (kernel.LOG_MEASURED if sensing.name != "perfect" else 0)
+            | (kernel.ALL_ATTITUDES if plant.all_attitudes else 0)
             | kernel.BUILTIN_ACTUATORS)  # the one actuator model: model/actuators.py
 
 
@@ -139,7 +140,7 @@ def single_run_arguments(comp: CompiledScenario, ctrl: Controller, gm: Any, part
     _check_log_size(1, rows, len(columns))
     tableau = tableau_array(comp)
     n_stage = comp.tableau.b.size
-    values = (ctrl.step, *_parts(part, sensing), state0, p, nominal, ctrl.pack(gm),
+    values = (ctrl.step, *_parts(part, sensing), state0, p, nominal, ctrl.pack_for(gm, nominal),
             np.ascontiguousarray(ctrl.init_memory(gm, comp.t), dtype=np.float64), cw.sensors,
             sensing_state(sensing, cw.sensors[None, :])[0], comp.reference,
             comp.disturbance_stages, comp.disturbance_samples, np.ones(6), cw.wind, cw.weather,
@@ -151,6 +152,18 @@ def single_run_arguments(comp: CompiledScenario, ctrl: Controller, gm: Any, part
             np.zeros(E.N_STATUS), np.zeros(kernel.work_size(part.state.size,
                                                              part.work_size(n_stage))))
     return dict(zip(KERNEL_PARAMETERS, values, strict=True))
+
+
+def _pack_rows(ctrl: Controller, models: list[Any], nominals: np.ndarray) -> np.ndarray:
+    """Packed gains of each run: pack_for(model, its nominal), each distinct pair packed once."""
+    done: dict[tuple[int, bytes], np.ndarray] = {}
+    rows = []
+    for g, nom in zip(models, nominals, strict=True):
+        key = (id(g), nom.tobytes() if ctrl.design is not None else b"")
+        if key not in done:
+            done[key] = ctrl.pack_for(g, nom)
+        rows.append(done[key])
+    return np.stack(rows)
 
 
 def simulate(scenario: str | LoadedScenario, controller: str | Controller = "bsc",
@@ -242,20 +255,21 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
     plant_arr = apply_actuators(plant_vehicles.copy(), loaded.config.actuators)
     gm0 = ctrl.default_gains
     if gains is None:
-        gain_arr = np.tile(ctrl.pack(gm0), (n, 1))
+        gain_arr = _pack_rows(ctrl, [gm0] * n, nominal_arr)
         mem = np.tile(ctrl.init_memory(gm0, comp.t), (n, 1))
     elif isinstance(gains, np.ndarray):
         gain_arr = np.ascontiguousarray(gains, dtype=np.float64)
-        if gain_arr.shape != (n, ctrl.pack(gm0).size):
+        size = ctrl.pack_for(gm0, nominal_arr[0]).size
+        if gain_arr.shape != (n, size):
             raise ConfigError("gains", f"a packed gains array of {ctrl.name} must have shape "
-                              f"({n}, {ctrl.pack(gm0).size}), got {gain_arr.shape}")
+                              f"({n}, {size}), got {gain_arr.shape}")
         if ctrl.memory_from_packed is None:
             raise ConfigError("gains", f"controller '{ctrl.name}' builds its memory from its "
                               "gains model, not from packed gains: pass gains models")
         mem = np.stack([ctrl.memory_from_packed(g, comp.t) for g in gain_arr])
     else:
         gain_models = [_gains(ctrl, g) for g in gains]
-        gain_arr = np.stack([ctrl.pack(g) for g in gain_models])
+        gain_arr = _pack_rows(ctrl, gain_models, nominal_arr)
         mem = np.stack([ctrl.init_memory(g, comp.t) for g in gain_models])
     view0 = np.tile(comp.x0, (n, 1)) if x0 is None else np.ascontiguousarray(x0, dtype=np.float64)
     x0_arr = np.ascontiguousarray(part.initial_state(view0, plant_arr))

@@ -59,7 +59,7 @@ class Evaluator:
     def _run(self, case: Any, models: list[Any]) -> list[list[tuple[dict, bool, float]]]:
         loaded, p, x0, scales, nominal = case
         m = p.shape[0]
-        packed = np.stack([self.ctrl.pack(g) for g in models])
+        packed = np.stack([self.ctrl.pack_for(g, nominal) for g in models])
         res = simulate_batch(loaded, self.ctrl, plants=np.repeat(p[None], len(models), 0)
                              .reshape(-1, p.shape[1]),
                              nominals=np.tile(nominal, (len(models) * m, 1)),
@@ -132,11 +132,11 @@ class TuneJob(StrictModel):
 
 def check_tune_options(controller: str, budget: int, popsize: int | None, plants: int) -> None:
     """What the tuner needs, checked before anything is written."""
-    from quadrobust.analysis.tuning import TUNED
+    from quadrobust.analysis.tuning import tunable_controllers
 
-    if controller not in TUNED:
+    if controller not in tunable_controllers():
         raise ConfigError("CONTROLLER", f"'{controller}' has no gains to tune; tunable: "
-                          f"{', '.join(TUNED)}")
+                          f"{', '.join(tunable_controllers())}")
     if budget < 2:
         raise ConfigError("--budget", f"needs at least 2 evaluations, got {budget}")
     if popsize is not None and not 2 <= popsize <= budget:

@@ -74,7 +74,9 @@ class Plant:
     advance/observe: compiled kernels (signatures above); work_size: S stages -> scratch entries;
     initial_state: (Euler views (N, 12), packed parameters (N, P)) -> states (N, n); log_fields:
     fields of `state` logged besides the Euler view and the rotor speeds; view_is_state: the
-    state starts with its Euler view, which `observe` copies (the engine then reads the slice).
+    state starts with its Euler view, which `observe` copies (the engine then reads the slice);
+    all_attitudes: the plant flies every attitude (a quaternion), so the engine does not stop
+    a run at |roll| or |pitch| = pi/2, the singularity of an Euler-angle plant.
     """
 
     name: str
@@ -86,6 +88,7 @@ class Plant:
     initial_state: Callable[[np.ndarray, np.ndarray], np.ndarray]
     log_fields: tuple[str, ...] = ()
     view_is_state: bool = False
+    all_attitudes: bool = False
 
     @property
     def log_names(self) -> tuple[str, ...]:

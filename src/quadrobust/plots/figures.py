@@ -15,9 +15,11 @@ from quadrobust.analysis.metrics import errors
 from quadrobust.analysis.runs import RunRecord
 from quadrobust.io.names import safe_name
 
-COLORS = {"bsc": "#1f77b4", "smc": "#d62728", "pidsmc": "#2ca02c"}
+COLORS = {"bsc": "#1f77b4", "smc": "#d62728", "pidsmc": "#2ca02c", "pid": "#ff7f0e",
+          "se3": "#9467bd", "stsmc": "#8c564b", "adrc": "#e377c2", "lqr": "#7f7f7f"}
 ZORDER = {"smc": 1}  # the chattering input underneath, so the smooth ones stay visible
-LABELS = {"bsc": "BsC", "smc": "SMC", "pidsmc": "PIDSMC"}
+LABELS = {"bsc": "BsC", "smc": "SMC", "pidsmc": "PIDSMC", "pid": "PID (PX4)", "se3": "SE(3)",
+          "stsmc": "STSMC", "adrc": "ADRC", "lqr": "LQR"}
 MAX_POINTS = 6000
 STYLE = {"font.size": 8, "axes.grid": True, "grid.alpha": 0.3, "lines.linewidth": 1.0}
 

@@ -7,7 +7,7 @@ from typing import Any
 
 from matplotlib.figure import Figure
 
-from quadrobust.analysis.tuning import GROUPS, Space
+from quadrobust.analysis.tuning import Space, get_path
 from quadrobust.plots.figures import save
 from quadrobust.report.render import Block, write_report
 
@@ -44,10 +44,10 @@ def write_tune_report(folder: Path, summary: dict[str, Any], history: list[dict]
         blocks.append(("p", "Bounds from the theory:"))
         blocks.append(("list", summary["constraints"]))
     rows = []
-    for group, gain in space.names:
-        ch = GROUPS[group][0]
-        rows.append((group, gain, getattr(getattr(default.gains, ch), gain),
-                     getattr(getattr(tuned.gains, ch), gain)))
+    for t in space.tunables:
+        group, _, gain = t.label.rpartition(".")
+        rows.append((group or "-", gain, get_path(default, t.paths[0]),
+                     get_path(tuned, t.paths[0])))
     blocks.append(("table", ["channels", "gain", "default", "tuned"], rows))
     blocks += [("img", p, "convergence") for p in paths if p.suffix == ".png"]
     write_report(blocks, folder, f"Tuning {summary['controller']}")

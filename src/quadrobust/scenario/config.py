@@ -84,8 +84,11 @@ class InitialState(StrictModel):
 
     @model_validator(mode="after")
     def _tilt(self) -> InitialState:
-        if abs(self.phi) >= math.pi / 2 or abs(self.theta) >= math.pi / 2:
-            raise ValueError("|phi| and |theta| must be below pi/2 (Euler-angle singularity)")
+        if abs(self.theta) >= math.pi / 2:
+            raise ValueError("|theta| must be below pi/2 (the singularity of the ZYX Euler "
+                             "angles)")
+        if abs(self.phi) > math.pi:
+            raise ValueError("|phi| must be at most pi")
         return self
 
 
@@ -159,6 +162,18 @@ class Scenario(StrictModel):
     disturbance: Disturbance = Disturbance()
     wind: Wind = Wind()
     sensors: Sensors = Sensors()
+
+    @model_validator(mode="after")
+    def _attitude(self) -> Scenario:
+        if abs(self.initial_state.phi) >= math.pi / 2:
+            from quadrobust.model.parts import get_plant
+
+            if not get_plant(self.plant.model).all_attitudes:
+                raise ValueError(f"initial_state.phi = {self.initial_state.phi:g}: |phi| must "
+                                 f"be below pi/2 on the '{self.plant.model}' plant (Euler-angle "
+                                 "singularity); a plant that flies every attitude (rigid_body) "
+                                 "starts from any roll")
+        return self
 
     @model_validator(mode="after")
     def _cover(self) -> Scenario:

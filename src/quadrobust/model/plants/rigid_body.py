@@ -203,5 +203,5 @@ def initial_state(views: np.ndarray, p: np.ndarray) -> np.ndarray:
 PLANT = register_plant(Plant(
     name="rigid_body", title="Rigid body: Newton-Euler with a unit quaternion, rotor dynamics",
     state=STATE, advance=advance, observe=observe, work_size=work_size,
-    initial_state=initial_state, log_fields=("quaternion", "rates"),
+    initial_state=initial_state, log_fields=("quaternion", "rates"), all_attitudes=True,
 ))

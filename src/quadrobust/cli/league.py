@@ -1,0 +1,67 @@
+"""`league`: every controller through the versioned suite, scored and ranked."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from quadrobust.cli import guard as G
+from quadrobust.cli.common import OVERWRITE_HELP, PLUGIN_HELP, app, command_line, plugins, progress_bar
+from quadrobust.cli.guard import out
+
+
+@app.command()
+def league(
+    controllers: Annotated[str, typer.Option(
+        help="'all' (every registered feedback controller) or a comma-separated list")] = "all",
+    tuned: Annotated[bool, typer.Option(
+        help="tune every controller first, with the same budget, objective and seed "
+             "(the suite's [tuning]); tuned gains are cached in OUT/tuned")] = False,
+    runs: Annotated[int | None, typer.Option(
+        help="runs of each Monte Carlo entry (default: the suite's)")] = None,
+    budget: Annotated[int | None, typer.Option(
+        help="tuning evaluations per controller (default: the suite's)")] = None,
+    suite: Annotated[str | None, typer.Option(
+        help="a suite TOML file (default: the one that ships, league/suite.toml)")] = None,
+    threads: Annotated[int | None, typer.Option(help="Numba threads of the batches")] = None,
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path(
+        "quadrobust-league"),
+    overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
+    plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
+) -> None:
+    """Fly every chosen controller through the league's suite, score it on the stated metrics,
+    rank per entry and overall, and write league.csv, league.json and the report."""
+    from quadrobust.io.folder import check_target
+    from quadrobust.league.job import league_controllers, run_league
+
+    with G.guard(out_dir):
+        plugins(plugin)
+        names = league_controllers(controllers)
+        if runs is not None:
+            G.whole("--runs", runs, 1, 100_000)
+        if budget is not None:
+            G.whole("--budget", budget, 2, 10_000_000)
+        threads = G.threads(threads)
+        inputs = G.input_files(suite) if suite else ()
+        check_target(out_dir, overwrite, inputs)
+        bar, update = progress_bar()
+        t0 = time.perf_counter()
+        with bar:
+            summary = run_league(out_dir, names, tuned=tuned, runs=runs, suite_path=suite,
+                                 overwrite=overwrite, budget=budget, progress=update,
+                                 threads=threads, inputs=inputs, command=command_line())
+        table = Table(title=f"League {summary['suite']['name']} v{summary['suite']['version']}"
+                      f" ({'tuned' if tuned else 'default'} gains)")
+        for col in ("place", "controller", "score", "first places"):
+            table.add_column(col)
+        for r in summary["ranking"]:
+            share = summary["sensitivity"].get("first_share", {}).get(r["controller"])
+            table.add_row(str(r["place"]), G.printable(r["controller"]), f"{r['score']:.3f}",
+                          "-" if share is None else f"{100 * share:.0f} %")
+        out.print(table)
+        out.print(f"wrote {G.printable(out_dir)} (report: {out_dir / 'report.html'}) in "
+                  f"{time.perf_counter() - t0:.1f} s")

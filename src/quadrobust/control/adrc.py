@@ -1,0 +1,76 @@
+"""Active disturbance rejection control (ADRC) with a linear extended state observer (LESO) per
+channel, in Gao's bandwidth parameterisation (Gao 2003, "Scaling and bandwidth-
+parameterization based controller tuning", Eqs. 9-12), as a law of the cascade (chapter.py).
+
+Every channel has e'' = f + g mu + d - ddr. The nominal model f, g is used as known dynamics
+(the cascade's mu = g^-1 (-f + ddr + w) makes e'' = w + d), and the observer estimates the rest,
+the "total disturbance" d, from the error alone (not from its measured rate):
+    z1' = z2 + b1 (e - z1),  z2' = z3 + w + b2 (e - z1),  z3' = b3 (e - z1)   (Gao 2003, Eq. 9)
+    b1 = 3 w_o, b2 = 3 w_o^2, b3 = w_o^3   (observer poles all at -w_o, Eq. 11)
+    w = -k_p z1 - k_d z2 - z3,  k_p = w_c^2, k_d = 2 w_c   (controller poles at -w_c, Eq. 12)
+The observer is integrated by the forward Euler rule over the control period (stable for
+w_o dt well below 1; the defaults have w_o dt <= 0.03) and starts at z1 = e, z2 = de, z3 = 0.
+While the nominal rotor limits are hit, the applied input is not w and z3 would wind up on the
+difference: with anti-windup on, z3 is then frozen (as PIDSMC's integrals).
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from quadrobust.control.chapter import GAINS_PER_CHANNEL, G, cascade_step, law_gains
+from quadrobust.control.contract import STEP_SIGNATURE
+from quadrobust.layouts import Layout
+from quadrobust.model import layout as L
+
+GAIN_NAMES = ("omega_c", "omega_o")
+DERIVED_NAMES = ()
+LG = law_gains(GAIN_NAMES, DERIVED_NAMES).at
+MEMORY = Layout("AdrcMemory", [
+    "started", ("z1", tuple("z1_" + c for c in L.CHANNELS)),
+    ("z2", tuple("z2_" + c for c in L.CHANNELS)), ("z3", tuple("z3_" + c for c in L.CHANNELS)),
+    ("w", tuple("w_" + c for c in L.CHANNELS)), ("e", tuple("e_" + c for c in L.CHANNELS)),
+])
+LM = MEMORY.at
+DIAGNOSTICS = (tuple(f"dhat_{c}" for c in L.CHANNELS) + tuple(f"ehat_{c}" for c in L.CHANNELS)
+               + ("phi_c", "theta_c", "dphi_c", "dtheta_c", "ddphi_c", "ddtheta_c"))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
+    """Returns (w, z3, z1 - e) for one channel: the disturbance estimate and the observer's
+    error are logged as dhat_j and ehat_j."""
+    wc = gains[off + LG.omega_c]
+    if law_memory[LM.started] == 0.0:  # each channel's first call (the psi channel is last)
+        law_memory[LM.z1 + j] = e_tilde
+        law_memory[LM.z2 + j] = de_tilde
+        if j == L.N_CHANNELS - 1:
+            law_memory[LM.started] = 1.0
+    z1 = law_memory[LM.z1 + j]
+    z2 = law_memory[LM.z2 + j]
+    z3 = law_memory[LM.z3 + j]
+    w = -wc * wc * z1 - 2.0 * wc * z2 - z3  # Gao 2003, Eq. 12
+    law_memory[LM.w + j] = w
+    law_memory[LM.e + j] = e_tilde
+    return w, z3, z1 - e_tilde
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def update_memory(law_memory, e, dt, hold, gains):
+    """One forward-Euler step of each channel's observer (Gao 2003, Eq. 9) with the w applied."""
+    for j in range(L.N_CHANNELS):
+        wo = gains[G.size + GAINS_PER_CHANNEL * j + LG.omega_o]
+        z1 = law_memory[LM.z1 + j]
+        z2 = law_memory[LM.z2 + j]
+        z3 = law_memory[LM.z3 + j]
+        inn = law_memory[LM.e + j] - z1
+        law_memory[LM.z1 + j] = z1 + dt * (z2 + 3.0 * wo * inn)
+        law_memory[LM.z2 + j] = z2 + dt * (z3 + law_memory[LM.w + j] + 3.0 * wo * wo * inn)
+        if not hold:  # anti-windup: the estimate is frozen while the rotor limits are hit
+            law_memory[LM.z3 + j] = z3 + dt * (wo * wo * wo * inn)
+
+
+@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+    return cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev, mem,
+                        gains, nominal, u, cmd, diag)

@@ -1,0 +1,120 @@
+"""Cascaded PID as PX4 flies it (mc_pos_control and mc_att_control/mc_rate_control).
+
+    v_sp  = v_r + P_pos (r - p)                                  position P (PX4 PositionControl)
+    a_sp  = a_r + P_vel (v_sp - v) + I_vel int(v_sp - v) - D_vel dv/dt      velocity PID
+    F     = m (a_sp + g e3), tilt of F limited to tilt_max;  f = F . R e3   (thrust projected)
+    R_sp  from F and the reference yaw, its ZYX yaw exactly psi_r (PX4 bodyzToAttitude)
+    q_e   = q^-1 (x) q_sp;  W_sp = 2 P_att sign(q_e,w) q_e,xyz + R^T e3 dpsi_r
+                                                       attitude P (Brescianini et al. 2013)
+    tau   = J [P_rate (W_sp - W) + I_rate int(W_sp - W) - D_rate dW/dt]      body-rate PID
+The derivative terms act on the measurement (no kick on setpoint steps), by the backward
+difference over the control period. Anti-windup as PX4's: each integral is clamped to
+|I int| <= i_max, and frozen (with antiwindup on) in the step after the controller's own
+rotor limits were hit. J is the nominal inertia (PX4's rate loop outputs normalised torque;
+here the gains are per unit inertia so that the defaults are those of the bandwidth rule).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from quadrobust.control.cascade import nominal_saturated
+from quadrobust.control.contract import FLAG_SATURATED, STEP_SIGNATURE
+from quadrobust.control.rotations import (
+    body_rates,
+    desired_rotation_zyx,
+    quaternion_error,
+    rotation_from_euler,
+)
+from quadrobust.layouts import Layout
+from quadrobust.model import layout as L
+
+GAINS = Layout("PidGains", [
+    ("pos_p", 3), ("vel_p", 3), ("vel_i", 3), ("vel_d", 3),  # x, y, z
+    ("att_p", 3), ("rate_p", 3), ("rate_i", 3), ("rate_d", 3),  # body x, y, z (roll, pitch, yaw)
+    "vel_i_max", "rate_i_max", "tilt_max", "antiwindup",
+])
+G = GAINS.at
+MEMORY = Layout("PidMemory", ["started", "saturated", ("vel_int", 3), ("rate_int", 3),
+                              ("v_prev", 3), ("w_prev", 3), ("wsq", 4)])
+M = MEMORY.at
+DIAGNOSTICS = ("vsp_x", "vsp_y", "vsp_z", "asp_x", "asp_y", "asp_z", "wsp_p", "wsp_q", "wsp_r",
+               "I_vx", "I_vy", "I_vz", "I_p", "I_q", "I_r")
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _clamp(x, limit):
+    return max(-limit, min(limit, x))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _velocity_pid(i, state, ref, gains, mem, dt, integrate, diag):
+    """Axis i: position P, then velocity PID (PX4 PositionControl); returns a_sp_i."""
+    v_sp = ref[L.R.dr + i] + gains[G.pos_p + i] * (ref[L.R.r + i] - state[L.V.q + i])
+    err = v_sp - state[L.V.dq + i]
+    ki = gains[G.vel_i + i]
+    if integrate and ki > 0.0:
+        lim = gains[G.vel_i_max] / ki
+        mem[M.vel_int + i] = _clamp(mem[M.vel_int + i] + err * dt, lim)
+    dv = (state[L.V.dq + i] - mem[M.v_prev + i]) / dt
+    mem[M.v_prev + i] = state[L.V.dq + i]
+    a_sp = (ref[L.R.ddr + i] + gains[G.vel_p + i] * err + ki * mem[M.vel_int + i]
+            - gains[G.vel_d + i] * dv)
+    diag[i] = v_sp
+    diag[3 + i] = a_sp
+    diag[9 + i] = mem[M.vel_int + i]
+    return a_sp
+
+
+@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+    m = nominal[L.P.mass]
+    g = nominal[L.P.gravity]
+    phi, theta, psi = state[L.V.q + L.PHI], state[L.V.q + L.THETA], state[L.V.q + L.PSI]
+    w = body_rates(phi, theta, state[L.V.dq + L.PHI], state[L.V.dq + L.THETA],
+                   state[L.V.dq + L.PSI])
+    if mem[M.started] == 0.0:
+        for i in range(3):
+            mem[M.v_prev + i] = state[L.V.dq + i]
+            mem[M.w_prev + i] = w[i]
+        mem[M.started] = 1.0
+    integrate = not (mem[M.saturated] != 0.0 and gains[G.antiwindup] != 0.0)
+    ax = _velocity_pid(0, state, ref, gains, mem, dt, integrate, diag)
+    ay = _velocity_pid(1, state, ref, gains, mem, dt, integrate, diag)
+    az = _velocity_pid(2, state, ref, gains, mem, dt, integrate, diag)
+    f0, f1, f2 = m * ax, m * ay, m * (az + g)
+    # tilt limit (PX4 limitTilt): keep F's vertical part, shrink the horizontal one
+    horiz = math.sqrt(f0 * f0 + f1 * f1)
+    max_h = max(f2, 0.0) * math.tan(gains[G.tilt_max])
+    if horiz > max_h:
+        scale = max_h / horiz if horiz > 0.0 else 0.0
+        f0 *= scale
+        f1 *= scale
+    if f2 <= 0.0 and horiz == 0.0:
+        f2 = 1e-9  # free fall asked for: keep the vehicle level
+    r = rotation_from_euler(phi, theta, psi)
+    u[0] = max(f0 * r[0][2] + f1 * r[1][2] + f2 * r[2][2], 0.0)  # thrust projected on R e3
+    rd = desired_rotation_zyx(f0, f1, max(f2, 1e-9), ref[L.R.r + 3])
+    qw, qx, qy, qz = quaternion_error(r, rd)
+    qe = (qx, qy, qz)
+    inertia = (nominal[L.P.inertia], nominal[L.P.inertia + 1], nominal[L.P.inertia + 2])
+    for i in range(3):  # attitude P (quaternion error), body-rate PID
+        w_sp = 2.0 * gains[G.att_p + i] * qe[i] + r[2][i] * ref[L.R.dr + 3]  # R^T e3 dpsi_r
+        err = w_sp - w[i]
+        ki = gains[G.rate_i + i]
+        if integrate and ki > 0.0:
+            lim = gains[G.rate_i_max] / ki
+            mem[M.rate_int + i] = _clamp(mem[M.rate_int + i] + err * dt, lim)
+        dw = (w[i] - mem[M.w_prev + i]) / dt
+        mem[M.w_prev + i] = w[i]
+        u[1 + i] = inertia[i] * (gains[G.rate_p + i] * err + ki * mem[M.rate_int + i]
+                                 - gains[G.rate_d + i] * dw)
+        diag[6 + i] = w_sp
+        diag[12 + i] = mem[M.rate_int + i]
+    cmd[0] = math.atan2(rd[2][1], rd[2][2])
+    cmd[1] = -math.asin(max(-1.0, min(1.0, rd[2][0])))
+    saturated = nominal_saturated(u, nominal, mem[M.wsq : M.wsq + 4])
+    mem[M.saturated] = 1.0 if saturated else 0.0
+    return FLAG_SATURATED if saturated else 0

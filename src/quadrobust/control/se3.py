@@ -1,0 +1,83 @@
+"""The geometric tracking controller on SE(3) of Lee, Leok and McClamroch (2010), in the form
+RotorPy and the other simulators of the field fly it (z up, gains per unit mass and inertia).
+
+    e_x = x - x_d,  e_v = v - v_d
+    F   = m (-k_x e_x - k_v e_v + g e3 + a_d)                  (Lee et al. 2010, Eq. 15, z up)
+    f   = F . R e3                                              (Eq. 15)
+    R_d = [b1d, b2d, b3d], b3d = F/|F|, b1d from the yaw      (Sec. IV; rotations.py)
+    e_R = 1/2 vee(R_d^T R - R^T R_d),  e_W = W - R^T R_d W_d    (Eqs. 10-11)
+    M   = J (-k_R e_R - k_W e_W) + W x J W                      (Eq. 16 without the W_d-dot
+                                                                 terms, RotorPy's form)
+with W_d = (0, 0, dpsi_d) (RotorPy; the feed-forward of the yaw rate only). The attitude error
+lives on SO(3), so the law turns the vehicle back from any attitude where e_R is defined
+(rotation angle below 180 degrees), unlike the Euler-angle laws of the cascade. The body rates
+W come from the Euler view (rotations.body_rates). Where F . R e3 < 0 (a vehicle upside down)
+the thrust is set to 0, not negative: rotors do not reverse, and the torques stay available.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from quadrobust.control.cascade import nominal_saturated
+from quadrobust.control.contract import FLAG_SATURATED, STEP_SIGNATURE
+from quadrobust.control.rotations import (
+    attitude_error,
+    body_rates,
+    desired_rotation,
+    rotation_from_euler,
+)
+from quadrobust.layouts import Layout
+from quadrobust.model import layout as L
+
+GAINS = Layout("Se3Gains", [("k_x", ("k_x", "k_y", "k_z")), ("k_v", ("k_vx", "k_vy", "k_vz")),
+                            ("k_R", ("k_Rx", "k_Ry", "k_Rz")),
+                            ("k_W", ("k_Wx", "k_Wy", "k_Wz"))])
+G = GAINS.at
+MEMORY = Layout("Se3Memory", [("wsq", 4)])
+M = MEMORY.at
+DIAGNOSTICS = ("e_Rx", "e_Ry", "e_Rz", "e_Wx", "e_Wy", "e_Wz", "thrust_f")
+
+
+@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+    m = nominal[L.P.mass]
+    g = nominal[L.P.gravity]
+    f0 = m * (-gains[G.k_x] * (state[L.V.q] - ref[L.R.r])
+              - gains[G.k_v] * (state[L.V.dq] - ref[L.R.dr]) + ref[L.R.ddr])
+    f1 = m * (-gains[G.k_x + 1] * (state[L.V.q + 1] - ref[L.R.r + 1])
+              - gains[G.k_v + 1] * (state[L.V.dq + 1] - ref[L.R.dr + 1]) + ref[L.R.ddr + 1])
+    f2 = m * (-gains[G.k_x + 2] * (state[L.V.q + 2] - ref[L.R.r + 2])
+              - gains[G.k_v + 2] * (state[L.V.dq + 2] - ref[L.R.dr + 2]) + g
+              + ref[L.R.ddr + 2])  # Eq. 15 (z up)
+    phi, theta, psi = state[L.V.q + L.PHI], state[L.V.q + L.THETA], state[L.V.q + L.PSI]
+    r = rotation_from_euler(phi, theta, psi)
+    # f = F . R e3 (Eq. 15), at least 0: rotors do not reverse, and with all four at their
+    # minimum the vehicle could not turn (as PX4 and RotorPy bound the collective thrust)
+    u[0] = max(f0 * r[0][2] + f1 * r[1][2] + f2 * r[2][2], 0.0)
+    if f0 * f0 + f1 * f1 + f2 * f2 == 0.0:
+        f2 = 1e-9  # no direction to aim at: keep the vehicle level
+    rd = desired_rotation(f0, f1, f2, ref[L.R.r + 3])
+    e_r = attitude_error(r, rd)  # Eq. 10
+    w = body_rates(phi, theta, state[L.V.dq + L.PHI], state[L.V.dq + L.THETA],
+                   state[L.V.dq + L.PSI])
+    # W_d = (0, 0, dpsi_d): R^T R_d W_d = dpsi_d R^T b3d  (Eq. 11)
+    wz_d = ref[L.R.dr + 3]
+    c0, c1, c2 = rd[0][2] * wz_d, rd[1][2] * wz_d, rd[2][2] * wz_d
+    ixx, iyy, izz = nominal[L.P.inertia], nominal[L.P.inertia + 1], nominal[L.P.inertia + 2]
+    inertia = (ixx, iyy, izz)
+    jw = (ixx * w[0], iyy * w[1], izz * w[2])
+    gyro = (w[1] * jw[2] - w[2] * jw[1], w[2] * jw[0] - w[0] * jw[2], w[0] * jw[1] - w[1] * jw[0])
+    for i in range(3):
+        e_w = w[i] - (r[0][i] * c0 + r[1][i] * c1 + r[2][i] * c2)
+        u[1 + i] = inertia[i] * (-gains[G.k_R + i] * e_r[i] - gains[G.k_W + i] * e_w) + gyro[i]
+        diag[i] = e_r[i]
+        diag[3 + i] = e_w  # Eq. 16 (RotorPy's form)
+    diag[6] = u[0]
+    cmd[0] = math.atan2(rd[2][1], rd[2][2])  # the Euler angles of R_d, for the logs
+    cmd[1] = -math.asin(max(-1.0, min(1.0, rd[2][0])))
+    if nominal_saturated(u, nominal, mem[M.wsq : M.wsq + 4]):
+        return FLAG_SATURATED
+    return 0

@@ -1,0 +1,65 @@
+"""Super-twisting sliding mode control (STSMC): Levant's second-order sliding-mode algorithm on
+the chapter's sliding surfaces (smc.py), as a law of the cascade (chapter.py).
+
+Per channel, with e = q - r and the surface s = de + lam e (Eq. 26 of the chapter):
+    mu = g^-1 [ -f + ddr - lam de + w ]
+    w  = -k1 |s|^(1/2) sign(s) + nu,     dnu/dt = -k2 sign(s)          (Levant 1993, Eq. 7)
+so that ds/dt = -k1 |s|^(1/2) sign(s) + nu + d: the integral term nu takes up the disturbance d
+and the control is continuous (no chattering of the first-order law). With |dd/dt| <= L, s and
+ds/dt reach zero in finite time if k2 > L and k1^2 >= 4 L (k2 + L) / (k2 - L) (Levant 1998,
+Eq. 7; the gains file states L and is refused otherwise). nu is integrated by the rectangle rule
+and frozen while the nominal rotor limits are hit (anti-windup, as PIDSMC's integral).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from quadrobust.control.chapter import GAINS_PER_CHANNEL, G, cascade_step, law_gains
+from quadrobust.control.contract import STEP_SIGNATURE
+from quadrobust.layouts import Layout
+from quadrobust.model import layout as L
+
+GAIN_NAMES = ("lam", "k1", "k2")
+DERIVED_NAMES = ()
+LG = law_gains(GAIN_NAMES, DERIVED_NAMES).at
+MEMORY = Layout("StsmcMemory", [("nu", tuple("nu_" + c for c in L.CHANNELS)),
+                                ("s", tuple("s_" + c for c in L.CHANNELS))])
+LM = MEMORY.at
+DIAGNOSTICS = (tuple(f"s_{c}" for c in L.CHANNELS) + tuple(f"nu_{c}" for c in L.CHANNELS)
+               + ("phi_c", "theta_c", "dphi_c", "dtheta_c", "ddphi_c", "ddtheta_c"))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _sign(s):
+    return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
+    """Returns (w, s, nu) for one channel; w enters mu = g^-1 (-f + ddr + w). The surface is
+    kept in memory for the update of nu after the step."""
+    lam = gains[off + LG.lam]
+    k1 = gains[off + LG.k1]
+    s = de_tilde + lam * e_tilde  # Eq. (26) of the chapter
+    nu = law_memory[LM.nu + j]
+    law_memory[LM.s + j] = s
+    w = -lam * de_tilde - k1 * math.sqrt(abs(s)) * _sign(s) + nu  # Levant 1993, Eq. 7
+    return w, s, nu
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def update_memory(law_memory, e, dt, hold, gains):
+    """nu += -k2 sign(s) dt for the six channels, unless anti-windup holds it."""
+    if not hold:
+        for j in range(L.N_CHANNELS):
+            off = G.size + GAINS_PER_CHANNEL * j  # channel j's block (chapter.py)
+            law_memory[LM.nu + j] -= gains[off + LG.k2] * _sign(law_memory[LM.s + j]) * dt
+
+
+@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+    return cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev, mem,
+                        gains, nominal, u, cmd, diag)

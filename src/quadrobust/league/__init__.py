@@ -1,0 +1,1 @@
+"""The league: every controller through a fixed, versioned suite, scored and ranked."""

@@ -1,0 +1,198 @@
+"""The league: the aggregation on a hand-made table, determinism, the suite file's checks, the
+tuned-gains cache, the command line."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from quadrobust.cli import app
+from quadrobust.league.run import cvar
+from quadrobust.league.score import aggregate, metric_ranks, sensitivity
+from quadrobust.league.suite import METRICS, load_entries, load_suite
+
+runner = CliRunner()
+
+
+def test_aggregation_on_a_hand_made_table():
+    """3 controllers, 2 entries, 2 metrics. Entry 0: metric 0 = (1, 2, 3) -> ranks 1, 2, 3;
+    metric 1 = (2, 2, 1) -> 2.5, 2.5, 1. Entry 1: (3, 1, 2) -> 3, 1, 2; (NaN, 1, 2) -> 3, 1, 2
+    (NaN last). Weights (1, 3): entry scores a = (1 + 7.5)/4, (3 + 9)/4 ..."""
+    v = np.array([[[1, 2], [3, np.nan]], [[2, 2], [1, 1]], [[3, 1], [2, 2]]], dtype=float)
+    names = ["a", "b", "c"]
+    np.testing.assert_array_equal(metric_ranks(v)[:, 0, 1], [2.5, 2.5, 1.0])
+    np.testing.assert_array_equal(metric_ranks(v)[:, 1, 1], [3.0, 1.0, 2.0])
+    agg = aggregate(v, np.array([1.0, 3.0]), names)
+    expect = np.array([[(1 + 3 * 2.5) / 4, (3 + 3 * 3) / 4],
+                       [(2 + 3 * 2.5) / 4, (1 + 3 * 1) / 4],
+                       [(3 + 3 * 1) / 4, (2 + 3 * 2) / 4]])
+    np.testing.assert_allclose(agg["entry_score"], expect)
+    np.testing.assert_allclose(agg["overall"], expect.mean(axis=1))
+    assert list(agg["place"]) == [3, 1, 2]
+    assert list(agg["entry_place"][:, 0]) == [2, 3, 1]
+    # a tie of scores is broken by name: deterministic
+    tie = aggregate(np.array([[[1.0]], [[1.0]]]), np.array([1.0]), ["z", "y"])
+    assert list(tie["place"]) == [2, 1]
+
+
+def test_sensitivity_is_linear_in_the_weights_and_deterministic():
+    rng = np.random.default_rng(4)
+    v = rng.random((4, 3, len(METRICS)))
+    names = ["p", "q", "r", "s"]
+    w = np.ones(len(METRICS))
+    a = sensitivity(v, w, names, METRICS, 500, seed=11)
+    b = sensitivity(v, w, names, METRICS, 500, seed=11)
+    assert a == b
+    assert sum(a["first_share"].values()) == pytest.approx(1.0)
+    for n in names:
+        lo, hi = a["place_range"][n]
+        assert 1 <= lo <= a["mean_place"][n] <= hi <= 4
+    # leaving a metric out = ranking with its weight 0
+    w0 = w.copy()
+    w0[0] = 0.0
+    ranked = aggregate(v, w0, names)["place"]
+    assert a["leave_one_out"][METRICS[0]] == [names[i] for i in np.argsort(ranked)]
+
+
+def test_cvar_is_the_tail_mean():
+    x = np.arange(1.0, 101.0)
+    assert cvar(x, 0.95) == pytest.approx(np.mean(x[x >= np.quantile(x, 0.95)]))
+    assert cvar(x, 0.95) > np.quantile(x, 0.95) > np.mean(x)
+
+
+SUITE = """
+[suite]
+name = "tiny"
+version = 3
+seed = 5
+
+[scoring]
+log_every = 20
+weight_draws = 200
+
+[[entry]]
+name = "helix"
+scenario = "scenario2"
+overrides = {{ simulation = {{ duration = 2.0 }} }}
+
+[[entry]]
+name = "mc"
+scenario = "scenario2"
+overrides = {{ simulation = {{ duration = 2.0 }} }}
+runs = 3
+[entry.study.vehicle]
+mass = {{ relative = 0.2 }}
+
+[tuning]
+scenarios = ["scenario2"]
+duration = 1.0
+budget = 6
+seed = 1
+{extra}
+"""
+
+
+def _suite(tmp_path, extra="", name="suite.toml"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(SUITE.format(extra=extra)), encoding="utf-8")
+    return path
+
+
+def test_the_league_is_deterministic_and_writes_its_outputs(tmp_path):
+    suite = _suite(tmp_path)
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"L{k}"
+        res = runner.invoke(app, ["league", "--controllers", "bsc,pid,lqr", "--suite",
+                                  str(suite), "--out", str(out)])
+        assert res.exit_code == 0, res.output
+        outs.append(out)
+    for name in ("league.csv", "league.json", "report.html", "report.md", "suite.toml",
+                 "figures/places.png", "figures/entry_mc.png", "figures/sensitivity.png"):
+        assert (outs[0] / name).is_file(), name
+    assert (outs[0] / "league.csv").read_bytes() == (outs[1] / "league.csv").read_bytes()
+    a = json.loads((outs[0] / "league.json").read_text())
+    b = json.loads((outs[1] / "league.json").read_text())
+    assert a["ranking"] == b["ranking"] and a["sensitivity"] == b["sensitivity"]
+    assert a["suite"] == {"name": "tiny", "version": 3, "source": "suite.toml", "seed": 5}
+    assert sorted(r["controller"] for r in a["ranking"]) == ["bsc", "lqr", "pid"]
+    assert [r["place"] for r in a["ranking"]] == [1, 2, 3]
+    rows = (outs[0] / "league.csv").read_text().splitlines()
+    assert len(rows) == 1 + 2 * 3 + 3  # header, entries x controllers, overall
+    # --runs replaces the Monte Carlo entry's run count, not the single run's
+    res = runner.invoke(app, ["league", "--controllers", "bsc", "--suite", str(suite), "--runs",
+                              "2", "--out", str(tmp_path / "L2")])
+    assert res.exit_code == 0, res.output
+    runs = [r.split(",")[2] for r in (tmp_path / "L2" / "league.csv").read_text().splitlines()[1:3]]
+    assert runs == ["1", "2"]
+
+
+def test_the_monte_carlo_entry_uses_common_random_numbers(tmp_path):
+    suite, source = load_suite(_suite(tmp_path))
+    from quadrobust.league.run import batch_plan
+
+    entries = load_entries(suite, source)
+    e, loaded = entries[1]
+    a = batch_plan(e, loaded, suite.suite.seed)
+    b = batch_plan(e, loaded, suite.suite.seed)
+    np.testing.assert_array_equal(a["plants"], b["plants"])  # every controller: the same plants
+    assert np.unique(a["plants"][:, 0]).size == 3
+
+
+@pytest.mark.parametrize(("extra", "fragment"), [
+    ("[scoring.weights]\nrmse = 0\nworst = 0\ncvar = 0\nenergy = 0\ninput_tv = 0\n"
+     "infeasible = 0\nfailure = 0", "at least one weight must be positive"),
+    ("[[entry]]\nname = \"helix\"\nscenario = \"scenario1\"", "entry names repeat"),
+    ("[[entry]]\nname = \"many\"\nscenario = \"scenario1\"\nruns = 4", "needs a [entry.study]"),
+    ("[[entry]]\nname = \"bad\"\nscenario = \"scenario9\"", "entry 'bad'"),
+    ("[surprise]\nx = 1", "surprise"),
+])
+def test_a_bad_suite_is_refused_and_nothing_is_written(tmp_path, extra, fragment):
+    suite = _suite(tmp_path, extra)
+    out = tmp_path / "L"
+    res = runner.invoke(app, ["league", "--controllers", "bsc", "--suite", str(suite), "--out",
+                              str(out)])
+    assert res.exit_code == 2, res.output
+    text = " ".join(res.output.split())
+    assert fragment in text and "suite.toml" in text
+    assert not out.exists()
+
+
+def test_bad_league_options_are_refused(tmp_path):
+    out = tmp_path / "L"
+    for args, fragment in ((["--controllers", "openloop"], "not a feedback controller"),
+                           (["--controllers", "hinf"], "unknown controller 'hinf'"),
+                           (["--runs", "0"], "--runs"),
+                           (["--suite", str(tmp_path / "none.toml")], "not found")):
+        res = runner.invoke(app, ["league", *args, "--out", str(out)])
+        assert res.exit_code == 2, res.output
+        assert fragment in " ".join(res.output.split())
+        assert not out.exists()
+
+
+def test_tuned_gains_are_cached_in_the_output(tmp_path):
+    suite = _suite(tmp_path)
+    out = tmp_path / "L"
+    args = ["league", "--controllers", "bsc,se3", "--tuned", "--suite", str(suite), "--out",
+            str(out)]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    first = json.loads((out / "league.json").read_text())
+    assert {c: i["cached"] for c, i in first["tuned_info"].items()} == {"bsc": False,
+                                                                      "se3": False}
+    text = (out / "tuned" / "se3.toml").read_text()
+    res = runner.invoke(app, [*args, "--overwrite"])
+    assert res.exit_code == 0, res.output
+    again = json.loads((out / "league.json").read_text())
+    assert {c: i["cached"] for c, i in again["tuned_info"].items()} == {"bsc": True, "se3": True}
+    assert (out / "tuned" / "se3.toml").read_text() == text
+    assert again["ranking"] == first["ranking"]
+    # another budget is another key: tuned afresh
+    res = runner.invoke(app, [*args, "--overwrite", "--budget", "4"])
+    assert res.exit_code == 0, res.output
+    third = json.loads((out / "league.json").read_text())
+    assert not third["tuned_info"]["bsc"]["cached"]
