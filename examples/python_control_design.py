@@ -34,7 +34,7 @@ def main() -> dict[str, float]:
     plant, k = design()
     closed = np.sort(np.linalg.eigvals(plant.A - plant.B @ k).real)
     lqr = get_controller("lqr")
-    gains = lqr.gains_model.model_validate({**lqr.default_gains.model_dump(), "K": k.tolist()})
+    gains = lqr.gains_model.model_validate({"controller": {"name": "lqr"}, "K": k.tolist()})
     result = quadrobust.simulate("scenario2", "lqr", gains)
     response = quadrobust.to_time_response(result)
     print(f"linear model: {plant.nstates} states {plant.state_labels[:3]}..., inputs "

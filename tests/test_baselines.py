@@ -231,6 +231,20 @@ def test_adrc_observer_estimates_a_constant_disturbance(make_scenario):
     assert np.max(np.abs(r["psi"][tail] - 0.3)) < 1e-4
 
 
+def test_adrc_observer_watches_the_output_through_reference_steps(make_scenario):
+    """A 0.1 m step of x_ref and a 0.3 rad step of psi_ref: the observer is moved with the
+    reference (Gao's output observer), so no jump enters the disturbance estimate; the error
+    form alone overshot 65 % and undershot 51 %."""
+    path = _scenario(make_scenario, duration=12.0, reference=(
+        'x = [ { until = 5, expr = "1" }, { expr = "1.1" } ]\ny = "2"\nz = "3"\n'
+        'psi = [ { until = 6, expr = "0.3" }, { expr = "0.0" } ]'))
+    r = simulate(path, "adrc")
+    after = r.t > 5.0
+    assert np.max(r["x"][after]) - 1.1 < 0.02 * 0.1
+    assert np.min(r["psi"][r.t > 6.0]) > -0.02 * 0.3
+    assert abs(r["x"][-1] - 1.1) < 1e-4 and abs(r["psi"][-1]) < 1e-4
+
+
 # -- SE(3) ----------------------------------------------------------------------------------
 def test_se3_recovers_from_150_degrees_of_roll_where_euler_laws_cannot(make_scenario):
     path = Path(_scenario(make_scenario, duration=6.0,
@@ -260,3 +274,55 @@ def test_every_baseline_tunes_with_tune(name, tmp_path):
     assert res.exit_code == 0, res.output
     tuned = get_controller(name).load_gains(str(out / "tuned_gains.toml"))
     assert simulate("scenario2", name, tuned, duration=1.0).ok
+
+
+def test_every_point_of_the_tuning_box_is_admissible():
+    """The tuner's box of each baseline lies inside its gains' conditions (STSMC: k2 >= 2 L,
+    k1 >= sqrt(12 L) inside Levant's condition), so no budget is spent on refused candidates."""
+    from quadrobust.analysis.tuning import gains_at, make_space
+
+    rng = np.random.default_rng(0)
+    bound = dict.fromkeys(L.CHANNELS, 1.0)
+    for name in ("stsmc", "adrc", "pid", "se3", "lqr"):
+        default = get_controller(name).default_gains
+        space = make_space(name, default, bound)
+        for _ in range(200):
+            gains_at(space, default, rng.uniform(space.lower, space.upper))  # raises if not
+    notes = make_space("stsmc", get_controller("stsmc").default_gains, bound).notes
+    assert any("inside Levant's condition" in n for n in notes)
+
+
+def test_bad_lqr_gains_and_linearisation_arguments_are_refused(tmp_path):
+    path = tmp_path / "g.toml"
+    lqr = get_controller("lqr")
+    head = '[controller]\nname = "lqr"\n'
+    k12, k11 = "K = " + str([[0.0] * 12] * 4) + "\n", "K = " + str([[0.0] * 11] * 4) + "\n"
+    for text, fragment in (
+        (head + "[design]\nomega_attitude = 1e12\n", "less than or equal to 10000"),
+        (head + "[design]\nomega_position = 1e-30\n", "greater than or equal to 0.001"),
+        (k12 + head + "[design]\nomega_yaw = 5.0\n", "not both"),
+        (k11 + head, "at least 12"),
+    ):
+        path.write_text(text, encoding="utf-8")
+        with pytest.raises(ConfigError, match=fragment):
+            lqr.load_gains(str(path))
+    v = load_vehicle("A")
+    for kwargs, fragment in ((dict(velocity="abc"), "three finite numbers"),
+                             (dict(yaw=None), "finite yaw"),
+                             (dict(velocity=(1e6, 0, 0)), "needs a tilt of 89")):
+        with pytest.raises(ConfigError, match=fragment):
+            quadrobust.trim(v, **kwargs)
+    with pytest.raises(ConfigError, match="unknown trim keys"):
+        quadrobust.linearize(v, at={"speed": 3.0})
+    with pytest.raises(ConfigError, match="not an equilibrium"):
+        quadrobust.linearize(v, at=quadrobust.Trim(np.zeros(12), np.zeros(4)))
+    bad = v.pack()
+    bad[L.P.mass] = -1.0
+    with pytest.raises(ConfigError, match="positive mass"):
+        quadrobust.linearize(bad)
+    with pytest.raises(TypeError, match="takes a Result"):
+        quadrobust.to_time_response({"t": [0.0]})
+    # yaw is periodic: a yaw a million turns on linearises as its remainder
+    a = quadrobust.linearize(v, at={"velocity": (1, 0, 0), "yaw": 0.3}).A
+    b = quadrobust.linearize(v, at={"velocity": (1, 0, 0), "yaw": 0.3 + 2e6 * math.pi}).A
+    np.testing.assert_allclose(a, b, atol=1e-7)

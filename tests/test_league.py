@@ -147,9 +147,16 @@ def test_the_monte_carlo_entry_uses_common_random_numbers(tmp_path):
     ("[scoring.weights]\nrmse = 0\nworst = 0\ncvar = 0\nenergy = 0\ninput_tv = 0\n"
      "infeasible = 0\nfailure = 0", "at least one weight must be positive"),
     ("[[entry]]\nname = \"helix\"\nscenario = \"scenario1\"", "entry names repeat"),
-    ("[[entry]]\nname = \"many\"\nscenario = \"scenario1\"\nruns = 4", "needs a [entry.study]"),
+    ("[[entry]]\nname = \"many\"\nscenario = \"scenario1\"\nruns = 4", "needs an [entry.study]"),
     ("[[entry]]\nname = \"bad\"\nscenario = \"scenario9\"", "entry 'bad'"),
     ("[surprise]\nx = 1", "surprise"),
+    ("[[entry]]\nname = \"overall\"\nscenario = \"scenario1\"", "'overall' is reserved"),
+    ("[[entry]]\nname = \"same\"\nscenario = \"scenario2\"\nruns = 2\n[entry.study]",
+     "varies something"),
+    ("[[entry]]\nname = \"heavy\"\nscenario = \"scenario2\"\nruns = 2\n"
+     "[entry.study.vehicle]\nmass = { relative = 5.0 }", "non-positive mass"),
+    ("[[entry]]\nname = \"short\"\nscenario = \"scenario2\"\n"
+     "overrides = { simulation = { duration = 0.01 } }", "leaves no logged error"),
 ])
 def test_a_bad_suite_is_refused_and_nothing_is_written(tmp_path, extra, fragment):
     suite = _suite(tmp_path, extra)
@@ -165,6 +172,7 @@ def test_a_bad_suite_is_refused_and_nothing_is_written(tmp_path, extra, fragment
 def test_bad_league_options_are_refused(tmp_path):
     out = tmp_path / "L"
     for args, fragment in ((["--controllers", "openloop"], "not a feedback controller"),
+                           (["--budget", "10"], "it needs --tuned"),
                            (["--controllers", "hinf"], "unknown controller 'hinf'"),
                            (["--runs", "0"], "--runs"),
                            (["--suite", str(tmp_path / "none.toml")], "not found")):
@@ -196,3 +204,39 @@ def test_tuned_gains_are_cached_in_the_output(tmp_path):
     assert res.exit_code == 0, res.output
     third = json.loads((out / "league.json").read_text())
     assert not third["tuned_info"]["bsc"]["cached"]
+
+
+def test_suite_paths_failures_and_weights(tmp_path):
+    """A relative scenario path is read beside the suite; a study's [failure] counts; weights of
+    any size score the same ranking (they are divided by their largest); the scenario file a
+    suite names is an input the output may not hold."""
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "s.toml").write_text(
+        (__import__("quadrobust").scenario.config.scenario_path("scenario2")).read_text(),
+        encoding="utf-8")
+    extra = ("[[entry]]\nname = \"mine\"\nscenario = \"mine/s.toml\"\n"
+             "overrides = { simulation = { duration = 2.0 } }\n")
+    suite = _suite(tmp_path, extra)
+    text = suite.read_text().replace("[entry.study.vehicle]\nmass = { relative = 0.2 }",
+                                     "[entry.study.vehicle]\nmass = { relative = 0.2 }\n"
+                                     "[entry.study.failure]\nmax_rmse_pos = 0.001")
+    suite.write_text(text, encoding="utf-8")
+    out = tmp_path / "L"
+    res = runner.invoke(app, ["league", "--controllers", "bsc,pid", "--suite", str(suite),
+                              "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((out / "league.json").read_text())
+    assert "mine" in summary["entries"]
+    assert summary["per_entry"]["mc"]["bsc"]["failure"] == 1.0  # every run above 1 mm RMSE
+    weights = "".join(f"{m} = 1e300\n" for m in METRICS)
+    big = suite.read_text().replace("weight_draws = 200\n",
+                                    "weight_draws = 200\n[scoring.weights]\n" + weights)
+    (tmp_path / "big.toml").write_text(big, encoding="utf-8")
+    res = runner.invoke(app, ["league", "--controllers", "bsc,pid", "--suite",
+                              str(tmp_path / "big.toml"), "--out", str(tmp_path / "B")])
+    assert res.exit_code == 0, res.output
+    scaled = json.loads((tmp_path / "B" / "league.json").read_text())  # strict JSON: no NaN
+    assert all(np.isfinite(r["score"]) for r in scaled["ranking"])
+    res = runner.invoke(app, ["league", "--controllers", "bsc", "--suite", str(suite), "--out",
+                              str(tmp_path / "mine"), "--overwrite"])
+    assert res.exit_code == 2 and (tmp_path / "mine" / "s.toml").is_file()

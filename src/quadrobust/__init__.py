@@ -28,6 +28,7 @@ _EXPORTS = {
     "load_scenario": "quadrobust.scenario.config",
     "linearize": "quadrobust.linear.linearize",
     "trim": "quadrobust.linear.linearize",
+    "Trim": "quadrobust.linear.linearize",
     "to_time_response": "quadrobust.linear.linearize",
 }
 __all__ = [*_EXPORTS, "__version__"]

@@ -35,8 +35,10 @@ def league(
 ) -> None:
     """Fly every chosen controller through the league's suite, score it on the stated metrics,
     rank per entry and overall, and write league.csv, league.json and the report."""
+    from quadrobust.errors import ConfigError
     from quadrobust.io.folder import check_target
     from quadrobust.league.job import league_controllers, run_league
+    from quadrobust.league.suite import load_suite, suite_inputs
 
     with G.guard(out_dir):
         plugins(plugin)
@@ -44,9 +46,13 @@ def league(
         if runs is not None:
             G.whole("--runs", runs, 1, 100_000)
         if budget is not None:
+            if not tuned:
+                raise ConfigError("--budget", "sets the tuning budget: it needs --tuned")
             G.whole("--budget", budget, 2, 10_000_000)
         threads = G.threads(threads)
-        inputs = G.input_files(suite) if suite else ()
+        parsed, _ = load_suite(suite)
+        inputs = G.input_files(suite, *suite_inputs(parsed)) if suite else \
+            G.input_files(*suite_inputs(parsed))
         check_target(out_dir, overwrite, inputs)
         bar, update = progress_bar()
         t0 = time.perf_counter()
@@ -54,8 +60,8 @@ def league(
             summary = run_league(out_dir, names, tuned=tuned, runs=runs, suite_path=suite,
                                  overwrite=overwrite, budget=budget, progress=update,
                                  threads=threads, inputs=inputs, command=command_line())
-        table = Table(title=f"League {summary['suite']['name']} v{summary['suite']['version']}"
-                      f" ({'tuned' if tuned else 'default'} gains)")
+        table = Table(title=f"League {G.printable(summary['suite']['name'])} v"
+                      f"{summary['suite']['version']} ({'tuned' if tuned else 'default'} gains)")
         for col in ("place", "controller", "score", "first places"):
             table.add_column(col)
         for r in summary["ranking"]:
@@ -63,5 +69,5 @@ def league(
             table.add_row(str(r["place"]), G.printable(r["controller"]), f"{r['score']:.3f}",
                           "-" if share is None else f"{100 * share:.0f} %")
         out.print(table)
-        out.print(f"wrote {G.printable(out_dir)} (report: {out_dir / 'report.html'}) in "
+        out.print(f"wrote {G.printable(out_dir)} (report: {G.printable(out_dir / 'report.html')}) in "
                   f"{time.perf_counter() - t0:.1f} s")

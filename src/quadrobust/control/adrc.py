@@ -8,8 +8,16 @@ the "total disturbance" d, from the error alone (not from its measured rate):
     z1' = z2 + b1 (e - z1),  z2' = z3 + w + b2 (e - z1),  z3' = b3 (e - z1)   (Gao 2003, Eq. 9)
     b1 = 3 w_o, b2 = 3 w_o^2, b3 = w_o^3   (observer poles all at -w_o, Eq. 11)
     w = -k_p z1 - k_d z2 - z3,  k_p = w_c^2, k_d = 2 w_c   (controller poles at -w_c, Eq. 12)
-The observer is integrated by the forward Euler rule over the control period (stable for
-w_o dt well below 1; the defaults have w_o dt <= 0.03) and starts at z1 = e, z2 = de, z3 = 0.
+Gao's observer watches the output q, not the error: a step of the reference would otherwise
+enter the observer as a jump of the state it estimates, and z3 as a disturbance (a reviewer
+measured 51 % undershoot on scenario 1's yaw step). The observer here runs on the error, which
+is the output observer shifted by the reference, so it is made exactly that: before each sample
+z1 and z2 are moved by the reference's jump beyond its own smooth motion, r_k - r_(k-1) - dt
+(dr_k + dr_(k-1))/2 and dr_k - dr_(k-1) - dt (ddr_k + ddr_(k-1))/2 (zero up to O(dt^3) on a
+smooth reference; the tracked channels x, y, z, psi; the attitude commands come out of the
+command filter, continuous). The observer is integrated by the forward Euler rule over the
+control period (stable for w_o dt well below 1; the defaults have w_o dt <= 0.03) and starts at
+z1 = e, z2 = de, z3 = 0.
 While the nominal rotor limits are hit, the applied input is not w and z3 would wind up on the
 difference: with anti-windup on, z3 is then frozen (as PIDSMC's integrals).
 """
@@ -18,7 +26,8 @@ from __future__ import annotations
 
 from numba import njit
 
-from quadrobust.control.chapter import GAINS_PER_CHANNEL, G, cascade_step, law_gains
+from quadrobust.control.cascade import wrap_angle
+from quadrobust.control.chapter import GAINS_PER_CHANNEL, N_MEMORY, G, cascade_step, law_gains
 from quadrobust.control.contract import STEP_SIGNATURE
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
@@ -30,6 +39,7 @@ MEMORY = Layout("AdrcMemory", [
     "started", ("z1", tuple("z1_" + c for c in L.CHANNELS)),
     ("z2", tuple("z2_" + c for c in L.CHANNELS)), ("z3", tuple("z3_" + c for c in L.CHANNELS)),
     ("w", tuple("w_" + c for c in L.CHANNELS)), ("e", tuple("e_" + c for c in L.CHANNELS)),
+    ("ref_prev", L.N_REF),  # the previous sample's reference vector (r, dr, ddr of x, y, z, psi)
 ])
 LM = MEMORY.at
 DIAGNOSTICS = (tuple(f"dhat_{c}" for c in L.CHANNELS) + tuple(f"ehat_{c}" for c in L.CHANNELS)
@@ -70,7 +80,31 @@ def update_memory(law_memory, e, dt, hold, gains):
             law_memory[LM.z3 + j] = z3 + dt * (wo * wo * wo * inn)
 
 
+TRACKED = (L.X, L.Y, L.Z, L.PSI)  # the channels whose reference is the reference vector's
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def follow_reference(law_memory, ref, dt):
+    """Move z1, z2 of the tracked channels by the reference's jump since the last sample (the
+    module docstring), then keep this sample's reference."""
+    prev = law_memory[LM.ref_prev : LM.ref_prev + L.N_REF]
+    if law_memory[LM.started] != 0.0:
+        for i in range(4):
+            j = TRACKED[i]
+            dr_jump = ref[L.R.r + i] - prev[L.R.r + i]
+            if j == L.PSI:
+                dr_jump = wrap_angle(dr_jump)
+            jump = dr_jump - 0.5 * dt * (ref[L.R.dr + i] + prev[L.R.dr + i])
+            jump_rate = (ref[L.R.dr + i] - prev[L.R.dr + i]
+                         - 0.5 * dt * (ref[L.R.ddr + i] + prev[L.R.ddr + i]))
+            law_memory[LM.z1 + j] -= jump
+            law_memory[LM.z2 + j] -= jump_rate
+    for i in range(L.N_REF):
+        prev[i] = ref[i]
+
+
 @njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
 def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+    follow_reference(mem[N_MEMORY:], ref, dt)
     return cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev, mem,
                         gains, nominal, u, cmd, diag)

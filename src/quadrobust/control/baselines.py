@@ -40,7 +40,7 @@ class StsmcChannel(StrictModel):
 
     @model_validator(mode="after")
     def _levant(self) -> StsmcChannel:
-        """Levant's sufficient condition (1998, Eq. 7) for the stated bound L."""
+        """Levant's sufficient condition (1998) for the stated bound L."""
         if self.L > 0.0:
             if not self.k2 > self.L:
                 raise ValueError(f"k2 = {self.k2:g} must exceed L = {self.L:g} (Levant's "
@@ -116,10 +116,13 @@ class PidGains(StrictModel):
 
 
 # -- LQR ----------------------------------------------------------------------------------
+Bandwidth = Annotated[float, Field(ge=1e-3, le=1e4)]  # rad/s: where the Riccati solve is sound
+
+
 class LqrDesign(StrictModel):
-    omega_position: Positive = 2.0
-    omega_attitude: Positive = 10.0
-    omega_yaw: Positive = 10.0
+    omega_position: Bandwidth = 2.0
+    omega_attitude: Bandwidth = 10.0
+    omega_yaw: Bandwidth = 10.0
 
 
 class LqrGains(StrictModel):
@@ -132,6 +135,9 @@ class LqrGains(StrictModel):
     def _finite(self) -> LqrGains:
         if self.K is not None and not np.all(np.isfinite(np.array(self.K, dtype=float))):
             raise ValueError("K must hold finite numbers")
+        if self.K is not None and "design" in self.model_fields_set:
+            raise ValueError("give either K (a gain designed elsewhere) or [design] (the "
+                             "bandwidths of the rule), not both")
         return self
 
 
@@ -170,7 +176,17 @@ def _design_lqr(gm: LqrGains, nominal: np.ndarray) -> np.ndarray:
         k = np.array(gm.K, dtype=np.float64)
     else:
         d = gm.design
-        k = lqr.design_gain(nominal, d.omega_position, d.omega_attitude, d.omega_yaw)
+        try:
+            k = lqr.design_gain(nominal, d.omega_position, d.omega_attitude, d.omega_yaw)
+        except (ValueError, TypeError, np.linalg.LinAlgError, ArithmeticError) as exc:
+            # TypeError: python-control's ControlArgument
+            raise ConfigError("lqr gains, key 'design'", f"no LQR gain for omega_position = "
+                              f"{d.omega_position:g}, omega_attitude = {d.omega_attitude:g}, "
+                              f"omega_yaw = {d.omega_yaw:g} rad/s on this vehicle "
+                              f"({type(exc).__name__}: {exc})") from None
+        if not np.all(np.isfinite(k)):
+            raise ConfigError("lqr gains, key 'design'", "the LQR gain is not finite for these "
+                              "bandwidths on this vehicle")
     return np.ascontiguousarray(k.ravel())
 
 
@@ -182,6 +198,11 @@ def _triple_tunables(table: str, keys: tuple[str, ...], groups: dict[str, tuple[
                  for k in keys for g, idx in groups.items())
 
 
+# Levant's condition is joint in k1 and k2; the box k2 >= 2 L, k1 >= sqrt(12 L) lies inside it
+# ((k2 + L)/(k2 - L) <= 3 there), so every candidate the tuner draws in it is admissible
+LEVANT_BOX = {"k2": (lambda block, d: 2.0 * block.L, "k2 >= 2 L: inside Levant's condition"),
+              "k1": (lambda block, d: math.sqrt(12.0 * block.L),
+                     "k1 >= sqrt(12 L): inside Levant's condition for k2 >= 2 L")}
 XY_Z = {"xy": (0, 1), "z": (2,)}
 RP_YAW = {"attitude": (0, 1), "psi": (2,)}
 
@@ -192,15 +213,14 @@ def _register() -> None:
 
     for name, title, law, model, tunable in (
         ("stsmc", "Super-twisting sliding mode (Levant 1993)", stsmc, StsmcGains,
-         channel_tunables(("lam", "k1", "k2"))),
+         channel_tunables(("lam", "k1", "k2"), LEVANT_BOX)),
         ("adrc", "ADRC with a linear extended state observer (Gao 2003)", adrc, AdrcGains,
          channel_tunables(("omega_c", "omega_o"))),
     ):
         load = gains_loader(name, model)
-        opts = (lambda gm: ("sign", gm.options.antiwindup)) if name == "stsmc" else \
-            (lambda gm: ("sign", gm.options.antiwindup))
-        register_controller(cascade_controller(name, title, law, model, load(None), opts, load,
-                                               tunable))
+        register_controller(cascade_controller(
+            name, title, law, model, load(None), lambda gm: ("sign", gm.options.antiwindup),
+            load, tunable))
     load = gains_loader("se3", Se3Gains)
     register_controller(Controller(
         name="se3", title="Geometric tracking on SE(3) (Lee, Leok, McClamroch 2010)",

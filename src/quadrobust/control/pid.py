@@ -2,7 +2,7 @@
 
     v_sp  = v_r + P_pos (r - p)                                  position P (PX4 PositionControl)
     a_sp  = a_r + P_vel (v_sp - v) + I_vel int(v_sp - v) - D_vel dv/dt      velocity PID
-    F     = m (a_sp + g e3), tilt of F limited to tilt_max;  f = F . R e3   (thrust projected)
+    F     = m (a_sp + g e3), tilt of F limited to tilt_max;  f = |F|   (PX4 thrustToAttitude)
     R_sp  from F and the reference yaw, its ZYX yaw exactly psi_r (PX4 bodyzToAttitude)
     q_e   = q^-1 (x) q_sp;  W_sp = 2 P_att sign(q_e,w) q_e,xyz + R^T e3 dpsi_r
                                                        attitude P (Brescianini et al. 2013)
@@ -12,6 +12,9 @@ difference over the control period. Anti-windup as PX4's: each integral is clamp
 |I int| <= i_max, and frozen (with antiwindup on) in the step after the controller's own
 rotor limits were hit. J is the nominal inertia (PX4's rate loop outputs normalised torque;
 here the gains are per unit inertia so that the defaults are those of the bandwidth rule).
+Not PX4's: the yaw error is not de-weighted (PX4 blends the full and the reduced attitude with
+the weight yaw P / roll P, which equals this law while the two P gains are equal, as in the
+defaults), and the velocity D is 0 by default (PX4: 0.2 horizontal, 0 vertical).
 """
 
 from __future__ import annotations
@@ -95,7 +98,8 @@ def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, dia
     if f2 <= 0.0 and horiz == 0.0:
         f2 = 1e-9  # free fall asked for: keep the vehicle level
     r = rotation_from_euler(phi, theta, psi)
-    u[0] = max(f0 * r[0][2] + f1 * r[1][2] + f2 * r[2][2], 0.0)  # thrust projected on R e3
+    # the collective thrust is |F| (PX4 ControlMath::thrustToAttitude), none for F downward
+    u[0] = math.sqrt(f0 * f0 + f1 * f1 + max(f2, 0.0) ** 2)
     rd = desired_rotation_zyx(f0, f1, max(f2, 1e-9), ref[L.R.r + 3])
     qw, qx, qy, qz = quaternion_error(r, rd)
     qe = (qx, qy, qz)

@@ -9,8 +9,9 @@ RotorPy and the other simulators of the field fly it (z up, gains per unit mass 
     M   = J (-k_R e_R - k_W e_W) + W x J W                      (Eq. 16 without the W_d-dot
                                                                  terms, RotorPy's form)
 with W_d = (0, 0, dpsi_d) (RotorPy; the feed-forward of the yaw rate only). The attitude error
-lives on SO(3), so the law turns the vehicle back from any attitude where e_R is defined
-(rotation angle below 180 degrees), unlike the Euler-angle laws of the cascade. The body rates
+lives on SO(3) and is defined for every rotation below 180 degrees, unlike the Euler-angle laws
+of the cascade; Lee et al. prove the attitude mode's convergence for Psi < 2 with a bound on
+e_W (and the position mode for Psi < 1). In our runs it recovers from 150 degrees of roll. The body rates
 W come from the Euler view (rotations.body_rates). Where F . R e3 < 0 (a vehicle upside down)
 the thrust is set to 0, not negative: rotors do not reverse, and the torques stay available.
 """

@@ -3,12 +3,18 @@ the chapter's sliding surfaces (smc.py), as a law of the cascade (chapter.py).
 
 Per channel, with e = q - r and the surface s = de + lam e (Eq. 26 of the chapter):
     mu = g^-1 [ -f + ddr - lam de + w ]
-    w  = -k1 |s|^(1/2) sign(s) + nu,     dnu/dt = -k2 sign(s)          (Levant 1993, Eq. 7)
+    w  = -k1 |s|^(1/2) sign(s) + nu,     dnu/dt = -k2 sign(s)   (Levant 1993, the super-twisting
+                                          algorithm in its usual form, without the |u| > 1 switch)
 so that ds/dt = -k1 |s|^(1/2) sign(s) + nu + d: the integral term nu takes up the disturbance d
 and the control is continuous (no chattering of the first-order law). With |dd/dt| <= L, s and
-ds/dt reach zero in finite time if k2 > L and k1^2 >= 4 L (k2 + L) / (k2 - L) (Levant 1998,
-Eq. 7; the gains file states L and is refused otherwise). nu is integrated by the rectangle rule
-and frozen while the nominal rotor limits are hit (anti-windup, as PIDSMC's integral).
+ds/dt reach zero in finite time if k2 > L and k1^2 >= 4 L (k2 + L) / (k2 - L) (Levant 1998's
+convergence condition of the differentiator, with its lambda, alpha, C = k1, k2, L; the gains
+file states L and is refused otherwise). The guarantee is the ideal channel's: inside the
+cascade the perturbation of s also holds the attitude loop's lag and the model's errors, whose
+rate a reviewer measured far above the stated L (scenario 2: about 17 m/s^3 in x against L = 1),
+and Levant's condition for an uncertain input gain is not checked; L is a design assumption.
+nu is integrated by the rectangle rule and frozen while the nominal rotor limits are hit
+(anti-windup, as PIDSMC's integral).
 """
 
 from __future__ import annotations
@@ -46,7 +52,7 @@ def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
     s = de_tilde + lam * e_tilde  # Eq. (26) of the chapter
     nu = law_memory[LM.nu + j]
     law_memory[LM.s + j] = s
-    w = -lam * de_tilde - k1 * math.sqrt(abs(s)) * _sign(s) + nu  # Levant 1993, Eq. 7
+    w = -lam * de_tilde - k1 * math.sqrt(abs(s)) * _sign(s) + nu  # Levant 1993 (B9)
     return w, s, nu
 
 

@@ -16,25 +16,29 @@ def channel_tunables(gains: tuple[str, ...], floors: dict[str, Callable[..., Any
     """The tuned coordinates of a per-channel law: each gain of `gains` once per channel group
     (GROUPS: x and y share, phi and theta share), as "group.gain". floors: gain -> a function
     (channel block of the default gains, D) -> lower bound, with D the largest disturbance of
-    the group's channels (the reaching conditions of sliding-mode laws)."""
+    the group's channels (the reaching conditions of sliding-mode laws), or a pair (function,
+    why) where the bound comes from another condition; the group takes the largest bound of
+    its channels."""
     groups = groups or GROUPS
     out = []
     for group, channels in groups.items():
         for gain in gains:
             floor = None
             if floors and gain in floors:
-                floor = _group_floor(floors[gain], group, gain, channels)
+                rule = floors[gain]
+                rule, why = rule if isinstance(rule, tuple) else (rule, None)
+                floor = _group_floor(rule, group, gain, channels, why)
             out.append(Tunable(f"{group}.{gain}", tuple(("gains", c, gain) for c in channels),
                                floor))
     return tuple(out)
 
 
-def _group_floor(rule: Callable[..., float], group: str, gain: str,
-                 channels: tuple[str, ...]) -> Callable[[Any, dict[str, float]], Any]:
+def _group_floor(rule: Callable[..., float], group: str, gain: str, channels: tuple[str, ...],
+                 why: str | None = None) -> Callable[[Any, dict[str, float]], Any]:
     def floor(default: Any, bound: dict[str, float]) -> tuple[float, str]:
         d = max(bound[c] for c in channels)
-        value = rule(getattr(default.gains, channels[0]), d)
-        return value, f"{group}.{gain} >= {value:.4g} (reaching condition, D = {d:g})"
+        value = max(rule(getattr(default.gains, c), d) for c in channels)
+        return value, f"{group}.{gain} >= {value:.4g} ({why or f'reaching condition, D = {d:g}'})"
 
     return floor
 

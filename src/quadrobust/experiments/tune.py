@@ -193,9 +193,12 @@ def _tune(job: ResumableJob, controller: str, scenarios: list[LoadedScenario],
     space = ev.space
     result = cmaes(ev, space.x0, space.lower, space.upper, budget, seed, popsize=popsize,
                    progress=progress, checkpoint=job.chunks / "cma_state.pkl")
-    tuned = gains_at(space, ev.default, result.best_x)
     j0, parts0 = ev.breakdown(ev.default)
-    j1, parts1 = ev.breakdown(tuned)
+    try:
+        tuned = gains_at(space, ev.default, result.best_x)
+        j1, parts1 = ev.breakdown(tuned)
+    except ValueError:  # every candidate broke a condition of the gains: keep the defaults
+        tuned, j1, parts1 = ev.default, j0, parts0
     if j1 > j0:  # never hand back gains worse than the start
         tuned, j1, parts1 = ev.default, j0, parts0
     summary = {"controller": controller, "scenarios": [s.name for s in scenarios],

@@ -24,7 +24,7 @@ from quadrobust.io.tables import write_rows
 from quadrobust.league import tuning as T
 from quadrobust.league.run import Flight, batch_plan, fly, table
 from quadrobust.league.score import aggregate, sensitivity
-from quadrobust.league.suite import METRICS, load_entries, load_suite
+from quadrobust.league.suite import METRICS, load_entries, load_suite, load_tuning
 
 EXCLUDED = ("openloop",)  # replays a schedule: not a feedback law to rank
 
@@ -52,6 +52,7 @@ def run_league(out_dir: Path, controllers: list[str], tuned: bool = False,
         suite = suite.model_copy(update={"tuning": suite.tuning.model_copy(
             update={"budget": budget})})
     entries = load_entries(suite, source, runs)
+    tuning_scenarios = load_tuning(suite, source) if tuned else []
     for c in controllers:
         if tuned and not get_controller(c).tunable:
             raise ConfigError("--tuned", f"controller '{c}' declares nothing to tune")
@@ -76,7 +77,7 @@ def run_league(out_dir: Path, controllers: list[str], tuned: bool = False,
                     shutil.copyfile(path, tmp / "tuned" / f"{c}.toml")
                     tuned_info[c] = {"cached": True}
                 else:
-                    gains[c], info = T.tune(c, suite.tuning, objective)
+                    gains[c], info = T.tune(c, suite.tuning, tuning_scenarios, objective)
                     T.write_tuned(tmp / "tuned" / f"{c}.toml", key, gains[c], info, suite.tuning)
                     tuned_info[c] = {"cached": False, **info}
                 done += 1

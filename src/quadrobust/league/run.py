@@ -77,7 +77,11 @@ def fly(entry: Entry, loaded: Any, controller: str, gains: Any, scoring: Scoring
     scale = input_scales(loaded.vehicle.pack())
     dur = loaded.config.simulation.duration
     skip = min(scoring.skip_initial, 0.5 * dur)  # a short entry keeps its second half
-    ok = [i for i in range(n) if res.status[i, 0] == 0]
+    # a run fails if it diverges, or (where the entry's study states [failure]) if its 3-D RMSE
+    # exceeds max_rmse_pos; the metrics are those of the runs that did not fail
+    limit = (entry.study.failure.max_rmse_pos if entry.study is not None
+             and "failure" in entry.study.model_fields_set else math.inf)
+    ok = [i for i in range(n) if res.status[i, 0] == 0 and res.metrics(i)["rmse_pos"] <= limit]
     per_run, errors = [], []
     for i in ok:
         m = res.metrics(i)

@@ -43,8 +43,10 @@ def positions(score: np.ndarray, names: list[str]) -> np.ndarray:
 
 
 def aggregate(values: np.ndarray, weights: np.ndarray, names: list[str]) -> dict[str, Any]:
-    """Ranks, entry scores, overall scores and places of a table V[c, s, m]."""
+    """Ranks, entry scores, overall scores and places of a table V[c, s, m]. The weights are
+    divided by their largest first (the scores do not change; the sums cannot overflow)."""
     w = np.asarray(weights, dtype=float)
+    w = w / w.max()
     ranks = metric_ranks(values)
     entry_score = ranks @ w / w.sum()
     entry_place = np.stack([positions(entry_score[:, s], names)
@@ -58,6 +60,7 @@ def sensitivity(values: np.ndarray, weights: np.ndarray, names: list[str], metri
                 draws: int, seed: int) -> dict[str, Any]:
     """The ranking without each metric, and under `draws` random weight vectors."""
     w = np.asarray(weights, dtype=float)
+    w = w / w.max()
     base = aggregate(values, w, names)
     mean_ranks = metric_ranks(values).mean(axis=1)  # M[c, m]
     leave_out = {}

@@ -43,23 +43,26 @@ def cached(path: Path, key: str, controller: str) -> Any | None:
     return get_controller(controller).load_gains(str(path))
 
 
-def tune(controller: str, tuning: Tuning, objective: Objective, progress: Any = None
-         ) -> tuple[Any, dict[str, Any]]:
-    """CMA-ES on the suite's tuning scenarios (experiments/tune.py's objective); the default
-    gains come back if nothing better is found."""
+def tune(controller: str, tuning: Tuning, scenarios: list[Any], objective: Objective,
+         progress: Any = None) -> tuple[Any, dict[str, Any]]:
+    """CMA-ES on the suite's tuning scenarios (loaded: suite.load_tuning; experiments/tune.py's
+    objective); the default gains come back if nothing better is found."""
     from quadrobust.experiments.tune import Evaluator
-    from quadrobust.scenario.config import load_scenario
 
-    scenarios = [load_scenario(s, duration=tuning.duration) for s in tuning.scenarios]
     ev = Evaluator(controller, scenarios, objective, Study(), 1, tuning.seed)
     space = ev.space
     result = cmaes(ev, space.x0, space.lower, space.upper, tuning.budget, tuning.seed,
                    progress=progress)
-    best = gains_at(space, ev.default, result.best_x)
     j0, _ = ev.breakdown(ev.default)
-    j1, _ = ev.breakdown(best)
-    if not j1 < j0:
-        best, j1 = ev.default, j0
+    best, j1 = ev.default, j0
+    try:  # an inadmissible best point (every candidate broke a condition) keeps the defaults
+        candidate = gains_at(space, ev.default, result.best_x)
+    except ValueError:
+        candidate = None
+    if candidate is not None:
+        j, _ = ev.breakdown(candidate)
+        if j < j0:
+            best, j1 = candidate, j
     return best, {"objective_default": j0, "objective_tuned": j1,
                   "evaluations": result.evaluations}
 

@@ -26,7 +26,7 @@ from scipy.optimize import least_squares
 from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
 from quadrobust.model.actuators import signed_squares
-from quadrobust.model.mixer import residual_speed, unmix
+from quadrobust.model.mixer import mixed, residual_speed, unmix
 from quadrobust.model.plant import derivative as chapter_derivative
 from quadrobust.model.plant import rotor_drag_rate
 from quadrobust.model.vehicle import Vehicle, load_vehicle
@@ -49,7 +49,14 @@ def _params(vehicle: Vehicle | str | np.ndarray) -> np.ndarray:
         if vehicle.shape != (L.N_PARAMS,):
             raise ConfigError("vehicle", f"a packed vehicle has {L.N_PARAMS} entries, got shape "
                               f"{vehicle.shape}")
-        return np.ascontiguousarray(vehicle, dtype=np.float64)
+        p = np.ascontiguousarray(vehicle, dtype=np.float64)
+        positive = [p[L.P.mass], p[L.P.gravity], p[L.P.arm], p[L.P.thrust], p[L.P.drag],
+                    *p[L.PARAMS.span("inertia")]]
+        if not np.all(np.isfinite(p)) or min(positive) <= 0.0:
+            raise ConfigError("vehicle", "a packed vehicle must be finite, with a positive mass, "
+                              "gravity, arm, thrust and drag factors and inertias "
+                              "(Vehicle.pack() makes one)")
+        return p
     if isinstance(vehicle, str):
         vehicle = load_vehicle(vehicle)
     if not isinstance(vehicle, Vehicle):
@@ -109,8 +116,6 @@ def view_derivative(plant: str, p: np.ndarray, view: np.ndarray, u: np.ndarray) 
 
 
 def mixed_of(rotors: np.ndarray, p: np.ndarray) -> tuple[float, float, float, float]:
-    from quadrobust.model.mixer import mixed
-
     return mixed(signed_squares(rotors), p)
 
 
@@ -126,9 +131,15 @@ def trim(vehicle: Vehicle | str | np.ndarray, plant: str = "chapter",
     torques. Solved by least squares to 1e-12; refused when no trim exists."""
     _check_plant(plant)
     p = _params(vehicle)
-    v = np.asarray(velocity, dtype=float)
+    try:
+        v = np.asarray(velocity, dtype=float)
+        yaw = float(yaw)
+    except (TypeError, ValueError):
+        v, yaw = np.zeros(0), math.nan
     if v.shape != (3,) or not np.all(np.isfinite(v)) or not math.isfinite(yaw):
-        raise ConfigError("velocity", "expected three finite numbers (m/s) and a finite yaw")
+        raise ConfigError("velocity", "expected three finite numbers (m/s) and a finite yaw "
+                          "(rad)")
+    yaw = math.remainder(yaw, 2.0 * math.pi)  # the dynamics are periodic in the yaw
     hover = p[L.P.mass] * p[L.P.gravity]
 
     def view_of(x: np.ndarray) -> np.ndarray:
@@ -142,11 +153,31 @@ def trim(vehicle: Vehicle | str | np.ndarray, plant: str = "chapter",
         return view_derivative(plant, p, view_of(x), u)[6:9]
 
     sol = least_squares(residual, np.array([0.0, 0.0, 1.0]), xtol=1e-15, ftol=1e-15, gtol=1e-15)
-    if not sol.success or np.max(np.abs(sol.fun)) > 1e-9 or abs(sol.x[0]) >= 1.4 \
-            or abs(sol.x[1]) >= 1.4 or sol.x[2] <= 0.0:
-        raise ConfigError("velocity", f"no trim at velocity {tuple(v)} m/s: the residual "
+    speed = ", ".join(f"{x:g}" for x in v)
+    if not sol.success or np.max(np.abs(sol.fun)) > 1e-9 or sol.x[2] <= 0.0:
+        raise ConfigError("velocity", f"no trim at velocity ({speed}) m/s: the residual "
                           f"acceleration stays {np.max(np.abs(sol.fun)):.3g} m/s^2")
+    if max(abs(sol.x[0]), abs(sol.x[1])) >= 1.4:
+        raise ConfigError("velocity", f"the trim at velocity ({speed}) m/s needs a tilt of "
+                          f"{math.degrees(max(abs(sol.x[0]), abs(sol.x[1]))):.1f} degrees, beyond "
+                          "the 80 degrees a linearisation at hover-like flight covers")
     return Trim(view_of(sol.x), np.array([sol.x[2] * hover, 0.0, 0.0, 0.0]))
+
+
+def _checked_trim(plant: str, p: np.ndarray, at: Trim) -> Trim:
+    """A user's Trim: the right shapes, finite, and an equilibrium (accelerations < 1e-6)."""
+    view = np.asarray(at.view, dtype=float)
+    u = np.asarray(at.u, dtype=float)
+    if view.shape != (L.N_STATE,) or u.shape != (4,) or not (np.all(np.isfinite(view))
+                                                             and np.all(np.isfinite(u))):
+        raise ConfigError("at", f"a Trim holds a finite view ({L.N_STATE}) and input (4)")
+    view = view.copy()
+    view[L.V.q + L.PSI] = math.remainder(view[L.V.q + L.PSI], 2.0 * math.pi)
+    acc = np.max(np.abs(view_derivative(plant, p, view, u)[L.V.dq:]))
+    if not acc < 1e-6:
+        raise ConfigError("at", f"the Trim is not an equilibrium: its accelerations reach "
+                          f"{acc:.3g} (m/s^2, rad/s^2); trim() finds one")
+    return Trim(view, u)
 
 
 def jacobians(plant: str, p: np.ndarray, at: Trim) -> tuple[np.ndarray, np.ndarray]:
@@ -184,8 +215,13 @@ def linearize(vehicle: Vehicle | str | np.ndarray, plant: str = "chapter",
             raise ConfigError("at", f"expected 'hover', a Trim or trim() keywords, got '{at}'")
         at = trim(p, plant)
     elif isinstance(at, dict):
+        unknown = sorted(set(at) - {"velocity", "yaw"})
+        if unknown:
+            raise ConfigError("at", f"unknown trim keys {unknown}; expected velocity, yaw")
         at = trim(p, plant, **at)
-    elif not isinstance(at, Trim):
+    elif isinstance(at, Trim):
+        at = _checked_trim(plant, p, at)
+    else:
         raise ConfigError("at", f"expected 'hover', a Trim or a dict, got {type(at).__name__}")
     a, b = jacobians(plant, p, at)
     return control.ss(a, b, np.eye(L.N_STATE), np.zeros((L.N_STATE, 4)),
@@ -198,6 +234,11 @@ def to_time_response(result: Any) -> Any:
     outputs and states, and the applied inputs (u_m..u_psi)."""
     import control
 
+    from quadrobust.engine.result import Result
+
+    if not isinstance(result, Result):
+        raise TypeError(f"to_time_response takes a Result of quadrobust.simulate, got "
+                        f"{type(result).__name__}")
     t = result["t"]
     states = np.vstack([result[n] for n in L.STATE_NAMES])
     inputs = np.vstack([result[n] for n in L.INPUT_NAMES])
