@@ -173,7 +173,8 @@ def test_bad_league_options_are_refused(tmp_path):
     out = tmp_path / "L"
     for args, fragment in ((["--controllers", "openloop"], "not a feedback controller"),
                            (["--budget", "10"], "it needs --tuned"),
-                           (["--controllers", "hinf"], "unknown controller 'hinf'"),
+                           (["--controllers", "hinf"], "unknown controller 'hinf'; the league "
+                                                       "ranks: adrc, bsc, lqr, pid"),
                            (["--runs", "0"], "--runs"),
                            (["--suite", str(tmp_path / "none.toml")], "not found")):
         res = runner.invoke(app, ["league", *args, "--out", str(out)])
@@ -204,6 +205,16 @@ def test_tuned_gains_are_cached_in_the_output(tmp_path):
     assert res.exit_code == 0, res.output
     third = json.loads((out / "league.json").read_text())
     assert not third["tuned_info"]["bsc"]["cached"]
+
+
+def test_runs_needs_a_monte_carlo_entry(tmp_path):
+    suite = tmp_path / "one.toml"
+    suite.write_text('[suite]\nname = "one"\nversion = 1\n[[entry]]\nname = "s2"\n'
+                     'scenario = "scenario2"\n', encoding="utf-8")
+    res = runner.invoke(app, ["league", "--controllers", "bsc", "--suite", str(suite), "--runs",
+                              "5", "--out", str(tmp_path / "L")])
+    assert res.exit_code == 2 and "no Monte Carlo entry" in res.output
+    assert not (tmp_path / "L").exists()
 
 
 def test_suite_paths_failures_and_weights(tmp_path):

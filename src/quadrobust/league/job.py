@@ -31,16 +31,19 @@ EXCLUDED = ("openloop",)  # replays a schedule: not a feedback law to rank
 
 def league_controllers(text: str) -> list[str]:
     """`all` (every registered feedback controller) or a comma-separated list."""
+    eligible = [n for n in controller_names() if n not in EXCLUDED]
     if text.strip() == "all":
-        return [n for n in controller_names() if n not in EXCLUDED]
+        return eligible
     from quadrobust.experiments.study import parse_controllers
 
-    names = parse_controllers(text)
-    for n in names:
+    for n in (n.strip() for n in text.split(",")):
         if n in EXCLUDED:
             raise ConfigError("--controllers", f"'{n}' replays an input schedule; it is not a "
                               "feedback controller the league can rank")
-    return names
+        if n and n not in eligible:
+            raise ConfigError("--controllers", f"unknown controller '{n}'; the league ranks: "
+                              f"{', '.join(eligible)} (or 'all')")
+    return parse_controllers(text)
 
 
 def run_league(out_dir: Path, controllers: list[str], tuned: bool = False,
@@ -51,6 +54,9 @@ def run_league(out_dir: Path, controllers: list[str], tuned: bool = False,
     if budget is not None:
         suite = suite.model_copy(update={"tuning": suite.tuning.model_copy(
             update={"budget": budget})})
+    if runs is not None and not any(e.study is not None for e in suite.entry):
+        raise ConfigError("--runs", f"the suite {Path(source).name} has no Monte Carlo entry (an "
+                          "entry with a study) whose runs it could set")
     entries = load_entries(suite, source, runs)
     tuning_scenarios = load_tuning(suite, source) if tuned else []
     for c in controllers:
