@@ -174,12 +174,12 @@ def test_bad_league_options_are_refused(tmp_path):
     for args, fragment in ((["--controllers", "openloop"], "not a feedback controller"),
                            (["--budget", "10"], "it needs --tuned"),
                            (["--controllers", "hinf"], "unknown controller 'hinf'; the league "
-                                                       "ranks: adrc, bsc, lqr, pid"),
+                                                       "ranks: adrc, bsc, lqr,"),
                            (["--runs", "0"], "--runs"),
                            (["--suite", str(tmp_path / "none.toml")], "not found")):
         res = runner.invoke(app, ["league", *args, "--out", str(out)])
         assert res.exit_code == 2, res.output
-        assert fragment in " ".join(res.output.split())
+        assert fragment in " ".join(res.output.split()) and "openloop," not in res.output
         assert not out.exists()
 
 
