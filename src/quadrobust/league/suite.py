@@ -82,7 +82,8 @@ def study_varies(study: Study) -> bool:
 
 
 class Tuning(StrictModel):
-    scenarios: list[str] = Field(["scenario1", "scenario2"], min_length=1, max_length=20)
+    scenarios: list[str] = Field(["scenario1", "scenario2", "scenario1_realistic",
+                                  "scenario2_realistic"], min_length=1, max_length=20)
     duration: float | None = Field(20.0, gt=0.0)
     budget: int = Field(400, ge=2, le=MAX_BUDGET)
     seed: int = Field(7, ge=0, le=MAX_SEED)
