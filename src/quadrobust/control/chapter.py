@@ -25,12 +25,12 @@ from quadrobust.control.cascade import (
     attitude_from_virtual,
     filter_accel,
     filter_discretise,
+    nominal_saturated,
     wrap_angle,
 )
 from quadrobust.control.contract import FLAG_CLAMPED, FLAG_SATURATED
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
-from quadrobust.model.mixer import unmix
 from quadrobust.model.plant import drift, input_gain_inverse
 
 # gains vector: the cascade's header, then GAINS_PER_CHANNEL entries for each channel x..psi
@@ -145,17 +145,9 @@ def cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev,
     u[0] = u_m
     for j in range(3, 6):  # inner loop: torques
         u[j - 2] = channel_input(feedback, j, state, dist, mem, law_memory, gains, diag)
-    saturated = False
-    if nominal[L.P.limits_on] != 0.0:  # the controller's own view of its rotor limits
-        wsq = mem[M.wsq : M.wsq + 4]
-        unmix(u, nominal, wsq)
-        lo = nominal[L.P.omega_min]
-        hi = nominal[L.P.omega_max]
-        for i in range(4):
-            if wsq[i] > hi * hi or wsq[i] < lo * lo:
-                saturated = True
-        if saturated:
-            flags |= FLAG_SATURATED
+    saturated = nominal_saturated(u, nominal, mem[M.wsq : M.wsq + 4])  # its own rotor limits
+    if saturated:
+        flags |= FLAG_SATURATED
     update_memory(law_memory, mem[M.e : M.e + 6], dt,
                   saturated and gains[G.antiwindup] != 0.0, gains)  # spec §3.5 step 8
     if gains[G.filter] != 0.0:  # exact ZOH update of the filter over the period

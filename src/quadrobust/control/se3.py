@@ -42,17 +42,21 @@ M = MEMORY.at
 DIAGNOSTICS = ("e_Rx", "e_Ry", "e_Rz", "e_Wx", "e_Wy", "e_Wz", "thrust_f")
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _force(i, state, ref, gains, m, g):
+    """Axis i of F = m (-k_x e_x - k_v e_v + g e3 + a_d) (Lee et al. 2010, Eq. 15, z up); g is
+    the axis' part of g e3."""
+    return m * (-gains[G.k_x + i] * (state[L.V.q + i] - ref[L.R.r + i])
+                - gains[G.k_v + i] * (state[L.V.dq + i] - ref[L.R.dr + i]) + g + ref[L.R.ddr + i])
+
+
 @njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
 def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
     m = nominal[L.P.mass]
     g = nominal[L.P.gravity]
-    f0 = m * (-gains[G.k_x] * (state[L.V.q] - ref[L.R.r])
-              - gains[G.k_v] * (state[L.V.dq] - ref[L.R.dr]) + ref[L.R.ddr])
-    f1 = m * (-gains[G.k_x + 1] * (state[L.V.q + 1] - ref[L.R.r + 1])
-              - gains[G.k_v + 1] * (state[L.V.dq + 1] - ref[L.R.dr + 1]) + ref[L.R.ddr + 1])
-    f2 = m * (-gains[G.k_x + 2] * (state[L.V.q + 2] - ref[L.R.r + 2])
-              - gains[G.k_v + 2] * (state[L.V.dq + 2] - ref[L.R.dr + 2]) + g
-              + ref[L.R.ddr + 2])  # Eq. 15 (z up)
+    f0 = _force(0, state, ref, gains, m, 0.0)
+    f1 = _force(1, state, ref, gains, m, 0.0)
+    f2 = _force(2, state, ref, gains, m, g)
     phi, theta, psi = state[L.V.q + L.PHI], state[L.V.q + L.THETA], state[L.V.q + L.PSI]
     r = rotation_from_euler(phi, theta, psi)
     # f = F . R e3 (Eq. 15), at least 0: rotors do not reverse, and with all four at their

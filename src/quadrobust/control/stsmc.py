@@ -23,6 +23,7 @@ import math
 
 from numba import njit
 
+from quadrobust.control.cascade import SWITCH_SIGN, switching
 from quadrobust.control.chapter import GAINS_PER_CHANNEL, G, cascade_step, law_gains
 from quadrobust.control.contract import STEP_SIGNATURE
 from quadrobust.layouts import Layout
@@ -39,11 +40,6 @@ DIAGNOSTICS = (tuple(f"s_{c}" for c in L.CHANNELS) + tuple(f"nu_{c}" for c in L.
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _sign(s):
-    return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
     """Returns (w, s, nu) for one channel; w enters mu = g^-1 (-f + ddr + w). The surface is
     kept in memory for the update of nu after the step."""
@@ -52,7 +48,8 @@ def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
     s = de_tilde + lam * e_tilde  # Eq. (26) of the chapter
     nu = law_memory[LM.nu + j]
     law_memory[LM.s + j] = s
-    w = -lam * de_tilde - k1 * math.sqrt(abs(s)) * _sign(s) + nu  # Levant 1993 (B9)
+    sign = switching(SWITCH_SIGN, s, 1.0)  # sign(0) = 0
+    w = -lam * de_tilde - k1 * math.sqrt(abs(s)) * sign + nu  # Levant 1993 (B9)
     return w, s, nu
 
 
@@ -62,7 +59,8 @@ def update_memory(law_memory, e, dt, hold, gains):
     if not hold:
         for j in range(L.N_CHANNELS):
             off = G.size + GAINS_PER_CHANNEL * j  # channel j's block (chapter.py)
-            law_memory[LM.nu + j] -= gains[off + LG.k2] * _sign(law_memory[LM.s + j]) * dt
+            sign = switching(SWITCH_SIGN, law_memory[LM.s + j], 1.0)
+            law_memory[LM.nu + j] -= gains[off + LG.k2] * sign * dt
 
 
 @njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)

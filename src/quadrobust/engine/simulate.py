@@ -108,7 +108,7 @@ def _n_rows(n_steps: int, log_every: int) -> int:
     return 0 if log_every <= 0 else n_steps // log_every + 1
 
 
-def _check_log_size(n_runs: int, rows: int, cols: int) -> None:
+def check_log_size(n_runs: int, rows: int, cols: int) -> None:
     from quadrobust.scenario.compile import available_memory
 
     need = n_runs * rows * cols * 8
@@ -137,7 +137,7 @@ def single_run_arguments(comp: CompiledScenario, ctrl: Controller, gm: Any, part
     state0 = np.ascontiguousarray(part.initial_state(view0[None, :], p[None, :])[0])
     columns = log_columns(part, ctrl, cw.wind_on, cw.sensing_on)
     rows = _n_rows(comp.n_steps, log_every)
-    _check_log_size(1, rows, len(columns))
+    check_log_size(1, rows, len(columns))
     tableau = tableau_array(comp)
     n_stage = comp.tableau.b.size
     values = (ctrl.step, *_parts(part, sensing), state0, p, nominal, ctrl.pack_for(gm, nominal),
@@ -276,7 +276,7 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
     ds = np.ones((n, 6)) if dist_scale is None else np.ascontiguousarray(dist_scale, dtype=np.float64)
     columns = log_columns(part, ctrl, cw.wind_on, measured)
     rows = _n_rows(comp.n_steps, log_every)
-    _check_log_size(n, rows, len(columns))
+    check_log_size(n, rows, len(columns))
     logs = np.zeros((n, rows, len(columns)))
     acc = np.zeros((n, E.N_ACCUMULATORS))
     status = np.zeros((n, E.N_STATUS))

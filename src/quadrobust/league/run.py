@@ -81,10 +81,11 @@ def fly(entry: Entry, loaded: Any, controller: str, gains: Any, scoring: Scoring
     # exceeds max_rmse_pos; the metrics are those of the runs that did not fail
     limit = (entry.study.failure.max_rmse_pos if entry.study is not None
              and "failure" in entry.study.model_fields_set else math.inf)
-    ok = [i for i in range(n) if res.status[i, 0] == 0 and res.metrics(i)["rmse_pos"] <= limit]
+    run_metrics = [res.metrics(i) for i in range(n)]
+    ok = [i for i in range(n) if res.status[i, 0] == 0 and run_metrics[i]["rmse_pos"] <= limit]
     per_run, errors = [], []
     for i in ok:
-        m = res.metrics(i)
+        m = run_metrics[i]
         rows = int(res.status[i, 3])
         log = res.logs[i, :rows]
         err = np.sqrt(np.sum((log[:, cols[0:3]] - log[:, cols[3:6]]) ** 2, axis=1))

@@ -133,7 +133,7 @@ def load_entries(suite: Suite, source: str, runs: int | None = None) -> list[tup
     """Each entry with its LoadedScenario, all validated before anything flies; `runs` replaces
     the run count of the entries that have a study (--runs)."""
     from quadrobust.analysis.study_config import check_physical
-    from quadrobust.engine.simulate import _check_log_size
+    from quadrobust.engine.simulate import check_log_size
     from quadrobust.scenario.compile import compile_scenario
     from quadrobust.scenario.config import load_scenario
 
@@ -157,7 +157,7 @@ def load_entries(suite: Suite, source: str, runs: int | None = None) -> list[tup
                               key="scoring.log_every")
         rows = compile_scenario(loaded).n_steps // every + 1
         try:  # the largest log a controller may write (64 diagnostics)
-            _check_log_size(e.runs, rows, 120)
+            check_log_size(e.runs, rows, 120)
         except ConfigError as exc:
             raise ConfigError(source, f"entry '{e.name}': {e.runs} runs: "
                               f"{str(exc).split(': ', 1)[-1]} (fewer --runs, or a larger "

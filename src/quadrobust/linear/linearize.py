@@ -105,18 +105,14 @@ def view_derivative(plant: str, p: np.ndarray, view: np.ndarray, u: np.ndarray) 
     y = rb.initial_state(view[None, :], p[None, :])[0]
     y[rb.STATE.span("rotors")] = rotors
     dy = np.zeros(rb.N_STATE)
-    rb.derivative(y, rotors.copy(), np.array(mixed_of(rotors, p)), varpi, CALM, np.zeros(6), p,
-                  dy)
+    rb.derivative(y, rotors.copy(), np.array(mixed(signed_squares(rotors), p)), varpi, CALM,
+                  np.zeros(6), p, dy)
     out = np.zeros(L.N_STATE)
     out[:6] = view[6:]
     out[6:9] = dy[rb.STATE.span("velocity")]
     out[9:12] = _euler_accelerations(view, y[rb.STATE.span("rates")],
                                      dy[rb.STATE.span("rates")])
     return out
-
-
-def mixed_of(rotors: np.ndarray, p: np.ndarray) -> tuple[float, float, float, float]:
-    return mixed(signed_squares(rotors), p)
 
 
 def _check_plant(plant: str) -> None:
