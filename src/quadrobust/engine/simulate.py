@@ -11,6 +11,7 @@ import numpy as np
 from quadrobust.control.contract import Controller, get_controller
 from quadrobust.engine import kernel
 from quadrobust.engine import layout as E
+from quadrobust.engine.prepared import BatchSetup, RunArrays
 from quadrobust.engine.result import BatchResult, Result, metrics_from_accumulators
 from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
@@ -223,9 +224,27 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
     log_every = 0: no logs (memory independent of the number of steps); N > 0: decimated logs.
     The scenario's [actuators] settings apply to every plant.
     """
+    setup, runs = prepare_batch(scenario, controller, plants=plants, nominals=nominals,
+                                gains=gains, x0=x0, dist_scale=dist_scale, n_runs=n_runs,
+                                duration=duration, log_every=log_every,
+                                plant_model=plant_model, weather=weather, sensors=sensors)
+    return run_prepared(setup, runs, threads)
+
+
+def prepare_batch(scenario: str | LoadedScenario, controller: str | Controller = "bsc", *,
+                  plants: list[Vehicle] | np.ndarray | None = None,
+                  nominals: list[Vehicle] | np.ndarray | None = None,
+                  gains: list[Any] | np.ndarray | None = None,
+                  x0: np.ndarray | None = None, dist_scale: np.ndarray | None = None,
+                  n_runs: int | None = None, duration: float | None = None,
+                  log_every: int = 0, plant_model: str | Plant | None = None,
+                  weather: np.ndarray | None = None, sensors: np.ndarray | None = None,
+                  comp: CompiledScenario | None = None) -> tuple[BatchSetup, RunArrays]:
+    """simulate_batch's inputs packed for the kernel (engine/prepared.py), nothing flown. `comp`
+    is the scenario compiled already (a caller packing many chunks compiles it once)."""
     loaded = _scenario(scenario, duration)
     ctrl = _controller(controller)
-    comp = compile_scenario(loaded)
+    comp = compile_scenario(loaded) if comp is None else comp
     sizes = [len(v) for v in (plants, nominals, gains, x0, dist_scale, weather, sensors)
              if v is not None]
     n = n_runs if n_runs is not None else (max(sizes) if sizes else 1)
@@ -275,9 +294,22 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
     x0_arr = np.ascontiguousarray(part.initial_state(view0, plant_arr))
     ds = np.ones((n, 6)) if dist_scale is None else np.ascontiguousarray(dist_scale, dtype=np.float64)
     columns = log_columns(part, ctrl, cw.wind_on, measured)
-    rows = _n_rows(comp.n_steps, log_every)
-    check_log_size(n, rows, len(columns))
-    logs = np.zeros((n, rows, len(columns)))
+    check_log_size(n, _n_rows(comp.n_steps, log_every), len(columns))
+    setup = BatchSetup(loaded.name, loaded.config.simulation.duration, ctrl, part, sensing, comp,
+                       columns, log_every)
+    runs = RunArrays(x0_arr, plant_arr, np.ascontiguousarray(nominal_arr), gain_arr,
+                     np.ascontiguousarray(mem), sensor_arr, sensing_state(sensing, sensor_arr),
+                     ds, weather_arr)
+    return setup, runs
+
+
+def run_prepared(setup: BatchSetup, runs: RunArrays, threads: int | None = None
+                 ) -> BatchResult:
+    """Fly a prepared batch in one parallel kernel call (Numba `threads`, default all)."""
+    comp, part, cw, n = setup.comp, setup.plant, setup.comp.weather, runs.n
+    rows = _n_rows(comp.n_steps, setup.log_every)
+    check_log_size(n, rows, len(setup.columns))
+    logs = np.zeros((n, rows, len(setup.columns)))
     acc = np.zeros((n, E.N_ACCUMULATORS))
     status = np.zeros((n, E.N_STATUS))
     tableau = tableau_array(comp)
@@ -287,18 +319,18 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
         numba.set_num_threads(threads)
     try:
         kernel.simulate_batch(
-            ctrl.step, *_parts(part, sensing), x0_arr, plant_arr, nominal_arr, gain_arr,
-            np.ascontiguousarray(mem), sensor_arr, sensing_state(sensing, sensor_arr),
-            comp.reference, comp.disturbance_stages, comp.disturbance_samples, ds, cw.wind,
-            weather_arr, comp.control_period, comp.substeps, tableau, comp.max_position,
-            comp.max_speed, part.state.at.rotors, part.log_index,
-            shortcuts(part, sensing, plant_arr, cw.wind_on),
-            max(log_every, 1),
+            setup.controller.step, *_parts(part, setup.sensing), runs.x0, runs.plants,
+            runs.nominals, runs.gains, runs.memory, runs.sensors, runs.sensing_state,
+            comp.reference, comp.disturbance_stages, comp.disturbance_samples, runs.dist_scale,
+            cw.wind, runs.weather, comp.control_period, comp.substeps, tableau,
+            comp.max_position, comp.max_speed, part.state.at.rotors, part.log_index,
+            shortcuts(part, setup.sensing, runs.plants, cw.wind_on),
+            max(setup.log_every, 1),
             logs, acc, status,
             np.zeros((n, kernel.work_size(part.state.size, part.work_size(n_stage)))),
         )
     finally:
         numba.set_num_threads(old)
-    return BatchResult(scenario=loaded.name, controller=ctrl.name, status=status,
-                       accumulators=acc, duration=loaded.config.simulation.duration,
-                       columns=columns, logs=logs if rows else None, plant_model=part.name)
+    return BatchResult(scenario=setup.scenario, controller=setup.controller.name, status=status,
+                       accumulators=acc, duration=setup.duration, columns=setup.columns,
+                       logs=logs if rows else None, plant_model=part.name)
