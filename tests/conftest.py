@@ -45,3 +45,20 @@ def make_scenario(tmp_path: Path):
         return hover_scenario(tmp_path, **kw)
 
     return make
+
+
+def wait_for_chunks(proc, out: Path, at_least: int, timeout: float = 180.0) -> Path:
+    """Wait until the study `proc` writes to OUT has saved `at_least` chunks; asserts it is still
+    running then (the caller interrupts it). Returns the partial folder's chunks/."""
+    import time
+
+    from quadrobust.io.resumable import partial_folder
+
+    chunks = partial_folder(out) / "chunks"
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        if chunks.is_dir() and len(list(chunks.glob("*.json"))) >= at_least:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the study finished before the test could interrupt it"
+    return chunks

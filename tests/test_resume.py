@@ -6,9 +6,9 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
+from conftest import wait_for_chunks
 from typer.testing import CliRunner
 
 from quadrobust.analysis.study_config import Study
@@ -94,13 +94,7 @@ def test_kill_9_then_resume_from_the_command_line(tmp_path):
            "pidsmc", "--runs", "40", "--chunk", "2", "--duration", "20", "--threads", "1",
            "--seed", "3", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    chunks = partial_folder(out) / "chunks"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        if chunks.is_dir() and len(list(chunks.glob("*.json"))) >= 2:
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, "the study finished before it could be killed"
+    chunks = wait_for_chunks(proc, out, 2, timeout=120)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     kept = len(list(chunks.glob("*.json")))
@@ -121,13 +115,7 @@ def test_sigterm_ends_cleanly_with_a_message(tmp_path):
            "bsc", "--runs", "400", "--chunk", "2", "--duration", "20", "--threads", "1", "--out",
            str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    chunks = partial_folder(out) / "chunks"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        if chunks.is_dir() and len(list(chunks.glob("*.json"))) >= 1:
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, "the study finished before it could be stopped"
+    chunks = wait_for_chunks(proc, out, 1, timeout=120)
     proc.send_signal(signal.SIGTERM)
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 143  # 128 + SIGTERM, documented in the README

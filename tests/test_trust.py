@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import wait_for_chunks
 from typer.testing import CliRunner
 
 from quadrobust.cli import app
@@ -172,13 +173,7 @@ def test_resume_of_a_running_job_is_refused_and_changes_nothing(tmp_path):
                                  "--out", str(out)), stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:
-        chunks = partial_folder(out) / "chunks"
-        deadline = time.monotonic() + 180
-        while time.monotonic() < deadline and proc.poll() is None:
-            if chunks.is_dir() and len(list(chunks.glob("*.json"))) >= 1:
-                break
-            time.sleep(0.05)
-        assert proc.poll() is None, "the study finished before the test could race it"
+        wait_for_chunks(proc, out, 1)
         job = (partial_folder(out) / "job.json").read_bytes()
         for args in (["montecarlo", "--resume", str(out)],
                      ["montecarlo", "scenario1", "--out", str(out), "--overwrite"]):

@@ -29,19 +29,49 @@ ParquetFlag = Annotated[bool, typer.Option(
     help="also write the per-run table as Parquet (needs the parquet extra: pyarrow)")]
 
 
-def command_line() -> str:
-    return "quadrobust " + shlex.join(sys.argv[1:])
+def command_line(portable: bool = False) -> str:
+    """The command as typed; `portable`: without the options that say only where and how a
+    job runs (--cluster, --threads, --chunk, --out, --overwrite), which never change a result,
+    so a study's folder is the same on any cluster (cluster/spec.py)."""
+    from quadrobust.cluster.spec import strip_cluster_option
+
+    words = sys.argv[1:]
+    return "quadrobust " + shlex.join(strip_cluster_option(words) if portable else words)
 
 
-def job(out_dir: Path, prepare):
+CLUSTER_HELP = ("run the batches on a Dask cluster: local:N (N worker processes here), "
+                "tcp://HOST:PORT (a running scheduler) or a cluster TOML file (SLURM/PBS, "
+                "docs/cluster.md); needs the cluster extra. Results are the same as without it")
+ClusterOption = Annotated[str | None, typer.Option(help=CLUSTER_HELP)]
+
+
+def job(out_dir: Path, prepare, cluster: str | None = None, threads: int | None = None,
+        plugin_files: list[str] | None = None):
     """Run a resumable job: prepare() validates everything (raising before anything is written)
-    and returns work(progress) -> result, which runs under a progress bar. Ctrl-C and SIGTERM
-    end it with a message saying what was kept; bad input exits 2."""
+    and returns work(progress, executor) -> result, which runs under a progress bar, on the
+    cluster --cluster names or in this process. Ctrl-C and SIGTERM end it with a message saying
+    what was kept; bad input, and a cluster that cannot be started or reached, exit 2."""
     with G.guard(out_dir, resumable=True):
+        connect = executor(cluster, threads, plugin_files)
         work = prepare()
-        bar, update = progress_bar()
-        with bar:
-            return work(update)
+        with connect() as run_on:
+            bar, update = progress_bar()
+            with bar:
+                return work(update, run_on)
+
+
+def executor(cluster: str | None, threads: int | None, plugin_files: list[str] | None):
+    """--cluster checked now (before the inputs are read); the returned function opens the
+    executor (cluster/connect.py): called after the inputs are checked and before the job
+    writes anything."""
+    from quadrobust.cluster.connect import open_executor
+    from quadrobust.cluster.spec import parse_cluster
+
+    spec = parse_cluster(cluster)
+    if spec is not None and threads is not None:
+        raise ConfigError("--threads", "sets this process's Numba threads; with --cluster each "
+                          "worker uses its own (its Dask threads): leave --threads out")
+    return lambda: open_executor(spec, threads, tuple(plugin_files or ()))
 
 
 def formats_option(text: str) -> tuple[str, ...]:
@@ -58,10 +88,18 @@ def formats_option(text: str) -> tuple[str, ...]:
 
 
 def progress_bar():
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                   TimeElapsedColumn(), console=err, transient=True)
+                   TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=err,
+                   transient=True)
     task = bar.add_task("runs", total=1)
 
     def update(done: int, total: int, what: str) -> None:

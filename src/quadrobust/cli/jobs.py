@@ -14,6 +14,7 @@ from quadrobust.cli.common import (
     OVERWRITE_HELP,
     PLANT_HELP,
     PLUGIN_HELP,
+    ClusterOption,
     ParquetFlag,
     app,
     command_line,
@@ -52,6 +53,7 @@ def montecarlo(
              "given with it must agree with the study")] = None,
     plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
     parquet: ParquetFlag = False,
+    cluster: ClusterOption = None,
 ) -> None:
     """Monte Carlo robustness study: sampled plants, common random numbers, statistics."""
     from quadrobust.analysis.study_config import check_physical, load_study
@@ -84,9 +86,10 @@ def montecarlo(
                 "gains": lambda: {c: g.model_dump() for c, g in parse_gains(
                     gains, job_controllers(resume)).items()},
                 "out_dir": lambda: out_dir})
-            return lambda update: run_montecarlo(None, [], 0, 0, None, "", resume,
-                                                 threads=threads, progress=update, resume=True,
-                                                 plugins=tuple(plugin or ()))
+            return lambda update, ex: run_montecarlo(None, [], 0, 0, None, "", resume,
+                                                     threads=threads, progress=update,
+                                                     resume=True, plugins=tuple(plugin or ()),
+                                                     executor=ex)
         if scenario is None:
             raise ConfigError("SCENARIO", "give a scenario, or --resume DIR")
         names = parse_controllers(controllers)
@@ -102,13 +105,14 @@ def montecarlo(
         st = load_study(study)
         check_physical(st, loaded.vehicle, study or "study")
         inputs = G.input_files(scenario, study, gains, plugin, *G.scenario_inputs(loaded))
-        return lambda update: run_montecarlo(
+        return lambda update, ex: run_montecarlo(
             loaded, names, runs, seed, st, study or "study", out_dir, overwrite, threads,
-            chunk=chunk, progress=update, command=command_line(), gains=gain_models,
-            parquet=parquet, inputs=inputs, plugins=tuple(plugin or ()))
+            chunk=chunk, progress=update, command=command_line(portable=True),
+            gains=gain_models, parquet=parquet, inputs=inputs, plugins=tuple(plugin or ()),
+            executor=ex)
 
     t0 = time.perf_counter()
-    rows, summary = job(target, prepare)
+    rows, summary = job(target, prepare, cluster, threads, plugin)
     out_dir = target
     names = list(dict.fromkeys(r["controller"] for r in rows))
     runs = len(rows) // max(len(names), 1)
@@ -149,6 +153,7 @@ def sweep(
         help="continue the interrupted sweep whose output folder this is; any other option "
              "given with it must agree with the sweep")] = None,
     parquet: ParquetFlag = False,
+    cluster: ClusterOption = None,
 ) -> None:
     """Grid over one or two parameters (vehicle, disturbance_scale, x0_<state>, gains.<name>)."""
     from quadrobust.experiments.montecarlo import parse_axis, run_sweep, sweep_plan
@@ -171,8 +176,8 @@ def sweep(
                                   (parse_axis(p) for p in param or [])],
                 "metric": lambda: metric, "parquet": lambda: parquet,
                 "overwrite": lambda: overwrite, "out_dir": lambda: out_dir})
-            return lambda update: run_sweep(None, [], [], metric, resume, threads=threads,
-                                            progress=update, resume=True)
+            return lambda update, ex: run_sweep(None, [], [], metric, resume, threads=threads,
+                                                progress=update, resume=True, executor=ex)
         if scenario is None or not param:
             raise ConfigError("SCENARIO", "give a scenario and --param, or --resume DIR")
         names = parse_controllers(controllers)
@@ -184,11 +189,11 @@ def sweep(
                                overrides=plant_overrides(plant_model))
         sweep_plan(loaded, names, axes)  # validate before anything is written
         inputs = G.input_files(scenario, *G.scenario_inputs(loaded))
-        return lambda update: run_sweep(loaded, names, axes, metric, out_dir, overwrite,
-                                        threads, update, command_line(), parquet=parquet,
-                                        inputs=inputs)
+        return lambda update, ex: run_sweep(loaded, names, axes, metric, out_dir, overwrite,
+                                            threads, update, command_line(portable=True),
+                                            parquet=parquet, inputs=inputs, executor=ex)
 
-    rows = job(target, prepare)
+    rows = job(target, prepare, cluster, threads)
     out_dir = target
     diverged = sum(r["status"] != "ok" for r in rows)
     out.print(f"wrote {G.printable(out_dir)} ({len(rows)} points; {diverged} diverged)")
@@ -216,6 +221,7 @@ def tune(
     resume: Annotated[Path | None, typer.Option(
         help="continue the interrupted tuning whose output folder this is; any other option "
              "given with it must agree with the tuning")] = None,
+    cluster: ClusterOption = None,
 ) -> None:
     """Tune a controller's gains by CMA-ES on a weighted objective; writes a gains file."""
     from quadrobust.analysis.study_config import load_study
@@ -238,8 +244,9 @@ def tune(
                 "budget": lambda: budget, "seed": lambda: seed, "plants": lambda: plants,
                 "study": lambda: load_study(study).model_dump(), "popsize": lambda: popsize,
                 "overwrite": lambda: overwrite, "out_dir": lambda: out_dir})
-            return lambda update: run_tune("", [], load_objective(None), 2, 0, load_study(None),
-                                           1, resume, progress=update, resume=True)
+            return lambda update, ex: run_tune("", [], load_objective(None), 2, 0,
+                                               load_study(None), 1, resume, progress=update,
+                                               resume=True, executor=ex)
         if controller is None or not scenario:
             raise ConfigError("CONTROLLER", "give a controller and --scenario, or --resume DIR")
         parse_controllers(controller)
@@ -255,11 +262,12 @@ def tune(
         obj = load_objective(objective)
         st = load_study(study) if study else load_study(None)
         inputs = G.input_files(scenario, objective, study, *G.scenario_inputs(*loaded))
-        return lambda update: run_tune(controller, loaded, obj, budget, seed, st, plants,
-                                       out_dir, overwrite, update, command_line(), popsize,
-                                       inputs=inputs)
+        return lambda update, ex: run_tune(controller, loaded, obj, budget, seed, st, plants,
+                                           out_dir, overwrite, update,
+                                           command_line(portable=True), popsize,
+                                           inputs=inputs, executor=ex)
 
-    summary = job(target, prepare)
+    summary = job(target, prepare, cluster)
     out_dir = target
     out.print(f"objective: default gains {summary['objective_default']:.4g} -> tuned "
               f"{summary['objective_tuned']:.4g} ({summary['evaluations']} evaluations)")

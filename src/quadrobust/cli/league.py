@@ -10,7 +10,16 @@ import typer
 from rich.table import Table
 
 from quadrobust.cli import guard as G
-from quadrobust.cli.common import OVERWRITE_HELP, PLUGIN_HELP, app, command_line, plugins, progress_bar
+from quadrobust.cli.common import (
+    OVERWRITE_HELP,
+    PLUGIN_HELP,
+    ClusterOption,
+    app,
+    command_line,
+    executor,
+    plugins,
+    progress_bar,
+)
 from quadrobust.cli.guard import out
 
 
@@ -32,6 +41,7 @@ def league(
         "quadrobust-league"),
     overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
     plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
+    cluster: ClusterOption = None,
 ) -> None:
     """Fly every chosen controller through the league's suite, score it on the stated metrics,
     rank per entry and overall, and write league.csv, league.json and the report."""
@@ -41,6 +51,7 @@ def league(
     from quadrobust.league.suite import load_suite, suite_inputs
 
     with G.guard(out_dir):
+        connect = executor(cluster, threads, plugin)
         plugins(plugin)
         names = league_controllers(controllers)
         if runs is not None:
@@ -54,12 +65,14 @@ def league(
         inputs = G.input_files(suite, *suite_inputs(parsed)) if suite else \
             G.input_files(*suite_inputs(parsed))
         check_target(out_dir, overwrite, inputs)
-        bar, update = progress_bar()
         t0 = time.perf_counter()
-        with bar:
-            summary = run_league(out_dir, names, tuned=tuned, runs=runs, suite_path=suite,
-                                 overwrite=overwrite, budget=budget, progress=update,
-                                 threads=threads, inputs=inputs, command=command_line())
+        with connect() as run_on:
+            bar, update = progress_bar()
+            with bar:
+                summary = run_league(out_dir, names, tuned=tuned, runs=runs, suite_path=suite,
+                                     overwrite=overwrite, budget=budget, progress=update,
+                                     threads=threads, inputs=inputs,
+                                     command=command_line(portable=True), executor=run_on)
         table = Table(title=f"League {G.printable(summary['suite']['name'])} v"
                       f"{summary['suite']['version']} ({'tuned' if tuned else 'default'} gains)")
         for col in ("place", "controller", "score", "first places"):

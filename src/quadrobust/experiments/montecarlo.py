@@ -16,7 +16,6 @@ from quadrobust.analysis.study_config import Study, check_physical, sample_runs
 from quadrobust.config import StrictModel
 from quadrobust.control.contract import get_controller
 from quadrobust.engine.result import status_text
-from quadrobust.engine.simulate import simulate_batch
 from quadrobust.errors import ConfigError
 from quadrobust.io import tomlw
 from quadrobust.io.folder import write_json
@@ -108,43 +107,65 @@ def _chunk_check(name: str, a: int, b: int, plan: BatchPlan, metrics: list[str])
 
 def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, nominal: np.ndarray,
              chunk: int = CHUNK, threads: int | None = None, progress: Any = None,
-             job: ResumableJob | None = None) -> list[dict]:
-    """Fly every controller over every run of the plan in chunks; one row per run. With a job,
-    each finished chunk is saved at once and chunks already saved are read back (validated),
-    not re-run."""
+             job: ResumableJob | None = None, executor: Any = None) -> list[dict]:
+    """Fly every controller over every run of the plan in chunks; one row per run, in the
+    order controllers x runs whatever order the chunks finish in. With a job, each finished
+    chunk is saved as it arrives and chunks already saved are read back (validated), not
+    re-run. `executor` (cluster/executor.py) is where the chunks fly: this process by
+    default, with `threads` Numba threads."""
+    from quadrobust.cluster.executor import InProcess
+    from quadrobust.engine.simulate import prepare_batch
+
+    ex = executor if executor is not None else InProcess(threads)
     n = plan.plants.shape[0]
-    rows: list[dict] = []
     total = n * len(controllers)
-    done = 0
-    t0 = time.perf_counter()
     metrics = run_metrics_names()
+    comp = compile_scenario(loaded)
+    chunks: dict[str, list[dict]] = {}
+    spans: dict[str, tuple[str, int, int]] = {}
     for name in controllers:
         for a in range(0, n, chunk):
             b = min(n, a + chunk)
             key = f"{safe_name(name)}__{a:09d}"  # a plugin's name never chooses the path
+            spans[key] = (name, a, b)
             if job is not None and job.done(key):
-                rows.extend(job.load(key, _chunk_check(name, a, b, plan, metrics)))
-                done += b - a
+                chunks[key] = job.load(key, _chunk_check(name, a, b, plan, metrics))
+    done = [sum(b - a for key, (_, a, b) in spans.items() if key in chunks)]
+    t0 = time.perf_counter()
+    count = [0]
+
+    def tasks():
+        for key, (name, a, b) in spans.items():
+            if key in chunks:
                 continue
-            first = len(rows)
             gains = plan.gains[name][a:b] if plan.gains and name in plan.gains else None
-            res = simulate_batch(loaded, name, plants=plan.plants[a:b],
-                                 nominals=np.tile(nominal, (b - a, 1)), x0=plan.x0[a:b],
-                                 dist_scale=plan.scales[a:b], gains=gains, threads=threads,
-                                 weather=None if plan.weather is None else plan.weather[a:b],
-                                 sensors=None if plan.sensors is None else plan.sensors[a:b])
-            for i in range(b - a):
-                st = res.status[i]
-                rows.append({"run": a + i, "controller": name, **plan.labels[a + i],
-                             "status": "ok" if st[0] == 0 else status_text(int(st[0]), st[2]),
-                             "t_stop": float(st[2]), **res.metrics(i)})
-            if job is not None:
-                job.save(key, rows[first:])
-            done += b - a
-            if progress is not None:
-                rate = done / max(time.perf_counter() - t0, 1e-9)
-                progress(done, total, f"{name}: {rate:.0f} runs/s")
-    return rows
+            yield key, *prepare_batch(
+                loaded, name, plants=plan.plants[a:b], nominals=np.tile(nominal, (b - a, 1)),
+                x0=plan.x0[a:b], dist_scale=plan.scales[a:b], gains=gains, comp=comp,
+                weather=None if plan.weather is None else plan.weather[a:b],
+                sensors=None if plan.sensors is None else plan.sensors[a:b])
+
+    def finished(key: str, res: Any) -> None:
+        name, a, b = spans[key]
+        rows = []
+        for i in range(b - a):
+            st = res.status[i]
+            rows.append({"run": a + i, "controller": name, **plan.labels[a + i],
+                         "status": "ok" if st[0] == 0 else status_text(int(st[0]), st[2]),
+                         "t_stop": float(st[2]), **res.metrics(i)})
+        if job is not None:
+            job.save(key, rows)
+        chunks[key] = rows
+        done[0] += b - a
+        count[0] += b - a
+        if progress is not None:
+            rate = count[0] / max(time.perf_counter() - t0, 1e-9)
+            left = len(spans) - len(chunks)
+            progress(done[0], total, f"{name}: {rate:.0f} runs/s, {left} chunks left"
+                     + ("" if ex.where == "this process" else f" on {ex.where}"))
+
+    ex.stream(tasks(), finished)
+    return [row for key in spans for row in chunks[key]]
 
 
 def _clean(rows: list[dict]) -> list[dict]:
@@ -207,10 +228,11 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
                    overwrite: bool = False, threads: int | None = None, chunk: int = CHUNK,
                    progress: Any = None, command: str = "", gains: dict[str, Any] | None = None,
                    resume: bool = False, parquet: bool = False,
-                   inputs: tuple[str, ...] = (), plugins: tuple[str, ...] = ()
-                   ) -> tuple[list[dict], list[dict]]:
+                   inputs: tuple[str, ...] = (), plugins: tuple[str, ...] = (),
+                   executor: Any = None) -> tuple[list[dict], list[dict]]:
     """The Monte Carlo job. resume=True continues the interrupted job kept next to out_dir
-    (everything else is then read from its partial folder, nothing from elsewhere)."""
+    (everything else is then read from its partial folder, nothing from elsewhere).
+    `executor` (cluster/executor.py): where the chunks fly (default: here)."""
     from quadrobust.config import validate
 
     if resume:
@@ -244,7 +266,8 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
             job.record_inputs(["scenario.toml", "vehicle.toml"])
         assert loaded is not None and study is not None
         plan, base = study_plan(study, loaded, runs, seed, gains, study_source or "study")
-        rows = run_plan(loaded, controllers, plan, base.pack(), chunk, threads, progress, job)
+        rows = run_plan(loaded, controllers, plan, base.pack(), chunk, threads, progress, job,
+                        executor)
         summary = summarise(rows, controllers, study.failure.max_rmse_pos)
         tmp = job.result_folder()
         write_rows(tmp / "runs.csv", rows)
@@ -257,7 +280,7 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
         _write_nominal(tmp, base)
         (tmp / "run.toml").write_text(tomlw.dumps({"run": {
             **versions(), "command": command, "seed": seed, "runs": runs,
-            "controllers": controllers, "scenario": loaded.name, "chunk": chunk,
+            "controllers": controllers, "scenario": loaded.name,
             "failure": f"diverged, or whole-run 3-D position RMSE > "
                        f"{study.failure.max_rmse_pos} m",
             "nominal": "nominal.toml: the scenario's vehicle with the study's rotor limits (the "
@@ -394,7 +417,7 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
               axes: list[tuple[str, np.ndarray]], metric: str, out_dir: Path,
               overwrite: bool = False, threads: int | None = None, progress: Any = None,
               command: str = "", resume: bool = False, parquet: bool = False,
-              inputs: tuple[str, ...] = ()) -> list[dict]:
+              inputs: tuple[str, ...] = (), executor: Any = None) -> list[dict]:
     from quadrobust.report.montecarlo_report import write_sweep_report
 
     known = run_metrics_names()
@@ -425,7 +448,7 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
             job.record_inputs(["scenario.toml", "vehicle.toml"])
         assert loaded is not None
         rows = run_plan(loaded, controllers, plan, loaded.vehicle.pack(), CHUNK, threads,
-                        progress, job)
+                        progress, job, executor)
         tmp = job.result_folder()
         write_rows(tmp / "points.csv", rows)
         if parquet:

@@ -22,7 +22,7 @@ from quadrobust.analysis.tuning import (
 )
 from quadrobust.config import StrictModel
 from quadrobust.control.contract import get_controller
-from quadrobust.engine.simulate import simulate_batch
+from quadrobust.engine.simulate import prepare_batch
 from quadrobust.errors import ConfigError
 from quadrobust.io import tomlw
 from quadrobust.io.folder import write_json
@@ -38,7 +38,10 @@ class Evaluator:
     """J(gains) averaged over scenarios x sampled plants, one batch per scenario and call."""
 
     def __init__(self, controller: str, scenarios: list[LoadedScenario], objective: Objective,
-                 study: Study, plants: int, seed: int):
+                 study: Study, plants: int, seed: int, executor: Any = None):
+        from quadrobust.cluster.executor import InProcess
+
+        self.executor = executor if executor is not None else InProcess()
         self.ctrl = get_controller(controller)
         self.default = self.ctrl.default_gains
         self.objective = objective
@@ -48,7 +51,7 @@ class Evaluator:
             check_physical(study, loaded.vehicle, "study")
             comp = compile_scenario(loaded)
             p, x0, scales, _, base = sample_runs(study, loaded.vehicle, comp.x0, plants, seed + k)
-            self.cases.append((loaded, p, x0, scales, base.pack()))
+            self.cases.append((loaded, p, x0, scales, base.pack(), comp))
             dmax = np.max(np.abs(comp.disturbance_stages), axis=(0, 1)) * float(scales.max())
             for j, c in enumerate(L.CHANNELS):
                 bound[c] = max(bound[c], float(dmax[j]))
@@ -57,15 +60,16 @@ class Evaluator:
         self.refs = [self._mean_terms(self._run(case, [self.default])[0]) for case in self.cases]
 
     def _run(self, case: Any, models: list[Any]) -> list[list[tuple[dict, bool, float]]]:
-        loaded, p, x0, scales, nominal = case
+        loaded, p, x0, scales, nominal, comp = case
         m = p.shape[0]
         packed = np.stack([self.ctrl.pack_for(g, nominal) for g in models])
-        res = simulate_batch(loaded, self.ctrl, plants=np.repeat(p[None], len(models), 0)
-                             .reshape(-1, p.shape[1]),
-                             nominals=np.tile(nominal, (len(models) * m, 1)),
-                             x0=np.tile(x0, (len(models), 1)),
-                             dist_scale=np.tile(scales, (len(models), 1)),
-                             gains=np.repeat(packed, m, axis=0))
+        setup, runs = prepare_batch(loaded, self.ctrl, plants=np.repeat(p[None], len(models), 0)
+                                    .reshape(-1, p.shape[1]),
+                                    nominals=np.tile(nominal, (len(models) * m, 1)),
+                                    x0=np.tile(x0, (len(models), 1)),
+                                    dist_scale=np.tile(scales, (len(models), 1)),
+                                    gains=np.repeat(packed, m, axis=0), comp=comp)
+        res = self.executor.fly(setup, runs)  # one batch, split across a cluster's workers
         dur = loaded.config.simulation.duration
         out = []
         for c in range(len(models)):
@@ -150,8 +154,9 @@ def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Object
              budget: int, seed: int, study: Study, plants: int, out_dir: Path,
              overwrite: bool = False, progress: Any = None, command: str = "",
              popsize: int | None = None, resume: bool = False,
-             inputs: tuple[str, ...] = ()) -> dict[str, Any]:
-    """The tuning job; resume=True continues the interrupted one kept next to out_dir."""
+             inputs: tuple[str, ...] = (), executor: Any = None) -> dict[str, Any]:
+    """The tuning job; resume=True continues the interrupted one kept next to out_dir.
+    `executor` (cluster/executor.py): where each generation's batches fly."""
     from quadrobust.config import validate
 
     if resume:
@@ -181,15 +186,16 @@ def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Object
             job.record_inputs([f"case{k}_{f}" for k in range(len(scenarios))
                                for f in ("scenario.toml", "vehicle.toml")])
         summary = _tune(job, controller, scenarios, objective, budget, seed, study, plants,
-                        progress, command, popsize)
+                        progress, command, popsize, executor)
         job.finish()
     return summary
 
 
 def _tune(job: ResumableJob, controller: str, scenarios: list[LoadedScenario],
           objective: Objective, budget: int, seed: int, study: Study, plants: int,
-          progress: Any, command: str, popsize: int | None) -> dict[str, Any]:
-    ev = Evaluator(controller, scenarios, objective, study, plants, seed)
+          progress: Any, command: str, popsize: int | None, executor: Any = None
+          ) -> dict[str, Any]:
+    ev = Evaluator(controller, scenarios, objective, study, plants, seed, executor)
     space = ev.space
     result = cmaes(ev, space.x0, space.lower, space.upper, budget, seed, popsize=popsize,
                    progress=progress, checkpoint=job.chunks / "cma_state.pkl")

@@ -22,7 +22,7 @@ from quadrobust.io.folder import atomic_folder, write_json
 from quadrobust.io.run_folder import versions
 from quadrobust.io.tables import write_rows
 from quadrobust.league import tuning as T
-from quadrobust.league.run import Flight, batch_plan, fly, table
+from quadrobust.league.run import Flight, batch_plan, prepare_flight, reduce_flight, table
 from quadrobust.league.score import aggregate, sensitivity
 from quadrobust.league.suite import METRICS, load_entries, load_suite, load_tuning
 
@@ -49,7 +49,15 @@ def league_controllers(text: str) -> list[str]:
 def run_league(out_dir: Path, controllers: list[str], tuned: bool = False,
                runs: int | None = None, suite_path: str | None = None, overwrite: bool = False,
                budget: int | None = None, progress: Any = None, threads: int | None = None,
-               inputs: tuple[str, ...] = (), command: str = "") -> dict[str, Any]:
+               inputs: tuple[str, ...] = (), command: str = "", executor: Any = None
+               ) -> dict[str, Any]:
+    """The league job. `executor` (cluster/executor.py): where the tunings (one task per
+    controller) and the flights (one task per entry and controller) run; this process with
+    `threads` Numba threads by default."""
+    from quadrobust.cluster.executor import InProcess
+    from quadrobust.scenario.compile import compile_scenario
+
+    ex = executor if executor is not None else InProcess(threads)
     suite, source = load_suite(suite_path)
     if budget is not None:
         suite = suite.model_copy(update={"tuning": suite.tuning.model_copy(
@@ -72,28 +80,43 @@ def run_league(out_dir: Path, controllers: list[str], tuned: bool = False,
     with atomic_folder(out_dir, overwrite, inputs) as tmp:
         if tuned:
             (tmp / "tuned").mkdir()
+            keys = {c: T.tuning_key(c, suite.tuning, objective) for c in controllers}
+            hits = {c: T.cached(cache_dir / f"{c}.toml", keys[c], c) for c in controllers}
             for c in controllers:
-                key = T.tuning_key(c, suite.tuning, objective)
-                path = cache_dir / f"{c}.toml"
-                if progress is not None:
-                    progress(done, total, f"tuning {c}")
-                hit = T.cached(path, key, c)
-                if hit is not None:
-                    gains[c] = hit
-                    shutil.copyfile(path, tmp / "tuned" / f"{c}.toml")
+                if hits[c] is not None:
+                    gains[c] = hits[c]
+                    shutil.copyfile(cache_dir / f"{c}.toml", tmp / "tuned" / f"{c}.toml")
                     tuned_info[c] = {"cached": True}
-                else:
-                    gains[c], info = T.tune(c, suite.tuning, tuning_scenarios, objective)
-                    T.write_tuned(tmp / "tuned" / f"{c}.toml", key, gains[c], info, suite.tuning)
-                    tuned_info[c] = {"cached": False, **info}
+                    done += 1
+            fresh = [c for c in controllers if hits[c] is None]
+            if progress is not None and fresh:
+                progress(done, total, f"tuning {', '.join(fresh)} ({ex.where})")
+            for c, (g, info) in zip(fresh, ex.call(T.tune, [
+                    (c, suite.tuning, tuning_scenarios, objective) for c in fresh]), strict=True):
+                gains[c] = g
+                T.write_tuned(tmp / "tuned" / f"{c}.toml", keys[c], g, info, suite.tuning)
+                tuned_info[c] = {"cached": False, **info}
                 done += 1
-        flights: list[Flight] = []
-        for e, loaded in entries:
-            for c in controllers:
-                if progress is not None:
-                    progress(done, total, f"{e.name}: {c}")
-                flights.append(fly(e, loaded, c, gains[c], suite.scoring, plans[e.name], threads))
-                done += 1
+        comps = {e.name: compile_scenario(loaded) for e, loaded in entries}
+        pairs = {f"{s}/{c}": (e, loaded, c) for s, (e, loaded) in enumerate(entries)
+                 for c in controllers}
+        arrived: dict[str, Flight] = {}
+
+        def flights_to_fly():
+            for key, (e, loaded, c) in pairs.items():
+                yield key, *prepare_flight(e, loaded, c, gains[c], suite.scoring, plans[e.name],
+                                           comps[e.name])
+
+        def landed(key: str, res: Any) -> None:
+            nonlocal done
+            e, loaded, c = pairs[key]
+            arrived[key] = reduce_flight(e, loaded, c, suite.scoring, res)
+            done += 1
+            if progress is not None:
+                progress(done, total, f"{e.name}: {c}")
+
+        ex.stream(flights_to_fly(), landed)
+        flights = [arrived[key] for key in pairs]
         if progress is not None:
             progress(total, total, "scoring")
         names = [e.name for e, _ in entries]

@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 
 from quadrobust.control.contract import get_controller
-from quadrobust.engine.simulate import simulate_batch
 from quadrobust.league.suite import METRICS, Entry, Scoring
 from quadrobust.model import layout as L
 
@@ -66,13 +65,19 @@ def batch_plan(entry: Entry, loaded: Any, seed: int) -> dict[str, Any]:
             "sensors": plan.sensors}
 
 
-def fly(entry: Entry, loaded: Any, controller: str, gains: Any, scoring: Scoring,
-        plan: dict[str, Any], threads: int | None = None) -> Flight:
-    """One batch of the entry's runs for one controller, reduced to the league's metrics."""
-    ctrl = get_controller(controller)
+def prepare_flight(entry: Entry, loaded: Any, controller: str, gains: Any, scoring: Scoring,
+                   plan: dict[str, Any], comp: Any = None) -> tuple[Any, Any]:
+    """The entry's batch for one controller, packed (engine/prepared.py), nothing flown."""
+    from quadrobust.engine.simulate import prepare_batch
+
+    return prepare_batch(loaded, get_controller(controller), gains=[gains] * entry.runs,
+                         log_every=scoring.log_every, comp=comp, **plan)
+
+
+def reduce_flight(entry: Entry, loaded: Any, controller: str, scoring: Scoring, res: Any
+                  ) -> Flight:
+    """The flown batch reduced to the league's metrics."""
     n = entry.runs
-    res = simulate_batch(loaded, ctrl, gains=[gains] * n, log_every=scoring.log_every,
-                         threads=threads, **plan)
     cols = [res.columns.index(c) for c in ("x", "y", "z", "x_ref", "y_ref", "z_ref", "t")]
     scale = input_scales(loaded.vehicle.pack())
     dur = loaded.config.simulation.duration

@@ -226,7 +226,9 @@ def save(fig: Figure, stem: Path, formats: tuple[str, ...] = ("png", "pdf")) -> 
     out = []
     for fmt in formats:
         path = stem.with_suffix(f".{fmt}")
-        fig.savefig(path, dpi=130 if fmt == "png" else None)
+        # no creation date in the file: the same figures give the same bytes (docs/cluster.md)
+        meta = {"pdf": {"CreationDate": None}, "svg": {"Date": None}}.get(fmt)
+        fig.savefig(path, dpi=130 if fmt == "png" else None, metadata=meta)
         out.append(path)
     return out
 
