@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 import uuid
 from collections.abc import Callable, Iterable
 from typing import Any
@@ -107,16 +108,22 @@ class DaskExecutor:
             queue.add(fut)
             return True
 
-        while len(meta) < IN_FLIGHT_PER_THREAD * self.threads() and submit_one():
-            pass
+        limit = [IN_FLIGHT_PER_THREAD * self.threads(), time.monotonic()]
+
+        def top_up() -> None:
+            if time.monotonic() - limit[1] > 2.0:  # workers join and leave: ask now and then
+                limit[:] = [IN_FLIGHT_PER_THREAD * self.threads(), time.monotonic()]
+            while len(meta) < limit[0] and submit_one():
+                pass
+
+        top_up()
         try:
             for fut in queue:
                 key, setup = meta.pop(fut)
                 status, acc, logs = fut.result()
                 fut.release()
                 on_result(key, as_result(setup, status, acc, logs))
-                while len(meta) < IN_FLIGHT_PER_THREAD * self.threads() and submit_one():
-                    pass
+                top_up()
         finally:
             for fut in meta:
                 fut.cancel()
