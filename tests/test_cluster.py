@@ -221,6 +221,8 @@ def _free_port() -> int:
 
 
 def test_an_unreachable_scheduler_is_refused_quickly(tmp_path):
+    import quadrobust.engine.simulate  # noqa: F401 - the kernels compiled (cold cache) outside the clock
+
     address = f"tcp://127.0.0.1:{_free_port()}"  # nothing listens there
     t0 = time.monotonic()
     res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "4", "--cluster", address,
@@ -238,6 +240,8 @@ def test_an_address_that_is_not_a_scheduler_is_refused(tmp_path):
     import socketserver
     import threading
 
+    import quadrobust.engine.simulate  # noqa: F401 - the kernels compiled outside the clock
+
     class Http(socketserver.BaseRequestHandler):
         def handle(self):
             self.request.sendall(b"HTTP/1.0 200 OK\r\nContent-Length: 5\r\n\r\nhello" * 50)
@@ -254,6 +258,12 @@ def test_an_address_that_is_not_a_scheduler_is_refused(tmp_path):
     assert "--cluster" in flat and address in flat and "scheduler" in flat, flat
     assert time.monotonic() - t0 < 20
     assert list(tmp_path.iterdir()) == []
+    import dask
+
+    assert dask.config.get("scheduler", None) is None  # no client left as dask's default
+    res = runner.invoke(app, ["run", "scenario2", "-c", "bsc", "--duration", "0.5", "--format",
+                              "netcdf", "--out", str(tmp_path / "nc")])
+    assert res.exit_code == 0, res.output  # xarray's NetCDF writer asks dask for a scheduler
 
 
 @pytest.mark.parametrize("value, fragment", [
@@ -273,6 +283,15 @@ def test_bad_cluster_values_are_refused(tmp_path, value, fragment):
         assert fragment in flat, (cmd, flat)
         assert "--cluster" in flat or value in flat
         assert list(tmp_path.iterdir()) == []
+
+
+def test_more_local_workers_than_memory_is_refused(tmp_path):
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--cluster", "local:256", "--out",
+                              str(tmp_path / "o")])
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2 and "--cluster: local:256: 256 worker processes" in flat, flat
+    assert "more than half the memory available" in flat
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_threads_with_a_cluster_is_refused(tmp_path):
@@ -328,6 +347,20 @@ def test_a_bad_cluster_file_is_refused_naming_the_key(tmp_path, edit, fragment):
     assert res.exit_code == 2, res.output
     assert "slurm.toml" in flat and fragment in flat, flat
     assert not (tmp_path / "o").exists()
+
+
+def test_a_worker_running_other_code_is_refused(monkeypatch):
+    """The client says it is 0.0.1; the workers import the installed quadrobust: refused."""
+    import quadrobust
+    from quadrobust.errors import ConfigError
+
+    monkeypatch.setattr(quadrobust, "__version__", "0.0.1")
+    with pytest.raises(ConfigError) as err:
+        with open_executor(parse_cluster("local:1")):
+            pass
+    text = str(err.value)
+    assert text.startswith("--cluster: worker tcp://") and "runs other code than the client" in text
+    assert "quadrobust: client 0.0.1, worker" in text
 
 
 def test_without_distributed_the_option_says_what_to_install(monkeypatch):

@@ -29,6 +29,7 @@ from quadrobust.cluster.spec import CONNECT_TIMEOUT_S, OPTION, ClusterSpec
 from quadrobust.errors import ConfigError
 
 EXTRA = "pip install 'quadrobust[cluster]'"
+WORKER_BYTES = 400 * 1024**2  # a local worker's engine and a chunk (measured: 283-309 MiB)
 
 
 def code_identity() -> dict[str, str]:
@@ -141,12 +142,16 @@ def _answers(address: str) -> None:
 
 
 def _client(spec: ClusterSpec, stack: contextlib.ExitStack) -> Any:
+    """The client of the cluster `spec` names. Never the process's default client: a default
+    sets dask's global `scheduler` option, which a Client that fails to connect leaves behind,
+    and xarray (NetCDF output) then asks for a scheduler that is not there."""
     from distributed import Client, LocalCluster
 
     if spec.kind == "address":
         try:
             _answers(spec.address)  # a refused port fails at once, not after Dask's retries
-            return stack.enter_context(Client(spec.address, timeout=CONNECT_TIMEOUT_S))
+            return stack.enter_context(Client(spec.address, timeout=CONNECT_TIMEOUT_S,
+                                              set_as_default=False))
         except (OSError, TimeoutError) as exc:
             raise ConfigError(OPTION, f"cannot reach a Dask scheduler at {spec.address} within "
                               f"{CONNECT_TIMEOUT_S:g} s ({type(exc).__name__}: {exc}); start "
@@ -157,6 +162,10 @@ def _client(spec: ClusterSpec, stack: contextlib.ExitStack) -> Any:
                               f"({type(exc).__name__}: {str(exc)[:200]}); check the address "
                               "and port (a scheduler listens on 8786 by default)") from None
     if spec.kind == "local":
+        from quadrobust.scenario.compile import check_memory
+
+        check_memory(spec.workers * WORKER_BYTES, OPTION, "",
+                     f"{spec.text}: {spec.workers} worker processes (about 400 MiB each)")
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
             os.cpu_count() or 1)
         try:
@@ -174,7 +183,7 @@ def _client(spec: ClusterSpec, stack: contextlib.ExitStack) -> Any:
         except Exception as exc:  # noqa: BLE001 - no sbatch/qsub on this machine: say so
             raise ConfigError(spec.text, f"could not submit the {spec.jobqueue.system} jobs: "
                               f"{type(exc).__name__}: {exc}") from None
-    return stack.enter_context(Client(cluster))
+    return stack.enter_context(Client(cluster, set_as_default=False))
 
 
 @contextlib.contextmanager
