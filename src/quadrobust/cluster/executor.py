@@ -94,7 +94,7 @@ class DaskExecutor:
 
         source = iter(tasks)
         meta: dict[Any, tuple[str, BatchSetup]] = {}
-        queue = as_completed()
+        queue = as_completed(loop=self.client.loop)  # this client: it is not the default
 
         def submit_one() -> bool:
             item = next(source, None)
