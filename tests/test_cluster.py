@@ -269,6 +269,9 @@ def test_an_address_that_is_not_a_scheduler_is_refused(tmp_path):
 @pytest.mark.parametrize("value, fragment", [
     ("local:0", "local:N needs a whole number of worker processes from 1 to 256"),
     ("local:two", "local:N needs a whole number"),
+    ("local:\u00b2", "local:N needs a whole number"),  # str.isdigit() says yes to a superscript 2
+    ("tcp://[::1:8786", "a scheduler address is tcp://HOST:PORT"),
+    ("tcp://::1:8786", "a scheduler address is tcp://HOST:PORT"),
     ("tcp://nohost", "a scheduler address is tcp://HOST:PORT"),
     ("tcp://host:99999", "a scheduler address is tcp://HOST:PORT (port 1-65535)"),
     ("slurm", "expected local:N"),
@@ -292,6 +295,47 @@ def test_more_local_workers_than_memory_is_refused(tmp_path):
     assert res.exit_code == 2 and "--cluster: local:256: 256 worker processes" in flat, flat
     assert "more than half the memory available" in flat
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_server_that_waits_for_a_request_is_refused(tmp_path):
+    """An HTTP server waits for the client to speak; a Dask scheduler sends its handshake at
+    once. Dask's own connect waited on such a server for ever."""
+    import socketserver
+    import threading
+
+    import quadrobust.engine.simulate  # noqa: F401 - the kernels compiled outside the clock
+
+    class Waits(socketserver.BaseRequestHandler):
+        def handle(self):
+            self.request.recv(65536)
+            time.sleep(30)
+
+    with socketserver.ThreadingTCPServer(("127.0.0.1", 0), Waits) as server:
+        server.daemon_threads = True
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+        address = f"tcp://127.0.0.1:{server.server_address[1]}"
+        t0 = time.monotonic()
+        res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "2", "--cluster",
+                                  address, "--out", str(tmp_path / "mc")])
+        elapsed = time.monotonic() - t0
+        server.shutdown()
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2, res.output
+    assert f"--cluster: {address} accepted the connection but sent no Dask handshake" in flat
+    assert elapsed < 25 and list(tmp_path.iterdir()) == []
+
+
+def test_a_cluster_file_where_its_submit_command_is_missing_is_refused(tmp_path, monkeypatch):
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))  # no sbatch here, whatever the machine
+    path = tmp_path / "slurm.toml"
+    path.write_text(SLURM, encoding="utf-8")
+    t0 = time.monotonic()
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "2", "--cluster", str(path),
+                              "--out", str(tmp_path / "o")])
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2, res.output
+    assert "slurm.toml: 'sbatch' is not found on this machine" in flat, flat
+    assert time.monotonic() - t0 < 30 and not (tmp_path / "o").exists()
 
 
 def test_threads_with_a_cluster_is_refused(tmp_path):

@@ -19,6 +19,7 @@ import hashlib
 import logging
 import os
 import platform
+import shutil
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -133,12 +134,27 @@ def jobqueue_cluster(spec: ClusterSpec) -> Any:
 
 
 def _answers(address: str) -> None:
-    """Open and close a TCP connection to the scheduler's address (OSError if none answers)."""
+    """Open a TCP connection to the scheduler's address (OSError if none answers). On tcp://, a
+    Dask scheduler writes its handshake as soon as it accepts; a server that sends nothing
+    within the timeout (an HTTP server waiting for a request) is not one, and Dask's own
+    connect would wait on it for ever."""
     import socket
 
-    host, port = address.split("://", 1)[1].rsplit(":", 1)
-    with socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_TIMEOUT_S):
-        pass
+    scheme, rest = address.split("://", 1)
+    host, port = rest.rsplit(":", 1)
+    with socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_TIMEOUT_S) as s:
+        if scheme != "tcp":
+            return  # tls: the client speaks first
+        try:
+            first = s.recv(1)
+        except TimeoutError:
+            raise ConfigError(OPTION, f"{address} accepted the connection but sent no Dask "
+                              f"handshake within {CONNECT_TIMEOUT_S:g} s: it is not a Dask "
+                              "scheduler (check the address and port; a scheduler listens on "
+                              "8786 by default)") from None
+        if not first:
+            raise ConfigError(OPTION, f"{address} accepted the connection and closed it: it is "
+                              "not a Dask scheduler (check the address and port)")
 
 
 def _client(spec: ClusterSpec, stack: contextlib.ExitStack) -> Any:
@@ -152,6 +168,8 @@ def _client(spec: ClusterSpec, stack: contextlib.ExitStack) -> Any:
             _answers(spec.address)  # a refused port fails at once, not after Dask's retries
             return stack.enter_context(Client(spec.address, timeout=CONNECT_TIMEOUT_S,
                                               set_as_default=False))
+        except ConfigError:
+            raise
         except (OSError, TimeoutError) as exc:
             raise ConfigError(OPTION, f"cannot reach a Dask scheduler at {spec.address} within "
                               f"{CONNECT_TIMEOUT_S:g} s ({type(exc).__name__}: {exc}); start "
@@ -178,6 +196,11 @@ def _client(spec: ClusterSpec, stack: contextlib.ExitStack) -> Any:
     else:
         cluster = stack.enter_context(jobqueue_cluster(spec))
         assert spec.jobqueue is not None
+        submit = str(getattr(cluster.job_cls, "submit_command", "") or "").split()
+        if submit and shutil.which(submit[0]) is None:  # scale() submits in the background
+            raise ConfigError(spec.text, f"'{submit[0]}' is not found on this machine: a "
+                              f"{spec.jobqueue.system} cluster file is used where its commands "
+                              "are (a login node), with the cluster's Python environment")
         try:
             cluster.scale(jobs=spec.jobqueue.jobs)
         except Exception as exc:  # noqa: BLE001 - no sbatch/qsub on this machine: say so

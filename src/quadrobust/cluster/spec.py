@@ -19,7 +19,7 @@ from quadrobust.errors import ConfigError
 OPTION = "--cluster"
 MAX_LOCAL_WORKERS = 256
 CONNECT_TIMEOUT_S = 10.0  # a scheduler address that does not answer in this time is refused
-ADDRESS = re.compile(r"^(tcp|tls)://[A-Za-z0-9.\-\[\]:]+:\d{1,5}$")
+ADDRESS = re.compile(r"^(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._\-]+):\d{1,5}$")
 EXPECTED = ("expected local:N (N worker processes on this machine), tcp://HOST:PORT (a running "
             "Dask scheduler) or the path of a TOML file describing a SLURM/PBS cluster "
             "(docs/cluster.md)")
@@ -82,7 +82,7 @@ def parse_cluster(text: str | None) -> ClusterSpec | None:
     value = text.strip()
     if value.startswith("local:"):
         n = value[len("local:"):]
-        if not n.isdigit() or not 1 <= int(n) <= MAX_LOCAL_WORKERS:
+        if not re.fullmatch(r"[0-9]{1,4}", n) or not 1 <= int(n) <= MAX_LOCAL_WORKERS:
             raise ConfigError(OPTION, f"local:N needs a whole number of worker processes from 1 "
                               f"to {MAX_LOCAL_WORKERS}, got '{text}'")
         return ClusterSpec("local", value, workers=int(n))
