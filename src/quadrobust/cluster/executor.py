@@ -30,13 +30,6 @@ IN_FLIGHT_PER_THREAD = 2
 MAX_PIECE = 256  # runs per task when one batch is split across workers
 
 
-def as_result(setup: BatchSetup, status: np.ndarray, acc: np.ndarray,
-              logs: np.ndarray | None) -> BatchResult:
-    return BatchResult(scenario=setup.scenario, controller=setup.controller.name, status=status,
-                       accumulators=acc, duration=setup.duration, columns=setup.columns,
-                       logs=logs, plant_model=setup.plant.name)
-
-
 class InProcess:
     """No cluster: each batch in one kernel call here, with `threads` Numba threads."""
 
@@ -122,7 +115,7 @@ class DaskExecutor:
                 key, setup = meta.pop(fut)
                 status, acc, logs = fut.result()
                 fut.release()
-                on_result(key, as_result(setup, status, acc, logs))
+                on_result(key, setup.result(status, acc, logs))
                 top_up()
         finally:
             for fut in meta:
@@ -137,8 +130,8 @@ class DaskExecutor:
                     parts.__setitem__)
         ordered = [parts[str(k)] for k in range(len(bounds))]
         logs = None if ordered[0].logs is None else np.concatenate([p.logs for p in ordered])
-        return as_result(setup, np.concatenate([p.status for p in ordered]),
-                         np.concatenate([p.accumulators for p in ordered]), logs)
+        return setup.result(np.concatenate([p.status for p in ordered]),
+                            np.concatenate([p.accumulators for p in ordered]), logs)
 
     def call(self, fn: Callable[..., Any], items: list[tuple[Any, ...]]) -> list[Any]:
         from quadrobust.cluster import tasks as T

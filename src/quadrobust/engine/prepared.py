@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from quadrobust.control.contract import Controller
+from quadrobust.engine.result import BatchResult
 from quadrobust.errors import ConfigError
 from quadrobust.model.parts import Measurement, Plant
 from quadrobust.scenario.compile import CompiledScenario
@@ -33,6 +34,13 @@ class BatchSetup:
     comp: CompiledScenario | None  # None only while a setup travels (cluster/executor.py)
     columns: tuple[str, ...]
     log_every: int
+
+    def result(self, status: np.ndarray, acc: np.ndarray, logs: np.ndarray | None
+               ) -> BatchResult:
+        """The BatchResult of this batch's kernel outputs (flown here or on a worker)."""
+        return BatchResult(scenario=self.scenario, controller=self.controller.name,
+                           status=status, accumulators=acc, duration=self.duration,
+                           columns=self.columns, logs=logs, plant_model=self.plant.name)
 
     def __getstate__(self) -> dict[str, Any]:
         from quadrobust.control.contract import get_controller
@@ -86,7 +94,3 @@ class RunArrays:
         """Runs a..b-1 (copies, so a task carries only its own rows)."""
         return RunArrays(*(np.ascontiguousarray(getattr(self, f.name)[a:b])
                            for f in fields(self)))
-
-    @property
-    def nbytes(self) -> int:
-        return sum(getattr(self, f.name).nbytes for f in fields(self))

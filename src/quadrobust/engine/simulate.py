@@ -331,6 +331,4 @@ def run_prepared(setup: BatchSetup, runs: RunArrays, threads: int | None = None
         )
     finally:
         numba.set_num_threads(old)
-    return BatchResult(scenario=setup.scenario, controller=setup.controller.name, status=status,
-                       accumulators=acc, duration=setup.duration, columns=setup.columns,
-                       logs=logs if rows else None, plant_model=part.name)
+    return setup.result(status, acc, logs if rows else None)
