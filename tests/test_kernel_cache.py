@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
-from quadrobust.kernel_cache import STAMP_NAME, invalidate_stale_kernels, source_digest
+import ast
+
+from quadrobust.kernel_cache import (
+    KERNEL_FREE,
+    PACKAGE_ROOT,
+    STAMP_NAME,
+    invalidate_stale_kernels,
+    source_digest,
+)
 
 
 def _tree(tmp_path):
@@ -37,6 +45,36 @@ def test_kernels_built_from_other_sources_are_removed_and_the_rest_kept(tmp_path
     assert invalidate_stale_kernels(root)
     assert not list(cache.glob("*.nb?"))
     assert not invalidate_stale_kernels(root)
+
+    _kernels(root)
+    (root / "plots").mkdir()
+    (root / "plots" / "figure.py").write_text("title = 'a'\n")  # a folder no kernel reaches
+    assert not invalidate_stale_kernels(root)
+    assert len(list(cache.glob("*.nb?"))) == 2
+
+
+def test_no_module_the_kernels_can_reach_imports_a_kernel_free_folder():
+    """The premise of KERNEL_FREE: code outside those folders never imports them, so no kernel
+    can inline or freeze a value from them."""
+    offenders = []
+    for path in sorted(PACKAGE_ROOT.rglob("*.py")):
+        rel = path.relative_to(PACKAGE_ROOT)
+        if rel.parts[0] in KERNEL_FREE:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = []
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module]
+            elif isinstance(node, ast.ImportFrom) and node.level > 0:
+                offenders.append(f"{rel}: relative import")
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            for name in names:
+                parts = name.split(".")
+                if parts[0] == "quadrobust" and len(parts) > 1 and parts[1] in KERNEL_FREE:
+                    offenders.append(f"{rel}: {name}")
+    assert offenders == []
+    assert len(list(PACKAGE_ROOT.rglob("*.py"))) > 50  # the walk saw the package
 
 
 def test_kernels_mirrored_under_numba_cache_dir_are_removed_too(tmp_path, monkeypatch):

@@ -18,12 +18,19 @@ from pathlib import Path
 
 PACKAGE_ROOT = Path(__file__).resolve().parent
 STAMP_NAME = "quadrobust-sources.sha256"
+# Sub-packages that no kernel reaches: nothing outside them imports them (tests/test_kernel_cache.py
+# checks that on the package's own sources), so their code cannot be inlined or frozen into a
+# kernel, and an edit to a figure or a report does not recompile the engine (about 70 s).
+KERNEL_FREE = ("analysis", "cli", "cluster", "experiments", "io", "league", "plots", "report")
 
 
-def source_digest(root: Path = PACKAGE_ROOT) -> str:
-    """SHA-256 of every .py file under root, with its relative path."""
+def source_digest(root: Path = PACKAGE_ROOT, skip: tuple[str, ...] = ()) -> str:
+    """SHA-256 of every .py file under root, with its relative path, leaving out the top-level
+    folders named in skip."""
     h = hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
+        if path.relative_to(root).parts[0] in skip:
+            continue
         h.update(path.relative_to(root).as_posix().encode())
         h.update(b"\0")
         h.update(path.read_bytes())
@@ -46,12 +53,12 @@ def cache_locations(root: Path = PACKAGE_ROOT) -> list[Path]:
 
 def invalidate_stale_kernels(root: Path = PACKAGE_ROOT) -> bool:
     """Remove the cached kernels of root's files if they were built from other sources, and
-    record the current sources' hash. Returns whether kernels were removed.
+    record the current sources' hash (KERNEL_FREE left out). Returns whether kernels were removed.
 
     The hash is kept in the first writable place, in the order Numba itself tries (next to the
     sources, then NUMBA_CACHE_DIR, then the user-wide cache), so that a read-only installation
     records it where its kernels go and does not discard them at every start."""
-    digest = source_digest(root)
+    digest = source_digest(root, skip=KERNEL_FREE)
     places = cache_locations(root)
     for place in places:
         try:
