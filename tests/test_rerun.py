@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import shutil
 import sys
 
@@ -282,6 +283,41 @@ def test_a_tampered_montecarlo_summary_differs(copy):
     assert res.exit_code == 1, res.output
     assert "differs" in _line(res, "summary.csv")
     assert "identical" in _line(res, "summary.json")
+
+
+def _as_written_by_0_7(folder) -> None:
+    """The folder as 0.7.0 wrote it: its summary without the columns 0.8.0 added, in 0.7.0's
+    column order, and run.toml naming 0.7.0 (a real 0.7.0 folder reruns identical this way)."""
+    import csv
+
+    from quadrobust.experiments.rerun.batch import LAYOUT_0_7
+
+    with open(folder / "summary.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    with open(folder / "summary.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, LAYOUT_0_7, extrasaction="ignore", lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+    old = [{k: r[k] for k in LAYOUT_0_7} for r in json.loads((folder / "summary.json").read_text())]
+    (folder / "summary.json").write_text(json.dumps(old, indent=2))
+    run = folder / "run.toml"
+    text = run.read_text()
+    assert 'quadrobust_version = "' in text
+    run.write_text(re.sub(r'quadrobust_version = "[^"]*"', 'quadrobust_version = "0.7.0"', text))
+    _write_manifest(folder)
+
+
+def test_a_summary_written_by_0_7_is_compared_in_its_own_columns(copy):
+    folder = copy("mc")
+    _as_written_by_0_7(folder)
+    res = _rerun(folder)
+    assert "before the columns excluded, mean_low" in res.output
+    for name in ("summary.csv", "summary.json"):
+        assert ": identical" in _line(res, name), res.output
+    _edit_cell(folder / "summary.csv", 1, "mean", lambda v: repr(_bump(float(v))))
+    _write_manifest(folder)
+    res = _rerun(folder)
+    assert res.exit_code == 1 and "differs" in _line(res, "summary.csv")  # still checked
 
 
 def test_parquet_without_pyarrow_is_not_fully_checked(copy, monkeypatch):

@@ -75,6 +75,20 @@ class Result:
     def status(self) -> str:
         return status_text(self.status_code, self.t_stop)
 
+    def to_xarray(self) -> Any:
+        """The run as an xarray Dataset: time coordinate (s), the rotor speeds on a `rotor`
+        dimension, units and long names as attributes (io/views.py; needs xarray)."""
+        from quadrobust.io.views import result_to_xarray
+
+        return result_to_xarray(self)
+
+    def to_dataframe(self) -> Any:
+        """The run as a pandas DataFrame indexed by time (s), one column per signal;
+        `df.attrs["units"]` and `df.attrs["long_names"]` map columns to units (io/views.py)."""
+        from quadrobust.io.views import result_to_dataframe
+
+        return result_to_dataframe(self)
+
 
 @dataclass
 class BatchResult:

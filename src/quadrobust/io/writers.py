@@ -1,29 +1,24 @@
-"""Time-series writers: CSV (full float precision), NetCDF (xarray) and MATLAB .mat."""
+"""Time-series writers: CSV (full float precision) with its units sidecar, NetCDF4 (CF-1.10,
+xarray + h5netcdf) and MATLAB .mat. Units and long names come from io/units.py."""
 
 from __future__ import annotations
 
-import json
+import csv
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from quadrobust.engine.result import Result
+from quadrobust.io import units as U
+from quadrobust.io.matfile import write_mat
+from quadrobust.io.units import UNITS  # noqa: F401  (the 0.3 name of the unit table)
 
 FORMATS = ("csv", "netcdf", "mat")
 EXTENSIONS = {"csv": "timeseries.csv", "netcdf": "timeseries.nc", "mat": "timeseries.mat"}
-
-UNITS = {
-    "t": "s", "x": "m", "y": "m", "z": "m", "phi": "rad", "theta": "rad", "psi": "rad",
-    "dx": "m/s", "dy": "m/s", "dz": "m/s", "dphi": "rad/s", "dtheta": "rad/s", "dpsi": "rad/s",
-    "x_ref": "m", "y_ref": "m", "z_ref": "m", "psi_ref": "rad", "phi_ref": "rad",
-    "theta_ref": "rad", "u_m": "N", "u_phi": "N m", "u_theta": "N m", "u_psi": "N m",
-    "omega_r": "rad/s", "w1": "rad/s", "w2": "rad/s", "w3": "rad/s", "w4": "rad/s",
-    "d_x": "m/s^2", "d_y": "m/s^2", "d_z": "m/s^2", "d_phi": "rad/s^2", "d_theta": "rad/s^2",
-    "d_psi": "rad/s^2", "w1_cmd": "rad/s", "w2_cmd": "rad/s", "w3_cmd": "rad/s",
-    "w4_cmd": "rad/s", "qw": "1", "qx": "1", "qy": "1", "qz": "1", "omega_x": "rad/s",
-    "omega_y": "rad/s", "omega_z": "rad/s",
-}
+UNITS_SIDECAR = "timeseries.units.csv"
+SIDECAR_HEADER = ("column", "unit", "long_name")
+NETCDF_ENGINE = "h5netcdf"
 
 
 def write_csv(result: Result, path: Path) -> None:
@@ -33,37 +28,36 @@ def write_csv(result: Result, path: Path) -> None:
         np.savetxt(fh, result.data, delimiter=",", fmt="%.17g")
 
 
-def write_netcdf(result: Result, path: Path, attrs: dict[str, Any]) -> None:
-    import xarray as xr
-
-    data = {
-        name: ("time", result.data[:, i], {"units": UNITS.get(name, "")})
-        for i, name in enumerate(result.columns) if name != "t"
-    }
-    ds = xr.Dataset(data, coords={"time": ("time", result.t, {"units": "s"})},
-                    attrs={k: json.dumps(v) if not isinstance(v, str) else v
-                           for k, v in attrs.items()})
-    ds.to_netcdf(path, engine="scipy")
+def write_units_sidecar(columns: tuple[str, ...], path: Path) -> None:
+    """timeseries.units.csv: one row per column of timeseries.csv, in its order."""
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(SIDECAR_HEADER)
+        for c in columns:
+            w.writerow((c, *U.describe(c)))
 
 
-def write_mat(result: Result, path: Path, attrs: dict[str, Any]) -> None:
-    """A struct per signal name, loadable in MATLAB with `load('timeseries.mat')`."""
-    from scipy.io import savemat
+def write_netcdf(result: Result, path: Path, attrs: dict[str, Any],
+                 history: str = "written by quadrobust") -> None:
+    """NetCDF4 (HDF5) with CF-1.10 metadata (io/dataset.py)."""
+    from quadrobust.io.dataset import encoding, run_dataset
 
-    signals = {name: result.data[:, i] for i, name in enumerate(result.columns)}
-    savemat(path, {"signals": signals, "columns": np.array(result.columns, dtype=object),
-                   "config": json.dumps(attrs)}, do_compression=True)
+    ds = run_dataset(result, attrs, history=history)
+    ds.to_netcdf(path, engine=NETCDF_ENGINE, encoding=encoding(ds))
 
 
 def write_timeseries(result: Result, folder: Path, formats: tuple[str, ...],
                      attrs: dict[str, Any]) -> list[Path]:
     written = []
+    history = str((attrs.get("run") or {}).get("command") or "written by quadrobust")
     for fmt in formats:
         path = folder / EXTENSIONS[fmt]
         if fmt == "csv":
             write_csv(result, path)
+            write_units_sidecar(tuple(result.columns), folder / UNITS_SIDECAR)
+            written.append(folder / UNITS_SIDECAR)
         elif fmt == "netcdf":
-            write_netcdf(result, path, attrs)
+            write_netcdf(result, path, attrs, history)
         else:
             write_mat(result, path, attrs)
         written.append(path)
@@ -75,3 +69,15 @@ def read_csv(path: Path) -> tuple[tuple[str, ...], np.ndarray]:
         header = tuple(fh.readline().strip().split(","))
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return header, data
+
+
+def read_units_sidecar(path: Path) -> list[tuple[str, str, str]]:
+    """The rows of timeseries.units.csv; ValueError when it is not that file."""
+    with open(path, encoding="utf-8", newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows or tuple(rows[0]) != SIDECAR_HEADER:
+        raise ValueError(f"its header is not {','.join(SIDECAR_HEADER)}")
+    bad = [i + 2 for i, r in enumerate(rows[1:]) if len(r) != 3]
+    if bad:
+        raise ValueError(f"line {bad[0]} does not have 3 fields")
+    return [(r[0], r[1], r[2]) for r in rows[1:]]

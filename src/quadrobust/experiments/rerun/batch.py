@@ -27,10 +27,11 @@ from quadrobust.experiments.rerun.report import Report
 from quadrobust.experiments.rerun.single import controller, load_saved, need, read_run
 
 INPUTS = ("run.toml", "scenario.toml", "vehicle.toml", "nominal.toml")
-MC_FILES = {"runs.csv": "compared", "runs.parquet": "compared", "summary.csv": "compared",
+MC_FILES = {"runs.csv": "compared", "runs.parquet": "compared", "runs.nc": "compared",
+            "summary.csv": "compared",
             "summary.json": "compared", "study.toml": "input",
             **dict.fromkeys(INPUTS, "input")}
-SWEEP_FILES = {"points.csv": "compared", "points.parquet": "compared",
+SWEEP_FILES = {"points.csv": "compared", "points.parquet": "compared", "points.nc": "compared",
                **dict.fromkeys(INPUTS, "input")}
 
 
@@ -142,6 +143,17 @@ def _ids(ids: list[int]) -> str:
         f"ids {ids[0]}, {ids[1]}, ... {ids[-1]}"
 
 
+def _against_csv(report: Report, name: str, csv_name: str, stored_csv: Table,
+                 table: Table) -> None:
+    """Another file of the same table (Parquet, NetCDF) compared with the CSV, cell by cell."""
+    tally = Tally()
+    compare_tables(tally, stored_csv, table)
+    if tally.differs:
+        report.differs(name, f"against {csv_name}, every row: {tally.describe()}")
+    else:
+        report.same(name, f"the same as {csv_name}, every row: {tally.compared} cells")
+
+
 def _parquet(folder: Path, report: Report, name: str, stored_csv: Table | None) -> None:
     path = folder / name
     if not path.exists():
@@ -160,12 +172,33 @@ def _parquet(folder: Path, report: Report, name: str, stored_csv: Table | None) 
     except Exception as exc:  # noqa: BLE001  (any unreadable file is reported)
         report.unchecked(name, f"unreadable ({why(exc)})")
         return
-    tally = Tally()
-    compare_tables(tally, stored_csv, table)
-    if tally.differs:
-        report.differs(name, f"against {csv_name}, every row: {tally.describe()}")
-    else:
-        report.same(name, f"the same as {csv_name}, every row: {tally.compared} cells")
+    _against_csv(report, name, csv_name, stored_csv, table)
+
+
+def _runs_dataset(folder: Path, report: Report, name: str, stored_csv: Table | None) -> None:
+    """runs.nc / points.nc (written since 0.8.0) against the stored CSV table, every row, cell
+    by cell."""
+    path = folder / name
+    csv_name = name.replace(".nc", ".csv")
+    if not path.exists():
+        return
+    if stored_csv is None:
+        report.unchecked(name, f"not compared: {csv_name} could not be read")
+        return
+    try:
+        import xarray as xr
+
+        from quadrobust.experiments.rerun.compare import format_cell, require_regular
+        from quadrobust.io.runs_dataset import dataset_rows
+
+        require_regular(path)
+        with xr.open_dataset(path, decode_times=False, decode_timedelta=False) as ds:
+            order, rows = dataset_rows(ds.load())
+        table = (order, [[format_cell(r.get(k)) for k in order] for r in rows])
+    except Exception as exc:  # noqa: BLE001  (any unreadable file is reported)
+        report.unchecked(name, f"unreadable ({why(exc)})")
+        return
+    _against_csv(report, name, csv_name, stored_csv, table)
 
 
 def rerun_montecarlo(folder: Path, report: Report, wanted: int, changed: set[str],
@@ -204,6 +237,7 @@ def rerun_montecarlo(folder: Path, report: Report, wanted: int, changed: set[str
                  progress)
     stored = _rows(folder, report, "runs.csv", fresh, n, controllers, ids, changed)
     _parquet(folder, report, "runs.parquet", stored)
+    _runs_dataset(folder, report, "runs.nc", stored)
     report.summary = (f"{len(ids)} of {n} runs x {len(controllers)} controller(s) re-run"
                       if len(ids) < n else f"all {n} runs x {len(controllers)} controller(s) "
                       "re-run")
@@ -219,18 +253,43 @@ def rerun_montecarlo(folder: Path, report: Report, wanted: int, changed: set[str
             report.unchecked(m, "not re-computed: runs.csv could not be read")
         return run
     try:
-        summary = summarise(typed_rows(stored), controllers, study.failure.max_rmse_pos)
+        summary = summarise(typed_rows(stored), controllers, study.failure.max_rmse_pos,
+                            seed=seed, confidence=study.statistics.confidence)
     except (KeyError, TypeError, ValueError) as exc:
         for m in present:
             report.unchecked(m, f"not re-computed: runs.csv lacks what the summary needs "
                              f"({why(exc)})")
         return run
+    summary = _as_written_by(run, summary, report)
     with tempfile.TemporaryDirectory(prefix="quadrobust-rerun-") as tmp:
         t = Path(tmp)
         write_rows(t / "summary.csv", summary)
         write_json(t / "summary.json", clean_nan(summary))
         compare_table_files(report, folder, t, present, "re-computed from the stored runs.csv")
     return run
+
+
+# the summary columns before 0.8.0, in their order; 0.8.0 added the counts of excluded values,
+# the intervals and the divergence rate. An older folder's columns are compared as they are.
+LAYOUT_0_7 = ("controller", "metric", "n", "mean", "std", "median", "p95", "cvar10", "runs",
+              "completed", "diverged", "failed", "failure_rate")
+ADDED_IN_0_8 = ("excluded", "mean_low", "mean_high", "p95_low", "p95_high", "cvar10_low",
+                "cvar10_high", "failure_rate_low", "failure_rate_high", "divergence_rate",
+                "divergence_rate_low", "divergence_rate_high", "confidence")
+
+
+def _as_written_by(run: dict[str, Any], summary: list[dict], report: Report) -> list[dict]:
+    """The re-computed summary in the layout of the version that wrote the folder."""
+    version = str(run.get("quadrobust_version", ""))
+    try:
+        older = tuple(int(p) for p in version.split(".")[:2]) < (0, 8)
+    except ValueError:
+        return summary
+    if not older:
+        return summary
+    report.note("summary.csv, summary.json", f"written by quadrobust {version}, before the "
+                f"columns {', '.join(ADDED_IN_0_8)} (0.8.0): the columns it holds are compared")
+    return [{k: row[k] for k in LAYOUT_0_7 if k in row} for row in summary]
 
 
 def rerun_sweep(folder: Path, report: Report, wanted: int, changed: set[str],
@@ -261,6 +320,7 @@ def rerun_sweep(folder: Path, report: Report, wanted: int, changed: set[str],
     stored = _rows(folder, report, "points.csv", fresh, n, controllers, ids, changed,
                    "grid points")
     _parquet(folder, report, "points.parquet", stored)
+    _runs_dataset(folder, report, "points.nc", stored)
     report.summary = (f"{len(ids)} of {n} grid points x {len(controllers)} controller(s) "
                       "re-run" if len(ids) < n else
                       f"all {n} grid points x {len(controllers)} controller(s) re-run")

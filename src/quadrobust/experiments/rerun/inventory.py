@@ -14,8 +14,8 @@ from quadrobust.io.folder import files_under, sha256
 MANIFEST = "MANIFEST.json"
 BOOKKEEPING = {"COMPLETE", MANIFEST}
 # files that hold no numbers to compare: figures and the rendered reports
-NOT_NUMERIC = {".png", ".pdf", ".svg", ".eps", ".ps", ".jpg", ".jpeg", ".gif", ".html", ".htm",
-               ".md", ".css", ".js"}
+NOT_NUMERIC = {".png", ".pdf", ".svg", ".eps", ".ps", ".jpg", ".jpeg", ".gif", ".mp4", ".html",
+               ".htm", ".md", ".css", ".js"}
 SYSTEM_FILES = {".DS_Store", "Thumbs.db", "desktop.ini"}  # left by file browsers
 
 # a role per file: "compared" (its numbers are checked), "input" (configuration the re-run

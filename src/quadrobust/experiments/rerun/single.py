@@ -13,20 +13,20 @@ from quadrobust.experiments.rerun.compare import (
     Tally,
     as_written,
     bits_equal,
-    compare_series,
     read_json,
-    read_series,
+    require_regular,
     why,
 )
 from quadrobust.experiments.rerun.report import Report
-from quadrobust.io.writers import EXTENSIONS, FORMATS
+from quadrobust.experiments.rerun.series import compare_matrix, compare_series, read_series
+from quadrobust.io.writers import EXTENSIONS, FORMATS, UNITS_SIDECAR
 
 INPUTS = ("run.toml", "scenario.toml", "vehicle.toml", "nominal.toml", "gains.toml")
 SERIES = {name: fmt for fmt, name in EXTENSIONS.items()}  # file name -> format
 
 
 def run_roles(rel: str) -> str | None:
-    if rel in SERIES or rel == "metrics.json":
+    if rel in SERIES or rel in ("metrics.json", UNITS_SIDECAR):
         return "compared"
     return "input" if rel in INPUTS else None
 
@@ -159,6 +159,8 @@ def rerun_folder(folder: Path, report: Report, prefix: str = "",
     if not seen and not expect:
         report.unchecked(prefix + "timeseries.*", "no time series in any format: a run folder "
                          "always holds one")
+    if (folder / UNITS_SIDECAR).exists():  # written since 0.7 next to timeseries.csv
+        _sidecar(folder / UNITS_SIDECAR, report, prefix + UNITS_SIDECAR, result)
     _metrics(folder / "metrics.json", report, prefix + "metrics.json", result)
     _status(run, report, prefix + "run.toml", result)
     return Rerun(folder, result, loaded, run)
@@ -166,7 +168,7 @@ def rerun_folder(folder: Path, report: Report, prefix: str = "",
 
 def _series(path: Path, fmt: str, report: Report, what: str, result: Any, fresh: Any) -> None:
     try:
-        names, cols, attrs = read_series(path, fmt)
+        names, cols, attrs, matrix = read_series(path, fmt)
     except ImportError as exc:
         report.unchecked(what, f"cannot read {fmt} here ({why(exc)})")
         return
@@ -175,6 +177,8 @@ def _series(path: Path, fmt: str, report: Report, what: str, result: Any, fresh:
         return
     tally = Tally()
     compare_series(tally, names, cols, tuple(result.columns), fresh, ordered=fmt == "csv")
+    if matrix is not None:  # the .mat file's `data` matrix, columns in the order of `columns`
+        compare_matrix(tally, names, matrix, tuple(result.columns), fresh)
     if attrs:  # the run attributes NetCDF and .mat files carry
         for key in ("status", "status_code", "t_stop"):
             if key in attrs:
@@ -183,6 +187,25 @@ def _series(path: Path, fmt: str, report: Report, what: str, result: Any, fresh:
         report.differs(what, tally.describe())
     else:
         report.same(what, f"{fresh.shape[0]} rows x {fresh.shape[1]} columns, bit for bit")
+
+
+def _sidecar(path: Path, report: Report, what: str, result: Any) -> None:
+    """timeseries.units.csv: every column of the re-run, in order, with its unit and long name."""
+    from quadrobust.io.units import describe
+    from quadrobust.io.writers import read_units_sidecar
+
+    try:
+        require_regular(path)
+        stored = read_units_sidecar(path)
+    except Exception as exc:  # noqa: BLE001  (any unreadable file is reported)
+        report.unchecked(what, f"unreadable ({why(exc)})")
+        return
+    tally = Tally()
+    tally.value([list(r) for r in stored], [[c, *describe(c)] for c in result.columns])
+    if tally.differs:
+        report.differs(what, f"the columns, units and long names: {tally.describe()}")
+    else:
+        report.same(what, f"{len(stored)} columns with their units and long names")
 
 
 def _fresh_status(result: Any) -> dict[str, Any]:

@@ -8,16 +8,18 @@ from pathlib import Path
 from typing import Any
 
 from quadrobust.experiments.rerun.compare import compare_table_files, read_table
+from quadrobust.experiments.rerun.dataset import compare_dataset
 from quadrobust.experiments.rerun.report import Report
 from quadrobust.experiments.rerun.single import SERIES, Rerun, rerun_folder, run_roles
 from quadrobust.experiments.study import run_folder_name
 from quadrobust.io.names import safe_name as safe_part
 
 TABLES = ("metrics.csv", "metrics.json", "events.csv", "windows.json")
+DATASET = "results.nc"  # the study's runs as one NetCDF4 dataset (written since 0.7)
 
 
 def study_roles(rel: str) -> str | None:
-    if rel in TABLES:
+    if rel in TABLES or rel == DATASET:
         return "compared"
     parts = rel.split("/")
     if len(parts) == 3 and parts[0] == "runs":
@@ -64,6 +66,8 @@ def rerun_study(folder: Path, report: Report, progress: Any = None) -> list[Reru
     if progress is not None:
         progress(len(dirs), len(dirs), "re-creating the tables")
     made = _tables(folder, report, done)
+    if (folder / DATASET).exists():
+        compare_dataset(folder / DATASET, report, done)
     ok = sum(r is not None for r in done)
     report.summary = (f"{ok} of {len(done)} run folders re-run; the tables "
                       + ("re-created from them" if made else "not re-created"))
