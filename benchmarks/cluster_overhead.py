@@ -123,12 +123,15 @@ def library(args: argparse.Namespace) -> None:
               "per run of wall time, in-process)")
 
 
+STUDY = Path(__file__).resolve().parents[1] / "src" / "quadrobust" / "templates" / "study.toml"
+
+
 def cli(args: argparse.Namespace) -> None:
     with tempfile.TemporaryDirectory(prefix="quadrobust-bench-") as tmp:
         times = {}
         for name, extra in (("A", []), ("B", ["--cluster", f"local:{args.workers}"])):
-            cmd = [sys.executable, "-m", "quadrobust.cli", "montecarlo", "scenario1", "--runs",
-                   str(args.runs), *extra, "--out", str(Path(tmp) / name)]
+            cmd = [sys.executable, "-m", "quadrobust.cli", "montecarlo", "scenario1", "--study",
+                   str(STUDY), "--runs", str(args.runs), *extra, "--out", str(Path(tmp) / name)]
             t, proc = timed(lambda c=cmd: subprocess.run(c, capture_output=True, text=True))
             if proc.returncode != 0:
                 raise SystemExit(proc.stderr)

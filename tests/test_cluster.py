@@ -22,6 +22,7 @@ from quadrobust.cli import app
 from quadrobust.cluster.connect import open_executor
 from quadrobust.cluster.spec import parse_cluster
 from quadrobust.config import validate
+from quadrobust.examples import FOLDER as EXAMPLES
 from quadrobust.experiments.montecarlo import run_montecarlo, run_sweep
 from quadrobust.experiments.tune import run_tune
 from quadrobust.io.resumable import partial_folder
@@ -30,7 +31,14 @@ from quadrobust.scenario.config import load_scenario
 runner = CliRunner()
 STUDY = validate(Study, {"vehicle": {"mass": {"relative": 0.2}},
                          "initial_state": {"x": {"absolute": 0.3}}}, "test")
-ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def study_file(tmp_path_factory):
+    """A study file that varies the mass: a Monte Carlo study must vary something."""
+    path = tmp_path_factory.mktemp("study") / "mass.toml"
+    path.write_text("[vehicle]\nmass = { relative = 0.2 }\n")
+    return str(path)
 
 
 @pytest.fixture(scope="module")
@@ -180,11 +188,11 @@ def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "quadrobust.cli", *args]
 
 
-def test_the_client_killed_then_resumed_on_the_cluster(tmp_path):
+def test_the_client_killed_then_resumed_on_the_cluster(tmp_path, study_file):
     """The command line with --cluster local:2, killed with its workers (SIGKILL to the process
     group), then `--resume --cluster local:2`: the folder of an uninterrupted in-process run."""
     study = ["montecarlo", "scenario1", "--controllers", "smc", "--runs", "48", "--duration",
-             "20", "--seed", "4"]
+             "20", "--seed", "4", "--study", study_file]
     out = tmp_path / "mc"
     proc = subprocess.Popen(_cli(*study, "--chunk", "2", "--cluster", "local:2", "--out",
                                  str(out)), stdout=subprocess.DEVNULL,
@@ -203,10 +211,10 @@ def test_the_client_killed_then_resumed_on_the_cluster(tmp_path):
     same_folders(out, tmp_path / "ref")  # run.toml's command included (docs/cluster.md)
 
 
-def test_a_plugin_controller_flies_on_the_workers(tmp_path):
-    plugin = str(ROOT / "examples" / "pd_controller.py")
+def test_a_plugin_controller_flies_on_the_workers(tmp_path, study_file):
+    plugin = str(EXAMPLES / "pd_controller.py")
     base = ["montecarlo", "scenario2", "--controllers", "pd,bsc", "--runs", "6", "--duration",
-            "2", "--plugin", plugin]
+            "2", "--plugin", plugin, "--study", study_file]
     res = runner.invoke(app, [*base, "--cluster", "local:2", "--out", str(tmp_path / "there")])
     assert res.exit_code == 0, res.output
     res = runner.invoke(app, [*base, "--out", str(tmp_path / "here")])
@@ -220,13 +228,13 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_an_unreachable_scheduler_is_refused_quickly(tmp_path):
+def test_an_unreachable_scheduler_is_refused_quickly(tmp_path, study_file):
     import quadrobust.engine.simulate  # noqa: F401 - the kernels compiled (cold cache) outside the clock
 
     address = f"tcp://127.0.0.1:{_free_port()}"  # nothing listens there
     t0 = time.monotonic()
     res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "4", "--cluster", address,
-                              "--out", str(tmp_path / "mc")])
+                              "--study", study_file, "--out", str(tmp_path / "mc")])
     elapsed = time.monotonic() - t0
     flat = " ".join(res.output.split())
     assert res.exit_code == 2, res.output
@@ -235,7 +243,7 @@ def test_an_unreachable_scheduler_is_refused_quickly(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_an_address_that_is_not_a_scheduler_is_refused(tmp_path):
+def test_an_address_that_is_not_a_scheduler_is_refused(tmp_path, study_file):
     """Something listens there, but speaks HTTP: refused with exit 2, nothing written."""
     import socketserver
     import threading
@@ -251,7 +259,7 @@ def test_an_address_that_is_not_a_scheduler_is_refused(tmp_path):
         address = f"tcp://127.0.0.1:{server.server_address[1]}"
         t0 = time.monotonic()
         res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "4", "--cluster",
-                                  address, "--out", str(tmp_path / "mc")])
+                                  address, "--study", study_file, "--out", str(tmp_path / "mc")])
         server.shutdown()
     flat = " ".join(res.output.split())
     assert res.exit_code == 2, res.output
@@ -288,16 +296,16 @@ def test_bad_cluster_values_are_refused(tmp_path, value, fragment):
         assert list(tmp_path.iterdir()) == []
 
 
-def test_more_local_workers_than_memory_is_refused(tmp_path):
-    res = runner.invoke(app, ["montecarlo", "scenario2", "--cluster", "local:256", "--out",
-                              str(tmp_path / "o")])
+def test_more_local_workers_than_memory_is_refused(tmp_path, study_file):
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--cluster", "local:256", "--study",
+                              study_file, "--out", str(tmp_path / "o")])
     flat = " ".join(res.output.split())
     assert res.exit_code == 2 and "--cluster: local:256: 256 worker processes" in flat, flat
     assert "more than half the memory available" in flat
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_server_that_waits_for_a_request_is_refused(tmp_path):
+def test_a_server_that_waits_for_a_request_is_refused(tmp_path, study_file):
     """An HTTP server waits for the client to speak; a Dask scheduler sends its handshake at
     once. Dask's own connect waited on such a server for ever."""
     import socketserver
@@ -316,7 +324,7 @@ def test_a_server_that_waits_for_a_request_is_refused(tmp_path):
         address = f"tcp://127.0.0.1:{server.server_address[1]}"
         t0 = time.monotonic()
         res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "2", "--cluster",
-                                  address, "--out", str(tmp_path / "mc")])
+                                  address, "--study", study_file, "--out", str(tmp_path / "mc")])
         elapsed = time.monotonic() - t0
         server.shutdown()
     flat = " ".join(res.output.split())
@@ -325,13 +333,14 @@ def test_a_server_that_waits_for_a_request_is_refused(tmp_path):
     assert elapsed < 25 and list(tmp_path.iterdir()) == []
 
 
-def test_a_cluster_file_where_its_submit_command_is_missing_is_refused(tmp_path, monkeypatch):
+def test_a_cluster_file_where_its_submit_command_is_missing_is_refused(tmp_path, monkeypatch,
+                                                                       study_file):
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))  # no sbatch here, whatever the machine
     path = tmp_path / "slurm.toml"
     path.write_text(SLURM, encoding="utf-8")
     t0 = time.monotonic()
     res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "2", "--cluster", str(path),
-                              "--out", str(tmp_path / "o")])
+                              "--study", study_file, "--out", str(tmp_path / "o")])
     flat = " ".join(res.output.split())
     assert res.exit_code == 2, res.output
     assert "slurm.toml: 'sbatch' is not found on this machine" in flat, flat
@@ -382,11 +391,11 @@ def test_a_slurm_file_becomes_the_job_script_dask_jobqueue_submits(tmp_path):
     (("walltime = \"02:00:00\"", "walltime = \"two hours\""), "key 'cluster.walltime'"),
     (("queue", "partition"), "partition"),
 ])
-def test_a_bad_cluster_file_is_refused_naming_the_key(tmp_path, edit, fragment):
+def test_a_bad_cluster_file_is_refused_naming_the_key(tmp_path, study_file, edit, fragment):
     path = tmp_path / "slurm.toml"
     path.write_text(SLURM.replace(*edit), encoding="utf-8")
-    res = runner.invoke(app, ["montecarlo", "scenario2", "--cluster", str(path), "--out",
-                              str(tmp_path / "o")])
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--cluster", str(path), "--study",
+                              study_file, "--out", str(tmp_path / "o")])
     flat = " ".join(res.output.split())
     assert res.exit_code == 2, res.output
     assert "slurm.toml" in flat and fragment in flat, flat

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from quadrobust.analysis.intervals import wilson
 from quadrobust.analysis.statistics import cvar, describe, summarise
 from quadrobust.analysis.study_config import Study, sample_runs
 from quadrobust.cli import app
@@ -21,6 +22,12 @@ runner = CliRunner()
 STUDY = {"vehicle": {"mass": {"relative": 0.2}, "Izz": {"relative": 0.1, "distribution": "normal",
                                                         "truncate": 2.0}},
          "initial_state": {"x": {"absolute": 0.3}}, "disturbance": {"spread": {"relative": 0.5}}}
+
+
+def _mass_study(folder):
+    path = folder / "mass.toml"
+    path.write_text("[vehicle]\nmass = { relative = 0.1 }\n")
+    return path
 
 
 def _plan(loaded, n, seed=3, study=STUDY):
@@ -104,13 +111,13 @@ def test_zero_runs_and_diverged_runs(tmp_path):
     res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "0", "--out",
                               str(tmp_path / "a")])
     assert res.exit_code == 2 and "--runs" in res.output and not (tmp_path / "a").exists()
-    res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "50000000", "--out",
-                              str(tmp_path / "a")])
-    assert res.exit_code == 2 and "more than half the memory" in " ".join(res.output.split())
-    assert sorted(p.name for p in tmp_path.iterdir()) == []  # no partial folder either
     study = tmp_path / "heavy.toml"  # a mass far off nominal: SMC loses the plant
     study.write_text('[vehicle]\nmass = { relative = 0.9 }\n[disturbance]\n'
                      'spread = { relative = 0.9 }\n')
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "50000000", "--study",
+                              str(study), "--out", str(tmp_path / "a")])
+    assert res.exit_code == 2 and "more than half the memory" in " ".join(res.output.split())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["heavy.toml"]  # no partial folder
     out = tmp_path / "mc"
     res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "6", "--controllers",
                               "smc,pidsmc", "--duration", "3", "--study", str(study), "--out",
@@ -133,9 +140,24 @@ def test_zero_runs_and_diverged_runs(tmp_path):
         ok = sum(r["status"] == "ok" for r in mine)
         row = next(r for r in summary if r["controller"] == c and r["metric"] == "rmse_pos")
         assert (int(row["completed"]), int(row["diverged"])) == (ok, 6 - ok)
-    assert "completed" in res.output and "diverged" in res.output  # the printed table too
+        assert int(row["failed"]) >= 6 - ok and int(row["runs"]) == 6
+        assert float(row["failure_rate_low"]) <= float(row["failure_rate"]) \
+            <= float(row["failure_rate_high"])
+        assert (float(row["divergence_rate_low"]), float(row["divergence_rate_high"])) == \
+            pytest.approx(wilson(6 - ok, 6))
+        if ok >= 2:
+            assert float(row["mean_low"]) <= float(row["mean"]) <= float(row["mean_high"])
+            assert float(row["cvar10_low"]) <= float(row["cvar10"]) <= float(row["cvar10_high"])
+    flat = " ".join(res.output.split())
+    for word in ("completed", "diverged", "failed", "CI", "Wilson", "bootstrap"):
+        assert word in flat, word  # the printed tables too
     html = (out / "report.html").read_text()
-    assert "completed" in html and "diverged" in html
+    for word in ("completed", "diverged", "95% CI", "Wilson", "3-D RMSE [m]", "mean [m]"):
+        assert word in html, word
+    import tomllib
+
+    run = tomllib.loads((out / "run.toml").read_text())["run"]
+    assert run["sampling"] == "random" and "percentile bootstrap" in run["intervals"]
 
 
 def test_sweep_over_mass_and_gain(tmp_path):
@@ -159,7 +181,8 @@ def test_parquet_tables_equal_the_csv_tables(tmp_path):
 
     out = tmp_path / "mc"
     res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "4", "--controllers",
-                              "bsc,pidsmc", "--duration", "1", "--parquet", "--out", str(out)])
+                              "bsc,pidsmc", "--duration", "1", "--parquet", "--study",
+                              str(_mass_study(tmp_path)), "--out", str(out)])
     assert res.exit_code == 0, res.output
     with open(out / "runs.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -181,8 +204,169 @@ def test_parquet_without_pyarrow_is_refused_before_running(tmp_path, monkeypatch
 
     monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow -> ImportError
     out = tmp_path / "mc"
-    res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "2", "--parquet", "--out",
-                              str(out)])
+    study = _mass_study(tmp_path)
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "2", "--parquet", "--study",
+                              str(study), "--out", str(out)])
     assert res.exit_code == 2
     assert "--parquet" in res.output and "quadrobust[parquet]" in res.output
-    assert not out.exists() and list(tmp_path.iterdir()) == []
+    assert not out.exists() and list(tmp_path.iterdir()) == [study]
+
+
+# --- a study that varies nothing is refused ----------------------------------------------------
+
+
+@pytest.mark.parametrize("study_text", [None, "[vehicle]\nmass = { relative = 0.0 }\n"
+                                        "[initial_state]\nphi = { relative = 0.5 }\n"
+                                        "[weather]\nlatency = { min = 2, max = 2 }\n"])
+def test_a_study_that_varies_nothing_is_refused(tmp_path, study_text):
+    """No study, or one whose spreads are all zero (a relative spread of phi0 = 0 is zero, a
+    latency range of one value is a constant), on a scenario without turbulence or noise."""
+    args = ["montecarlo", "scenario2", "--runs", "5", "--out", str(tmp_path / "mc")]
+    if study_text is not None:
+        (tmp_path / "zero.toml").write_text(study_text)
+        args += ["--study", str(tmp_path / "zero.toml")]
+    before = sorted(tmp_path.iterdir())
+    res = runner.invoke(app, args)
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2, res.output
+    assert "nothing varies between the runs" in flat and "--runs 1" in flat
+    assert "same plant" in flat and "quadrobust init study" in flat
+    assert ("--study" if study_text is None else "zero.toml") in flat
+    assert sorted(tmp_path.iterdir()) == before  # nothing written, no partial folder
+
+
+def test_one_run_without_a_study_is_the_nominal_run(tmp_path):
+    out = tmp_path / "mc"
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "1", "--controllers", "bsc",
+                              "--duration", "0.5", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "one nominal run per controller" in " ".join(res.output.split())
+    import csv
+
+    row = next(csv.DictReader((out / "summary.csv").open()))
+    assert (row["runs"], row["completed"], row["n"]) == ("1", "1", "1")
+    assert row["mean_low"] == "" or row["mean_low"] == "nan"  # one run: no interval
+
+
+def test_the_scenarios_own_randomness_counts_as_variation():
+    from quadrobust.analysis.study_variation import what_varies
+
+    def varies(name, study=None):
+        loaded = load_scenario(name, duration=0.5)
+        return what_varies(validate(Study, study or {}, "test"), loaded.vehicle,
+                           compile_scenario(loaded))
+
+    assert varies("scenario2") == []
+    assert any("turbulence" in v for v in varies("helix_turbulence"))
+    assert any("sensor noise" in v for v in varies("scenario2_realistic"))
+    assert varies("scenario2_realistic", {"weather": {"noise_scale": {"nominal": 0.0}}}) == []
+    assert varies("scenario2", {"vehicle": {"mass": {"absolute": 0.01}}}) == ["vehicle.mass"]
+    assert varies("scenario2", {"weather": {"latency": {"min": 0, "max": 1}}}) == \
+        ["weather.latency"]
+    # a spread relative to a nominal of 0 is zero: psi starts at 0.5, x at 0.5, phi at 0
+    assert varies("scenario2", {"initial_state": {"phi": {"relative": 0.3}}}) == []
+
+
+# --- sampling methods -------------------------------------------------------------------------
+
+UNIFORM = {"vehicle": {"mass": {"relative": 0.2}, "Ixx": {"absolute": 1e-3}},
+           "initial_state": {"x": {"absolute": 0.3}}, "weather": {"latency": {"min": 0, "max": 3}}}
+
+
+def _design(method, n, seed=5, study=UNIFORM):
+    loaded = load_scenario("scenario2", duration=1.0)
+    st = validate(Study, {**study, "study": {"sampling": method}}, "test")
+    return sample_runs(st, loaded.vehicle, compile_scenario(loaded).x0, n, seed), loaded
+
+
+def _unit(samples, loaded):
+    """The uniform coordinate of each sampled quantity, inverted from its value."""
+    v = loaded.vehicle
+    return np.array([[(s["mass"] / v.mass - 0.8) / 0.4, (s["Ixx"] - v.Ixx + 1e-3) / 2e-3,
+                      (s["x0_x"] - 0.5 + 0.3) / 0.6] for s in samples])
+
+
+@pytest.mark.parametrize("method, n", [("latin_hypercube", 12), ("sobol", 16)])
+def test_designs_put_one_run_in_each_stratum(method, n):
+    (plants, _, _, samples, _), loaded = _design(method, n)
+    u = _unit(samples, loaded)
+    for j in range(u.shape[1]):  # each of the n strata of every coordinate holds one run
+        assert sorted(np.floor(u[:, j] * n).astype(int)) == list(range(n)), (method, j)
+    lat = np.array([s["latency"] for s in samples])
+    assert set(lat) <= {0.0, 1.0, 2.0, 3.0}
+    assert np.all(np.bincount(lat.astype(int), minlength=4) == n // 4)  # 4 equal strata
+    np.testing.assert_array_equal(plants[:, 0], [s["mass"] for s in samples])
+
+
+def test_sobol_balance_in_two_dimensions_and_determinism():
+    from quadrobust.analysis.sampling import unit_points
+
+    u = unit_points("sobol", 64, 3, seed=11)
+    for a, b in ((0, 1), (0, 2), (1, 2)):  # every 8 x 8 box of a (0, 6, 2)-net holds one
+        boxes = np.floor(u[:, [a, b]] * 8).astype(int)
+        assert np.all(np.bincount(boxes[:, 0] * 8 + boxes[:, 1], minlength=64) == 1)
+    np.testing.assert_array_equal(u, unit_points("sobol", 64, 3, seed=11))
+    assert not np.array_equal(u, unit_points("sobol", 64, 3, seed=12))
+    for method in ("latin_hypercube", "sobol"):
+        (a, *_), _ = _design(method, 8)
+        (b, *_), _ = _design(method, 8)
+        (c, *_), _ = _design(method, 8, seed=6)
+        np.testing.assert_array_equal(a, b)
+        assert not np.array_equal(a, c)
+
+
+def test_a_coordinate_maps_through_the_random_draws_inverse_cdf():
+    from quadrobust.analysis.study_config import Spread, _draw, from_uniform
+
+    for spread in (Spread(relative=0.2), Spread(absolute=0.1, distribution="normal",
+                                                 truncate=2.0)):
+        u = np.random.default_rng(3).random()
+        assert from_uniform(spread, 0.5, u) == _draw(np.random.default_rng(3), spread, 0.5)
+    z = from_uniform(Spread(absolute=1.0, distribution="normal"), 0.0, 0.975)
+    assert z == pytest.approx(1.959963984540054, rel=1e-9)  # the untruncated normal's quantile
+    assert math.isfinite(from_uniform(Spread(absolute=1.0, distribution="normal"), 0.0, 0.0))
+
+
+def test_sampling_option_run_toml_and_resume(tmp_path):
+    import tomllib
+
+    study = _mass_study(tmp_path)
+    base = ["montecarlo", "scenario2", "--controllers", "bsc", "--duration", "0.3", "--study",
+            str(study)]
+    res = runner.invoke(app, [*base, "--runs", "6", "--sampling", "sobol", "--out",
+                              str(tmp_path / "a")])
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2 and "--runs" in flat and "power-of-two" in flat and "4 or 8" in flat
+    res = runner.invoke(app, [*base, "--runs", "4", "--sampling", "halton", "--out",
+                              str(tmp_path / "a")])
+    assert res.exit_code == 2 and "--sampling" in res.output and "latin_hypercube" in res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mass.toml"]
+    res = runner.invoke(app, [*base, "--runs", "4", "--sampling", "latin_hypercube", "--out",
+                              str(tmp_path / "lhs")])
+    assert res.exit_code == 0, res.output
+    run = tomllib.loads((tmp_path / "lhs" / "run.toml").read_text())["run"]
+    saved = tomllib.loads((tmp_path / "lhs" / "study.toml").read_text())
+    assert run["sampling"] == saved["study"]["sampling"] == "latin_hypercube"
+    # an interrupted Latin hypercube job resumes only as a Latin hypercube job
+    from quadrobust.analysis.study_config import load_study, with_sampling
+    from quadrobust.experiments.montecarlo import run_montecarlo
+    from quadrobust.io.resumable import partial_folder
+
+    def stop(done, total, what):
+        raise KeyboardInterrupt
+
+    cut = tmp_path / "cut"
+    with pytest.raises(KeyboardInterrupt):
+        run_montecarlo(load_scenario("scenario2", duration=0.3), ["bsc"], 4, 0,
+                       with_sampling(load_study(str(study)), "latin_hypercube"), str(study),
+                       cut, chunk=2, progress=stop)
+    job = (partial_folder(cut) / "job.json").read_bytes()
+    for other in ("random", "sobol"):
+        res = runner.invoke(app, ["montecarlo", "--resume", str(cut), "--sampling", other])
+        flat = " ".join(res.output.split())
+        assert res.exit_code == 2 and "--sampling" in flat and "disagrees" in flat, res.output
+        assert (partial_folder(cut) / "job.json").read_bytes() == job and not cut.exists()
+    res = runner.invoke(app, ["montecarlo", "--resume", str(cut), "--sampling",
+                              "latin_hypercube"])
+    assert res.exit_code == 0, res.output
+    assert (cut / "runs.csv").read_text() == (tmp_path / "lhs" / "runs.csv").read_text()

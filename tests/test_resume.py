@@ -22,6 +22,13 @@ runner = CliRunner()
 STUDY = validate(Study, {"vehicle": {"mass": {"relative": 0.2}}}, "test")
 
 
+def _study_file(folder):
+    """A study that varies the mass (a Monte Carlo study must vary something)."""
+    path = folder / "study.toml"
+    path.write_text("[vehicle]\nmass = { relative = 0.2 }\n")
+    return str(path)
+
+
 class Stop(Exception):
     pass
 
@@ -45,7 +52,8 @@ def test_montecarlo_interrupted_then_resumed_equals_uninterrupted(tmp_path):
         run_montecarlo(loaded, *args, tmp_path / "cut", chunk=3, progress=_stop_after(3))
     part = partial_folder(tmp_path / "cut")
     assert len(list((part / "chunks").glob("*.json"))) == 3 and not (tmp_path / "cut").exists()
-    res = runner.invoke(app, ["montecarlo", "scenario2", "--out", str(tmp_path / "cut")])
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--study", _study_file(tmp_path),
+                              "--out", str(tmp_path / "cut")])
     assert res.exit_code == 2 and "--resume" in res.output  # the partial job is not lost
     run_montecarlo(None, [], 0, 0, None, "", tmp_path / "cut", resume=True)
     for name in ("runs.csv", "summary.csv"):
@@ -92,7 +100,7 @@ def test_kill_9_then_resume_from_the_command_line(tmp_path):
     out = tmp_path / "mc"
     cmd = [sys.executable, "-m", "quadrobust.cli", "montecarlo", "scenario1", "--controllers",
            "pidsmc", "--runs", "40", "--chunk", "2", "--duration", "20", "--threads", "1",
-           "--seed", "3", "--out", str(out)]
+           "--seed", "3", "--study", _study_file(tmp_path), "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     chunks = wait_for_chunks(proc, out, 2, timeout=120)
     os.kill(proc.pid, signal.SIGKILL)
@@ -103,8 +111,8 @@ def test_kill_9_then_resume_from_the_command_line(tmp_path):
     assert res.exit_code == 0, res.output
     ref = tmp_path / "ref"
     res = runner.invoke(app, ["montecarlo", "scenario1", "--controllers", "pidsmc", "--runs",
-                              "40", "--chunk", "8", "--duration", "20", "--seed", "3", "--out",
-                              str(ref)])
+                              "40", "--chunk", "8", "--duration", "20", "--seed", "3",
+                              "--study", _study_file(tmp_path), "--out", str(ref)])
     assert res.exit_code == 0
     assert (out / "runs.csv").read_text() == (ref / "runs.csv").read_text()
 
@@ -112,8 +120,8 @@ def test_kill_9_then_resume_from_the_command_line(tmp_path):
 def test_sigterm_ends_cleanly_with_a_message(tmp_path):
     out = tmp_path / "mc"
     cmd = [sys.executable, "-m", "quadrobust.cli", "montecarlo", "scenario1", "--controllers",
-           "bsc", "--runs", "400", "--chunk", "2", "--duration", "20", "--threads", "1", "--out",
-           str(out)]
+           "bsc", "--runs", "400", "--chunk", "2", "--duration", "20", "--threads", "1",
+           "--study", _study_file(tmp_path), "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     chunks = wait_for_chunks(proc, out, 1, timeout=120)
     proc.send_signal(signal.SIGTERM)

@@ -17,6 +17,7 @@ from conftest import wait_for_chunks
 from typer.testing import CliRunner
 
 from quadrobust.cli import app
+from quadrobust.examples import FOLDER as EXAMPLES
 from quadrobust.io.resumable import partial_folder
 
 runner = CliRunner()
@@ -168,15 +169,17 @@ def test_two_processes_racing_for_one_output(tmp_path):
 
 def test_resume_of_a_running_job_is_refused_and_changes_nothing(tmp_path):
     out = tmp_path / "mc"
+    study = str(_study(tmp_path))
     proc = subprocess.Popen(_cli("montecarlo", "scenario1", "--controllers", "bsc", "--runs",
                                  "200", "--chunk", "2", "--duration", "20", "--threads", "1",
-                                 "--out", str(out)), stdout=subprocess.DEVNULL,
+                                 "--study", study, "--out", str(out)), stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:
         wait_for_chunks(proc, out, 1)
         job = (partial_folder(out) / "job.json").read_bytes()
         for args in (["montecarlo", "--resume", str(out)],
-                     ["montecarlo", "scenario1", "--out", str(out), "--overwrite"]):
+                     ["montecarlo", "scenario1", "--study", study, "--out", str(out),
+                      "--overwrite"]):
             res = _run(args)
             assert res.exit_code == 2 and "is running on this output" in _flat(res), res.output
         assert (partial_folder(out) / "job.json").read_bytes() == job
@@ -397,7 +400,8 @@ def test_a_write_fault_in_a_study_keeps_its_finished_chunks(tmp_path, monkeypatc
     monkeypatch.setattr(montecarlo, "write_rows", full)
     out = tmp_path / "mc"
     res = runner.invoke(app, ["montecarlo", "scenario2", "--controllers", "bsc", "--runs", "4",
-                              "--duration", "0.2", "--chunk", "2", "--out", str(out)])
+                              "--duration", "0.2", "--chunk", "2", "--study",
+                              str(_study(tmp_path)), "--out", str(out)])
     assert res.exit_code == 74 and "Permission denied" in _flat(res), res.output
     assert "finished chunks are kept" in _flat(res)
     assert not out.exists() and len(list((partial_folder(out) / "chunks").glob("*.json"))) == 2
@@ -493,7 +497,7 @@ def test_an_edited_input_of_a_partial_job_is_refused(tmp_path):
 
 
 def test_resume_needs_the_same_plugin_code(tmp_path):
-    example = Path(__file__).resolve().parents[1] / "examples" / "pd_controller.py"
+    example = EXAMPLES / "pd_controller.py"
     plugin = tmp_path / "pd.py"
     plugin.write_text(example.read_text())
     _interrupted_plugin_mc(tmp_path / "cut", plugin)
@@ -507,6 +511,7 @@ def test_resume_needs_the_same_plugin_code(tmp_path):
 
 def _interrupted_plugin_mc(out: Path, plugin: Path) -> None:
     from quadrobust.analysis.study_config import Study
+    from quadrobust.config import validate
     from quadrobust.control.contract import load_plugin
     from quadrobust.experiments.montecarlo import run_montecarlo
     from quadrobust.scenario.config import load_scenario
@@ -517,8 +522,9 @@ def _interrupted_plugin_mc(out: Path, plugin: Path) -> None:
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_montecarlo(load_scenario("scenario2", duration=0.2), ["pd"], 4, 0, Study(), "study",
-                       out, chunk=2, progress=stop, plugins=(str(plugin),))
+        run_montecarlo(load_scenario("scenario2", duration=0.2), ["pd"], 4, 0,
+                       validate(Study, {"vehicle": {"mass": {"relative": 0.1}}}, "test"),
+                       "study", out, chunk=2, progress=stop, plugins=(str(plugin),))
 
 
 @pytest.mark.parametrize("field, value", [("chunk", -1), ("chunk", 0), ("seed", -1),
@@ -564,7 +570,8 @@ def test_a_grid_too_large_is_refused_before_it_is_built(tmp_path):
 
 
 def test_a_name_too_long_for_the_file_system_is_refused_up_front(tmp_path):
-    for cmd in (["run", *QUICK], ["montecarlo", "scenario2", "--runs", "2"]):
+    # --runs 1: the one-run study a study file need not vary (tmp_path stays empty)
+    for cmd in (["run", *QUICK], ["montecarlo", "scenario2", "--runs", "1"]):
         res = _run([*cmd, "--out", str(tmp_path / ("n" * 250))])
         assert res.exit_code == 2 and "bytes long" in _flat(res), res.output
     assert list(tmp_path.iterdir()) == []
@@ -593,14 +600,15 @@ def test_overwrite_never_removes_a_partial_folder_quadrobust_did_not_write(tmp_p
     part = tmp_path / ".o.partial"
     part.mkdir()
     (part / "precious.txt").write_text("mine")
+    study = str(_study(tmp_path))
     res = _run(["montecarlo", "scenario2", "--controllers", "bsc", "--runs", "2", "--duration",
-                "0.1", "--out", str(tmp_path / "o"), "--overwrite"])
+                "0.1", "--study", study, "--out", str(tmp_path / "o"), "--overwrite"])
     assert res.exit_code == 2 and "not replaced" in _flat(res)
     assert (part / "precious.txt").read_text() == "mine"
     out = tmp_path / "mc"  # a real partial job with a file of the user's in it
     _interrupted_mc(tmp_path, out)
     (partial_folder(out) / "notes.txt").write_text("mine")
-    res = _run(["montecarlo", "scenario2", "--out", str(out), "--overwrite"])
+    res = _run(["montecarlo", "scenario2", "--study", study, "--out", str(out), "--overwrite"])
     assert res.exit_code == 2 and "notes.txt" in _flat(res)
     assert (partial_folder(out) / "notes.txt").is_file()
 

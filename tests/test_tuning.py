@@ -112,10 +112,13 @@ def test_montecarlo_accepts_a_tuned_gains_file(tmp_path):
 
     tuned = TUNED_DIR / "scenario2" / "pidsmc.toml"
     rows = {}
+    study = tmp_path / "study.toml"  # a Monte Carlo study must vary something
+    study.write_text("[vehicle]\nmass = { relative = 0.1 }\n")
     for label, extra in (("default", []), ("tuned", ["--gains", f"pidsmc={tuned}"])):
         out = tmp_path / label
         res = runner.invoke(app, ["montecarlo", "scenario2", "--controllers", "pidsmc", "--runs",
-                                  "4", "--duration", "3", "--out", str(out), *extra])
+                                  "4", "--duration", "3", "--study", str(study), "--out",
+                                  str(out), *extra])
         assert res.exit_code == 0, res.output
         with open(out / "runs.csv") as fh:
             rows[label] = [float(r["rmse_pos"]) for r in csv.DictReader(fh)]

@@ -3,8 +3,16 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
+
+from quadrobust.analysis.intervals import (
+    CONFIDENCE,
+    bootstrap_intervals,
+    bootstrap_seed,
+    wilson,
+)
 
 KEY_METRICS = ("rmse_pos", "rmse_psi", "emax_x", "tv_u_m", "energy_u_phi", "umax_u_phi",
                "peak_omega", "infeasible_time", "max_tilt")
@@ -31,18 +39,40 @@ def describe(values: np.ndarray) -> dict[str, float]:
 
 
 def summarise(rows: list[dict], controllers: list[str], max_rmse_pos: float,
-              metrics: tuple[str, ...] = KEY_METRICS) -> list[dict]:
-    """One row per controller x metric over the runs that completed, with the failure rate:
-    diverged, or whole-run 3-D position RMSE above `max_rmse_pos`, over all runs."""
+              metrics: tuple[str, ...] = KEY_METRICS, *, seed: int = 0,
+              confidence: float = CONFIDENCE, progress: Any = None) -> list[dict]:
+    """One row per controller x metric: the counts of runs (all, completed, diverged, failed:
+    diverged, or whole-run 3-D position RMSE above `max_rmse_pos`), the statistics of the
+    completed runs with a finite value (`excluded` counts the completed runs without one), the
+    failure and divergence rates over all runs, and their intervals at `confidence`: Wilson for
+    the rates, the percentile bootstrap for mean, p95 and CVaR10 (analysis/intervals.py),
+    seeded from `seed` (the study seed), the controller and the metric."""
     out = []
-    for c in controllers:
+    for ci, c in enumerate(controllers):
         mine = [r for r in rows if r["controller"] == c]
         ok = [r for r in mine if r["status"] == "ok"]
         diverged = len(mine) - len(ok)
         failed = diverged + sum(1 for r in ok if r["rmse_pos"] > max_rmse_pos)
-        for m in metrics:
-            stats = describe(np.array([r[m] for r in ok]))
-            out.append({"controller": c, "metric": m, **stats, "runs": len(mine),
-                        "completed": len(ok), "diverged": diverged, "failed": failed,
-                        "failure_rate": failed / len(mine) if mine else math.nan})
+        rates = {"failure_rate": (failed, *wilson(failed, len(mine), confidence)),
+                 "divergence_rate": (diverged, *wilson(diverged, len(mine), confidence))}
+        for mi, m in enumerate(metrics):
+            if progress is not None:
+                progress(ci * len(metrics) + mi, len(controllers) * len(metrics),
+                         f"analysis: intervals of {c} {m}")
+            values = np.array([r[m] for r in ok], dtype=float)
+            finite = values[np.isfinite(values)]
+            stats = describe(finite)
+            ints = bootstrap_intervals(finite, bootstrap_seed(seed, c, m), confidence)
+            row = {"controller": c, "metric": m, "runs": len(mine), "completed": len(ok),
+                   "diverged": diverged, "failed": failed, "n": stats.pop("n"),
+                   "excluded": int(values.size - finite.size)}
+            for k, v in stats.items():
+                row[k] = v
+                if k in ints:
+                    row[f"{k}_low"], row[f"{k}_high"] = ints[k]
+            for k, (count, low, high) in rates.items():
+                row[k] = count / len(mine) if mine else math.nan
+                row[f"{k}_low"], row[f"{k}_high"] = low, high
+            row["confidence"] = confidence
+            out.append(row)
     return out

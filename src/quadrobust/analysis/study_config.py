@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
 from scipy import special
 
+from quadrobust.analysis.sampling import check_sampling, unit_points
 from quadrobust.config import StrictModel, read_toml, validate
 from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
@@ -107,6 +108,14 @@ class Failure(StrictModel):
 class StudyHeader(StrictModel):
     name: str = Field("study", min_length=1, max_length=100)
     description: str = ""
+    # how the runs spread over the sampled quantities (analysis/sampling.py)
+    sampling: Literal["random", "latin_hypercube", "sobol"] = "random"
+
+
+class StatisticsOption(StrictModel):
+    """`[statistics]`: the confidence level of every interval of the summary."""
+
+    confidence: float = Field(0.95, ge=0.5, le=0.999)
 
 
 class Study(StrictModel):
@@ -117,6 +126,7 @@ class Study(StrictModel):
     rotor_limits: RotorLimitsOption = RotorLimitsOption()
     weather: WeatherSpread = WeatherSpread()
     failure: Failure = Failure()
+    statistics: StatisticsOption = StatisticsOption()
 
     @model_validator(mode="after")
     def _names(self) -> Study:
@@ -132,9 +142,20 @@ class Study(StrictModel):
 
 
 def load_study(path: str | None) -> Study:
+    """The study file at `path`; None: the default study, which varies nothing (a Monte Carlo
+    study without one is refused unless the scenario varies: analysis/study_variation.py)."""
     if path is None:
         return Study()
     return validate(Study, read_toml(Path(path)), str(path))
+
+
+def with_sampling(study: Study, sampling: str | None) -> Study:
+    """The study with its [study] sampling replaced by `sampling` (--sampling), if given."""
+    if sampling is None:
+        return study
+    check_sampling(sampling, 1)
+    return study.model_copy(update={"study": study.study.model_copy(
+        update={"sampling": sampling})})
 
 
 def check_physical(study: Study, vehicle: Vehicle, source: str) -> None:
@@ -192,12 +213,49 @@ def truncated_normal(u: float, a: float) -> float:
     return min(max(z, -a), a)
 
 
+def from_uniform(spread: Spread, nominal: float, u: float) -> float:
+    """The value at probability u in [0, 1) of the distribution of `spread` about `nominal`
+    (its inverse CDF): the mapping of a Latin hypercube or Sobol coordinate."""
+    if spread.distribution == "uniform":
+        return nominal + spread.half_width(nominal) * (2.0 * u - 1.0)
+    a = math.inf if spread.truncate is None else spread.truncate
+    return nominal + spread.sigma(nominal) * truncated_normal(u, a)
+
+
+def _latency_from_uniform(lat: LatencyRange, u: float) -> float:
+    span = lat.max - lat.min + 1  # equal probability 1/span for each whole number
+    return float(lat.min + min(int(u * span), span - 1))
+
+
+def _quantities(study: Study, vehicle: Vehicle, x0: np.ndarray) -> list[tuple[str, Any, float]]:
+    """(label, spread or latency range, nominal) of every sampled quantity, in the fixed
+    order of the draws: vehicle, initial state (each sorted), disturbance, weather, latency."""
+    out: list[tuple[str, Any, float]] = []
+    for name in sorted(study.vehicle):
+        out.append((name, study.vehicle[name], float(getattr(vehicle, name))))
+    for name in sorted(study.initial_state):
+        out.append((f"x0_{name}", study.initial_state[name],
+                    float(x0[STATE_NAMES.index(name)])))
+    if study.disturbance.spread is not None:
+        out.append(("disturbance_scale", study.disturbance.spread, study.disturbance.nominal))
+    for name in WEATHER_FACTORS:  # after the others: older studies draw the same values
+        f = getattr(study.weather, name)
+        if f.spread is not None:
+            out.append((name, f.spread, f.nominal))
+    if study.weather.latency is not None:
+        out.append(("latency", study.weather.latency, 0.0))
+    return out
+
+
 def sample_runs(study: Study, vehicle: Vehicle, x0: np.ndarray, n: int, seed: int
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, float]], Vehicle]:
     """Plants (n, N_PARAMS), initial states (n, 12), disturbance scales (n, 6) and the sampled
-    values of each run, all from per-run generators spawned from `seed`."""
+    values of each run. Random sampling: each run from its own generator spawned from `seed`;
+    Latin hypercube and Sobol: one design of all n runs from `seed` (analysis/sampling.py)."""
     if n <= 0:
         raise ConfigError("--runs", f"a study needs at least one run, got {n}")
+    method = study.study.sampling
+    check_sampling(method, n)
     limits = study.rotor_limits
     update: dict[str, object] = {}
     if limits.enabled is not None:
@@ -210,33 +268,28 @@ def sample_runs(study: Study, vehicle: Vehicle, x0: np.ndarray, n: int, seed: in
     plants = np.tile(p0, (n, 1))
     x0s = np.tile(x0, (n, 1))
     scales = np.full((n, 6), study.disturbance.nominal)
+    quantities = _quantities(study, vehicle, x0)
     samples: list[dict[str, float]] = []
-    children = np.random.SeedSequence(seed).spawn(n)
-    vnames = sorted(study.vehicle)
-    snames = sorted(study.initial_state)
-    for i, child in enumerate(children):
-        rng = np.random.default_rng(child)
-        drawn: dict[str, float] = {}
-        for name in vnames:
-            v = _draw(rng, study.vehicle[name], float(getattr(vehicle, name)))
-            plants[i, VEHICLE_PARAMETERS[name]] = v
-            drawn[name] = v
-        for name in snames:
-            j = STATE_NAMES.index(name)
-            v = _draw(rng, study.initial_state[name], float(x0[j]))
-            x0s[i, j] = v
-            drawn[f"x0_{name}"] = v
-        if study.disturbance.spread is not None:
-            v = _draw(rng, study.disturbance.spread, study.disturbance.nominal)
-            scales[i, :] = v
-            drawn["disturbance_scale"] = v
-        for name in WEATHER_FACTORS:  # after the others: older studies draw the same values
-            f = getattr(study.weather, name)
-            if f.spread is not None:
-                drawn[name] = _draw(rng, f.spread, f.nominal)
-        if study.weather.latency is not None:
-            lat = study.weather.latency
-            drawn["latency"] = float(rng.integers(lat.min, lat.max + 1))
-        samples.append(drawn)
+    if method == "random":
+        for child in np.random.SeedSequence(seed).spawn(n):
+            rng = np.random.default_rng(child)
+            samples.append({label: (float(rng.integers(what.min, what.max + 1))
+                                    if label == "latency" else _draw(rng, what, nominal))
+                            for label, what, nominal in quantities})
+    else:
+        u = unit_points(method, n, len(quantities), seed)
+        for i in range(n):
+            samples.append({label: (_latency_from_uniform(what, float(u[i, j]))
+                                    if label == "latency"
+                                    else from_uniform(what, nominal, float(u[i, j])))
+                            for j, (label, what, nominal) in enumerate(quantities)})
+    for i, drawn in enumerate(samples):
+        for label, v in drawn.items():
+            if label in VEHICLE_PARAMETERS:
+                plants[i, VEHICLE_PARAMETERS[label]] = v
+            elif label.startswith("x0_"):
+                x0s[i, STATE_NAMES.index(label[3:])] = v
+            elif label == "disturbance_scale":
+                scales[i, :] = v
     derive(plants)
     return plants, x0s, scales, samples, base

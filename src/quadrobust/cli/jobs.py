@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.table import Table
 
 from quadrobust.cli import guard as G
 from quadrobust.cli.common import (
@@ -36,7 +35,13 @@ def montecarlo(
     controllers: Annotated[str, typer.Option(help="comma-separated controllers")] = "bsc,smc,pidsmc",
     runs: Annotated[int, typer.Option(help="number of sampled plants")] = 100,
     seed: Annotated[int, typer.Option(help="root seed; per-run seeds are spawned from it")] = 0,
-    study: Annotated[str | None, typer.Option(help="study TOML file (what varies and how)")] = None,
+    study: Annotated[str | None, typer.Option(
+        help="study TOML file (what varies and how); without one only the scenario's own "
+             "turbulence and sensor noise vary, and a scenario without them needs --runs 1")
+    ] = None,
+    sampling: Annotated[str | None, typer.Option(
+        help="random, latin_hypercube or sobol (a power-of-two --runs); default: the study's "
+             "[study] sampling, else random")] = None,
     duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
     plant_model: Annotated[str | None, typer.Option(
         "--plant", help=PLANT_HELP + " (not with --resume)")] = None,
@@ -55,14 +60,17 @@ def montecarlo(
     parquet: ParquetFlag = False,
     cluster: ClusterOption = None,
 ) -> None:
-    """Monte Carlo robustness study: sampled plants, common random numbers, statistics."""
-    from quadrobust.analysis.study_config import check_physical, load_study
-    from quadrobust.experiments.montecarlo import run_montecarlo
+    """Monte Carlo robustness study: sampled plants, common random numbers, statistics with
+    confidence intervals. Refused when nothing varies between the runs (unless --runs 1)."""
+    from quadrobust.analysis.intervals import method_note
+    from quadrobust.analysis.study_config import load_study, with_sampling
+    from quadrobust.experiments.montecarlo import check_study, run_montecarlo
     from quadrobust.experiments.study import parse_controllers, parse_gains
     from quadrobust.io.tables import require_parquet
     from quadrobust.scenario.config import load_scenario
 
     target = resume or out_dir
+    varied: list[str] = []
 
     def prepare():
         if resume is not None and plant_model is not None:
@@ -82,7 +90,9 @@ def montecarlo(
                 "scenario": lambda: scenario, "duration": lambda: duration,
                 "controllers": lambda: parse_controllers(controllers), "runs": lambda: runs,
                 "seed": lambda: seed, "chunk": lambda: chunk, "parquet": lambda: parquet,
-                "study": lambda: load_study(study).model_dump(), "overwrite": lambda: overwrite,
+                "study": lambda: with_sampling(load_study(study), sampling).model_dump(),
+                "sampling": lambda: with_sampling(load_study(None), sampling).study.sampling,
+                "overwrite": lambda: overwrite,
                 "gains": lambda: {c: g.model_dump() for c, g in parse_gains(
                     gains, job_controllers(resume)).items()},
                 "out_dir": lambda: out_dir})
@@ -102,36 +112,69 @@ def montecarlo(
             require_parquet()
         loaded = load_scenario(scenario, duration=duration,
                                overrides=plant_overrides(plant_model))
-        st = load_study(study)
-        check_physical(st, loaded.vehicle, study or "study")
+        st = with_sampling(load_study(study), sampling)
+        varied.extend(check_study(st, loaded, runs, study))
         inputs = G.input_files(scenario, study, gains, plugin, *G.scenario_inputs(loaded))
         return lambda update, ex: run_montecarlo(
-            loaded, names, runs, seed, st, study or "study", out_dir, overwrite, threads,
+            loaded, names, runs, seed, st, study or "", out_dir, overwrite, threads,
             chunk=chunk, progress=update, command=command_line(portable=True),
             gains=gain_models, parquet=parquet, inputs=inputs, plugins=tuple(plugin or ()),
             executor=ex)
 
     t0 = time.perf_counter()
     rows, summary = job(target, prepare, cluster, threads, plugin)
-    out_dir = target
-    names = list(dict.fromkeys(r["controller"] for r in rows))
-    runs = len(rows) // max(len(names), 1)
     elapsed = time.perf_counter() - t0
-    table = Table(title=f"Monte Carlo: {runs} plants x {len(names)} controllers "
-                  "(statistics over the completed runs)")
-    for col in ("controller", "completed", "diverged", "metric", "mean", "median", "p95",
-                "CVaR10", "failure rate"):
-        table.add_column(col)
-    for r in summary:
-        if r["metric"] in ("rmse_pos", "tv_u_m", "peak_omega", "infeasible_time"):
-            table.add_row(G.printable(r["controller"]), str(r["completed"]), str(r["diverged"]),
-                          r["metric"], *(f"{r[k]:.4g}" for k in ("mean", "median", "p95",
-                                                                 "cvar10")),
-                          f"{r['failure_rate']:.1%}")
-    out.print(table)
+    names = list(dict.fromkeys(r["controller"] for r in rows))
+    n = len(rows) // max(len(names), 1)
+    if varied:
+        out.print(f"varied between the runs: {', '.join(varied)}")
+    elif resume is None:
+        out.print("nothing varies: one nominal run per controller (no statistics to speak of)")
+    for part in montecarlo_tables(summary, n, len(names)):
+        out.print(part)
+    if summary:
+        out.print(f"intervals: {method_note(summary[0]['confidence'])}")
     diverged = sum(r["status"] != "ok" for r in rows)
-    out.print(f"wrote {G.printable(out_dir)} ({len(rows)} runs in {elapsed:.1f} s; {diverged} "
+    out.print(f"wrote {G.printable(target)} ({len(rows)} runs in {elapsed:.1f} s; {diverged} "
               "diverged)")
+
+
+TABLE_METRICS = ("rmse_pos", "tv_u_m", "peak_omega", "infeasible_time")
+
+
+def _interval(low: float, high: float, fmt: str = ".4g") -> str:
+    if low != low or high != high:  # NaN: fewer than two values
+        return "n/a"
+    return f"{low:{fmt}} to {high:{fmt}}"
+
+
+def montecarlo_tables(summary: list[dict], runs: int, controllers: int) -> list:
+    """The terminal summary: counts and failure rates per controller, then the key metrics'
+    means, p95 and CVaR10 with their intervals, each fitted to the terminal (cli/tables.py)."""
+    from quadrobust.cli.tables import fit_table
+    from quadrobust.report.metric_units import header
+
+    if not summary:
+        return []
+    level = f"{summary[0]['confidence']:.0%}"
+    firsts = [r for r in summary if r["metric"] == summary[0]["metric"]]
+    counts = [[G.printable(r["controller"]), str(r["runs"]), str(r["completed"]),
+               str(r["diverged"]), str(r["failed"]), f"{r['failure_rate'] * 100:.1f}",
+               _interval(r["failure_rate_low"] * 100, r["failure_rate_high"] * 100, ".1f")]
+              for r in firsts]
+    tables = [fit_table(f"Monte Carlo: {runs} plants x {controllers} controllers", [
+        "controller", "runs", "completed", "diverged", "failed", "failure rate [%]",
+        f"{level} CI (Wilson)"], counts)]
+    for m in TABLE_METRICS:  # one table per metric: its unit in the title
+        rows = [[G.printable(r["controller"]), f"{r['mean']:.4g}",
+                 _interval(r["mean_low"], r["mean_high"]), f"{r['p95']:.4g}",
+                 f"{r['cvar10']:.4g}", _interval(r["cvar10_low"], r["cvar10_high"])]
+                for r in summary if r["metric"] == m]
+        if rows:
+            tables.append(fit_table(f"{header(m)} over the completed runs", [
+                "controller", "mean", f"mean {level} CI", "p95", "CVaR10", f"CVaR10 {level} CI"],
+                rows))
+    return tables
 
 
 @app.command()

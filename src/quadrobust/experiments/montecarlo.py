@@ -6,11 +6,12 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import ConfigDict, Field, model_validator
 
+from quadrobust.analysis.intervals import method_note
 from quadrobust.analysis.statistics import summarise
 from quadrobust.analysis.study_config import Study, check_physical, sample_runs
 from quadrobust.config import StrictModel
@@ -161,7 +162,7 @@ def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, no
         if progress is not None:
             rate = count[0] / max(time.perf_counter() - t0, 1e-9)
             left = len(spans) - len(chunks)
-            progress(done[0], total, f"{name}: {rate:.0f} runs/s, {left} chunks left"
+            progress(done[0], total, f"runs: {name}: {rate:.0f} runs/s, {left} chunks left"
                      + ("" if ex.where == "this process" else f" on {ex.where}"))
 
     ex.stream(tasks(), finished)
@@ -212,9 +213,24 @@ class MonteCarloJob(StrictModel):
     overwrite: bool
     inputs: dict[str, str] = {}
     plugins: list[str] = []
+    # the study's [study] sampling after --sampling (what a resume's --sampling must agree with)
+    sampling: Literal["random", "latin_hypercube", "sobol"] = "random"
     sealed: str = ""
 
     _unique = model_validator(mode="after")(lambda self: _unique_controllers(self))
+
+
+def check_study(study: Study, loaded: LoadedScenario, runs: int, source: str | None) -> list[str]:
+    """Everything a new Monte Carlo job checks of its study before anything is written: the
+    physical limits, the sampling method against the number of runs, and that something
+    varies between the runs (analysis/study_variation.py). Returns what varies."""
+    from quadrobust.analysis.sampling import check_sampling
+    from quadrobust.analysis.study_variation import refuse_if_nothing_varies
+
+    check_physical(study, loaded.vehicle, source or "study")
+    check_sampling(study.study.sampling, runs)
+    return refuse_if_nothing_varies(study, loaded.vehicle, compile_scenario(loaded), runs,
+                                    source)
 
 
 def _write_nominal(folder: Path, base: Any) -> None:
@@ -241,12 +257,13 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
         for c in controllers:
             get_controller(c)
         assert loaded is not None and study is not None
-        check_physical(study, loaded.vehicle, study_source)
+        check_study(study, loaded, runs, study_source or None)
         check_memory(runs * (ROW_BYTES * len(controllers) + 8 * 64), "--runs", "runs",
                      f"{runs} runs x {len(controllers)} controllers (per-run rows and plants)")
         spec = {"kind": "montecarlo", "controllers": controllers, "runs": runs, "seed": seed,
                 "chunk": chunk, "study": study.model_dump(), "study_source": study_source,
                 "command": command, "parquet": parquet, "plugins": plugin_digests(plugins),
+                "sampling": study.study.sampling,
                 "gains": {c: g.model_dump() for c, g in (gains or {}).items()}}
         job = ResumableJob(out_dir, spec, overwrite, inputs=inputs)
     with job:
@@ -268,9 +285,12 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
         plan, base = study_plan(study, loaded, runs, seed, gains, study_source or "study")
         rows = run_plan(loaded, controllers, plan, base.pack(), chunk, threads, progress, job,
                         executor)
-        summary = summarise(rows, controllers, study.failure.max_rmse_pos)
+        summary = summarise(rows, controllers, study.failure.max_rmse_pos, seed=seed,
+                            confidence=study.statistics.confidence, progress=progress)
         tmp = job.result_folder()
         write_rows(tmp / "runs.csv", rows)
+        from quadrobust.io.runs_dataset import write_runs_dataset
+        write_runs_dataset(tmp / "runs.nc", rows, f"quadrobust Monte Carlo study: {loaded.name}")
         if parquet:
             write_rows_parquet(tmp / "runs.parquet", rows)
         write_rows(tmp / "summary.csv", summary)
@@ -281,6 +301,7 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
         (tmp / "run.toml").write_text(tomlw.dumps({"run": {
             **versions(), "command": command, "seed": seed, "runs": runs,
             "controllers": controllers, "scenario": loaded.name,
+            "sampling": study.study.sampling, "intervals": method_note(study.statistics.confidence),
             "failure": f"diverged, or whole-run 3-D position RMSE > "
                        f"{study.failure.max_rmse_pos} m",
             "nominal": "nominal.toml: the scenario's vehicle with the study's rotor limits (the "
@@ -451,6 +472,9 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
                         progress, job, executor)
         tmp = job.result_folder()
         write_rows(tmp / "points.csv", rows)
+        from quadrobust.io.runs_dataset import write_runs_dataset
+
+        write_runs_dataset(tmp / "points.nc", rows, "quadrobust sweep")
         if parquet:
             write_rows_parquet(tmp / "points.parquet", rows)
         save_scenario(tmp, loaded)

@@ -103,4 +103,6 @@ def _recorded_value(kind: str, name: str, job: dict[str, Any]) -> Any:
         return [(n, list(v)) for n, v in job.get("axes", [])]
     if name == "controller" and kind == "tune":
         return job.get("controller")
+    if name == "sampling":  # jobs from before sampling methods sampled at random
+        return job.get("sampling", "random")
     return job.get(name)
