@@ -13,7 +13,8 @@ from quadrobust.experiments.reproduce import run_reproduce
 from quadrobust.experiments.study import Case
 
 runner = CliRunner()
-FIG_KINDS = ("states", "inputs", "trajectory3d", "errors", "sliding", "metrics")
+FIG_KINDS = ("states", "inputs", "trajectory3d", "errors", "sliding", "metrics", "rotors",
+             "chattering")
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +67,9 @@ def test_report_holds_findings_tables_and_embedded_figures(short_reproduction):
     rmse = f"{records[0].summary['rmse_pos']:.3g}"
     assert rmse in md  # the findings quote the numbers of this run
     html = (out / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == 12
+    pngs = sorted((out / "figures").glob("*.png"))
+    assert len(pngs) == 2 * len(FIG_KINDS)  # every kind for both scenarios' baseline runs
+    assert html.count("<img src='data:image/png;base64,") == len(pngs)  # each embedded once
 
 
 def test_compare_cli_and_its_bad_input(tmp_path):
@@ -115,7 +118,7 @@ def test_figures_need_no_display_and_no_pyplot(tmp_path):
     res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          check=False)
     assert res.returncode == 0, res.stderr
-    assert res.stdout.strip() == "12"
+    assert res.stdout.strip() == str(2 * len(FIG_KINDS))  # PNG and PDF of each kind
 
 
 def test_reproduce_tuned_puts_both_comparisons_side_by_side(tmp_path):

@@ -64,34 +64,31 @@ TUNED_CASES = [
 
 
 def write_study(records: list[RunRecord], cases: list[Case], tmp: Path, formats: tuple[str, ...],
-                title: str, export_every: int = 1, measured: bool = True) -> None:
-    from quadrobust.plots.figures import scenario_figures
-    from quadrobust.plots.weather import weather_figures
+                title: str, export_every: int = 1, measured: bool = True,
+                progress: Any = None) -> None:
+    from quadrobust.io.study_dataset import write_study_dataset
+    from quadrobust.plots.study import write_figures
     from quadrobust.report.chapter_report import report_blocks
     from quadrobust.report.render import write_report
 
+    def phase(done: int, total: int, what: str) -> None:
+        if progress is not None:
+            progress(done, total, what)
+
+    phase(0, 3, "tables: each run's folder")
     write_runs(records, tmp / "runs", formats, export_every)
+    phase(1, 3, "tables: results.nc")
+    write_study_dataset(records, tmp / "results.nc", export_every, title)
+    phase(2, 3, "tables: metrics, events and windows")
     write_tables(records, tmp)
+    phase(3, 3, "tables: written")
     figs = tmp / "figures"
     figs.mkdir()
-    figures: dict[str, list[Path]] = {}
-    baseline: dict[str, list[RunRecord]] = {}
-    for r in records:
-        if r.variant == "baseline":
-            baseline.setdefault(r.scenario, []).append(r)
-    for name, recs in baseline.items():
-        figures[name] = scenario_figures(recs, [r.summary for r in recs], figs,
-                                         recs[0].loaded.config.scenario.title or name)
-    weather: dict[str, list[RunRecord]] = {}
-    for r in records:
-        if r.variant in ("baseline", WEATHER_VARIANT):
-            weather.setdefault(r.scenario, []).append(r)
-    for name, recs in weather.items():
-        extra = weather_figures(recs, figs, recs[0].loaded.config.scenario.title or name,
-                                measured=measured)
-        if extra:
-            figures.setdefault(name, []).extend(extra)
+    figures = write_figures(records, figs, measured, progress,
+                            weather_variants=("baseline", WEATHER_VARIANT))
+    phase(0, 1, "report: report.html and report.md")
     write_report(report_blocks(title, records, cases, figures), tmp, title)
+    phase(1, 1, "report: written")
 
 
 def run_reproduce(out_dir: Path, overwrite: bool = False, formats: tuple[str, ...] = ("csv",),
@@ -106,7 +103,7 @@ def run_reproduce(out_dir: Path, overwrite: bool = False, formats: tuple[str, ..
     with atomic_folder(out_dir, overwrite, inputs) as tmp:
         records = run_cases(cases, controllers, gains, progress=progress)
         write_study(records, cases, tmp, formats, "Reproduction of the chapter: BsC, SMC, PIDSMC",
-                    export_every)
+                    export_every, progress=progress)
     return records
 
 
@@ -121,5 +118,5 @@ def run_compare(scenario: str, controllers: list[str], out_dir: Path, gains: dic
     with atomic_folder(out_dir, overwrite, inputs) as tmp:
         records = run_cases(cases, controllers, gains, plant, progress)
         write_study(records, cases, tmp, formats, f"Comparison on {records[0].scenario}",
-                    export_every, measured=measured)
+                    export_every, measured=measured, progress=progress)
     return records

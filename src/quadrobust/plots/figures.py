@@ -1,45 +1,47 @@
 """Publication figures as matplotlib Figure objects (no pyplot, no global state, no display).
 
-Each function takes the runs of one scenario (list of RunRecord) and returns a Figure: the
-controllers overlaid, the reference dashed, disturbance onsets marked on the time axes.
+Each function takes the runs of one scenario (FigureRun, plots/data.py, or RunRecord) and
+returns a Figure: the controllers overlaid in the style table of plots/style.py, the reference
+on top in black dash-dot, disturbance onsets dotted and in the legend. The inputs, chattering
+and rotor figures are in plots/controls.py, the sliding variables and metric bars in
+plots/diagnostics.py, the writer (serial or in worker processes) in plots/writer.py.
 """
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
-from quadrobust.analysis.metrics import errors
-from quadrobust.analysis.runs import RunRecord
-from quadrobust.io.names import safe_name
+from quadrobust.analysis.signal_table import SIGNALS
+from quadrobust.plots import style as st
+from quadrobust.plots.data import FigureRun, as_runs
+from quadrobust.plots.saving import save  # noqa: F401  (the save every report module uses)
 
-COLORS = {"bsc": "#1f77b4", "smc": "#d62728", "pidsmc": "#2ca02c", "pid": "#ff7f0e",
-          "se3": "#9467bd", "stsmc": "#8c564b", "adrc": "#e377c2", "lqr": "#7f7f7f"}
-ZORDER = {"smc": 1}  # the chattering input underneath, so the smooth ones stay visible
-LABELS = {"bsc": "BsC", "smc": "SMC", "pidsmc": "PIDSMC", "pid": "PID (PX4)", "se3": "SE(3)",
-          "stsmc": "STSMC", "adrc": "ADRC", "lqr": "LQR"}
-MAX_POINTS = 6000
-STYLE = {"font.size": 8, "axes.grid": True, "grid.alpha": 0.3, "lines.linewidth": 1.0}
+STYLE = st.RC
+TITLE_WIDTH = 95  # characters of a suptitle line at 8 pt on a 7-inch figure
+
+
+def wrap(a: np.ndarray) -> np.ndarray:
+    """An angle wrapped to (-pi, pi], as analysis/metrics.py wraps e_psi (spec §7); here so
+    that a figure worker does not import scipy.signal with the metrics."""
+    return a - 2 * np.pi * np.ceil((a - np.pi) / (2 * np.pi))
 
 
 def _color(name: str, i: int) -> str:
-    return COLORS.get(name, f"C{i + 3}")
+    return st.color(name, i)
 
 
 def _label(name: str) -> str:
-    return LABELS.get(name, name)
+    return st.label(name)
 
 
 def _decimate(n: int) -> slice:
-    return slice(None, None, max(1, n // MAX_POINTS))
-
-
-def _mark_events(ax, runs: list[RunRecord]) -> None:
-    for ev in runs[0].events:
-        if ev.kind == "disturbance":
-            ax.axvline(ev.time, color="0.5", lw=0.6, ls=":", zorder=0)
+    return st.stride(n)
 
 
 def _figure(rows: int, cols: int, width: float = 7.0, height: float = 1.7,
@@ -52,203 +54,140 @@ def _figure(rows: int, cols: int, width: float = 7.0, height: float = 1.7,
     return fig
 
 
-def states(runs: list[RunRecord], title: str) -> Figure:
-    """Positions and attitude angles against their references (chapter Figs. 3 and 6)."""
-    fig = _figure(3, 2)
+def suptitle(fig: Figure, text: str) -> None:
+    """A title wrapped to the figure's width (a long one was clipped at both edges)."""
+    fig.suptitle(textwrap.fill(text, TITLE_WIDTH), fontsize=8)
+
+
+def mark_onsets(ax: Any, runs: list[FigureRun]) -> None:
+    for k, t in enumerate(runs[0].onsets):
+        ax.axvline(t, **{**st.ONSET, "label": st.ONSET["label"] if k == 0 else "_nolegend_"})
+
+
+def legend_below(fig: Figure, axes: list[Any], extra: list[Any] = ()) -> None:
+    """One legend for the figure, under the axes: every labelled artist once."""
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    for h in extra:
+        if h.get_label() not in labels:
+            handles.append(h)
+            labels.append(h.get_label())
+    if handles:
+        cols = legend_columns(labels, fig.get_figwidth())
+        fig.legend(handles, labels, loc="outside lower center", ncols=cols, fontsize=7,
+                   frameon=False)
+
+
+def legend_columns(labels: list[str], width_in: float) -> int:
+    """The most columns whose labels fit across the figure: matplotlib fills the columns
+    top-down, so a column is as wide as its longest label (7 pt text of ~0.62 em a
+    character: ~115 characters on a 7-inch figure, 8 more per entry for the sample and gap)."""
+    room = width_in * 72 / (7 * 0.62)
+    for cols in range(len(labels), 1, -1):
+        # matplotlib's split: the first n % cols columns hold one entry more
+        big, extra = divmod(len(labels), cols)
+        sizes = [big + 1 if k < extra else big for k in range(cols)]
+        starts = np.cumsum([0, *sizes])
+        widths = [max(len(lab) for lab in labels[a:b]) + 8
+                  for a, b in zip(starts[:-1], starts[1:], strict=True) if b > a]
+        if sum(widths) <= room:
+            return cols
+    return 1
+
+
+def draw_reference(ax: Any, t: np.ndarray, y: np.ndarray) -> None:
+    sl = st.stride(t.size)
+    ax.plot(t[sl], y[sl], **st.REFERENCE)
+
+
+# (signal, reference, axis label); the units from analysis/signal_table.py
+STATE_PANELS = [(q, f"{q}_ref", f"{q} [{SIGNALS[q][0]}]")
+                for q in ("x", "phi", "y", "theta", "z", "psi")]
+
+
+def states(runs: list[Any], title: str) -> Figure:
+    """Positions and attitude angles against their references (chapter Figs. 3 and 6); beside
+    phi and theta the outer loop's commands phi_d, theta_d of each controller."""
+    runs = as_runs(runs)
+    fig = _figure(3, 2, height=1.8)
     axes = fig.axes
-    names = [("x", "x_ref", "x [m]"), ("phi", "phi_ref", "phi [rad]"),
-             ("y", "y_ref", "y [m]"), ("theta", "theta_ref", "theta [rad]"),
-             ("z", "z_ref", "z [m]"), ("psi", "psi_ref", "psi [rad]")]
-    for ax, (q, ref, label) in zip(axes, names, strict=True):
+    cmd_proxy = Line2D([], [], color="0.3", lw=0.8, ls=":",
+                       label="commands phi_d, theta_d (dotted, controller's colour)")
+    for ax, (q, ref, ylabel) in zip(axes, STATE_PANELS, strict=True):
         for i, r in enumerate(runs):
-            sl = _decimate(r.result.t.size)
-            ax.plot(r.result.t[sl], r.result[q][sl], color=_color(r.controller, i),
-                    label=_label(r.controller))
-            if q in ("x", "y", "z", "psi") and i == 0:
-                ax.plot(r.result.t[sl], r.result[ref][sl], "k--", lw=0.8, label="reference")
-        ax.set_ylabel(label)
-        _mark_events(ax, runs)
+            st.draw_signal(ax, r.t, r[q], r.controller, i)
+            if q in ("phi", "theta") and r.has(ref) and np.any(np.isfinite(r[ref])):
+                st.draw_signal(ax, r.t, r[ref], r.controller, i, lw=0.9, with_label=False,
+                               overrides={"ls": ":", "marker": "", "zorder": 1.5},
+                               envelope=False)
+        if q not in ("phi", "theta"):
+            draw_reference(ax, runs[0].t, runs[0][ref])
+        ax.set_ylabel(ylabel)
+        mark_onsets(ax, runs)
     for ax in axes[-2:]:
         ax.set_xlabel("t [s]")
-    axes[0].legend(loc="best", fontsize=7)
-    fig.suptitle(f"{title}: time responses (phi, theta against their raw commands are in the "
-                 "error figure)", fontsize=8)
+    legend_below(fig, axes, [cmd_proxy])
+    suptitle(fig, f"{title}: time responses")
     return fig
 
 
-def inputs(runs: list[RunRecord], title: str, zoom: tuple[float, float]) -> Figure:
-    """The four inputs (chapter Figs. 4 and 7), each with a zoom panel where chattering shows."""
-    fig = _figure(4, 2, width=8.0, sharex="col")
-    axes = fig.axes
-    for row, (name, unit) in enumerate((("u_m", "N"), ("u_phi", "N m"), ("u_theta", "N m"),
-                                        ("u_psi", "N m"))):
-        full, zoomed = axes[2 * row], axes[2 * row + 1]
-        for i, r in enumerate(runs):
-            t, u = r.result.t, r.result[name]
-            sl = _decimate(t.size)
-            z = ZORDER.get(r.controller, 3)
-            full.plot(t[sl], u[sl], color=_color(r.controller, i), label=_label(r.controller),
-                      lw=0.7, zorder=z)
-            m = (t >= zoom[0]) & (t <= zoom[1])
-            zoomed.plot(t[m], u[m], color=_color(r.controller, i), lw=0.7, zorder=z)
-        full.set_ylabel(f"{name} [{unit}]")
-        zoomed.set_title(f"zoom {zoom[0]:g}-{zoom[1]:g} s (every sample)", fontsize=7)
-        _mark_events(full, runs)
-    axes[0].legend(loc="best", fontsize=7)
-    axes[-2].set_xlabel("t [s]")
-    axes[-1].set_xlabel("t [s]")
-    axes[1].set_xlim(*zoom)
-    fig.suptitle(f"{title}: control inputs", fontsize=8)
-    return fig
-
-
-def trajectory_3d(runs: list[RunRecord], title: str) -> Figure:
+def trajectory_3d(runs: list[Any], title: str) -> Figure:
     """3-D trajectory against the reference (chapter Figs. 5 and 8)."""
-    fig = Figure(figsize=(5.5, 4.5), layout="constrained")
-    ax = fig.add_subplot(projection="3d")
-    r0 = runs[0].result
-    sl = _decimate(r0.t.size)
-    ax.plot(r0["x_ref"][sl], r0["y_ref"][sl], r0["z_ref"][sl], "k--", lw=0.8, label="reference")
+    import matplotlib as mpl
+
+    runs = as_runs(runs)
+    with mpl.rc_context(STYLE):
+        fig = Figure(figsize=(5.5, 4.8), layout="constrained")
+        ax = fig.add_subplot(projection="3d")
     for i, r in enumerate(runs):
-        res = r.result
-        sl = _decimate(res.t.size)
-        ax.plot(res["x"][sl], res["y"][sl], res["z"][sl], color=_color(r.controller, i),
-                lw=0.9, label=_label(r.controller))
+        sl = st.stride(r.t.size)
+        kw = st.line_kwargs(r.controller, i, r.t[sl].size, lw=1.0)
+        ax.plot(r["x"][sl], r["y"][sl], r["z"][sl], **kw)
+    r0 = runs[0]
+    sl = st.stride(r0.t.size)
+    ax.plot(r0["x_ref"][sl], r0["y_ref"][sl], r0["z_ref"][sl], **st.REFERENCE)
+    ax.computed_zorder = False  # draw in zorder: the reference on top
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.legend(fontsize=7)
-    ax.set_title(f"{title}: 3-D trajectory", fontsize=8)
+    ax.legend(fontsize=7, loc="upper left")
+    ax.set_title(textwrap.fill(f"{title}: 3-D trajectory", 70), fontsize=8)
     return fig
 
 
-def tracking_errors(runs: list[RunRecord], title: str) -> Figure:
-    fig = _figure(3, 2)
+ERROR_PANELS = [(q, f"{symbol} [{SIGNALS[q][0]}]") for q, symbol in (
+    ("x", "e_x"), ("phi", "phi - phi_d"), ("y", "e_y"), ("theta", "theta - theta_d"),
+    ("z", "e_z"), ("psi", "e_psi"))]
+
+
+def tracking_errors(runs: list[Any], title: str) -> Figure:
+    runs = as_runs(runs)
+    fig = _figure(3, 2, height=1.8)
     axes = fig.axes
-    labels = [("x", "e_x [m]"), ("phi", "phi - phi_d [rad]"), ("y", "e_y [m]"),
-              ("theta", "theta - theta_d [rad]"), ("z", "e_z [m]"), ("psi", "e_psi [rad]")]
-    for ax, (q, label) in zip(axes, labels, strict=True):
+    for ax, (q, ylabel) in zip(axes, ERROR_PANELS, strict=True):
         for i, r in enumerate(runs):
-            res = r.result
-            sl = _decimate(res.t.size)
-            if q in ("phi", "theta"):
-                e = res[q] - res[f"{q}_ref"]
+            if q == "psi":
+                e = wrap(r["psi"] - r["psi_ref"])  # e_psi wrapped (spec §7)
             else:
-                e = errors({k: res[k] for k in ("x", "y", "z", "psi", "x_ref", "y_ref", "z_ref",
-                                                 "psi_ref")})[q]
-            ax.plot(res.t[sl], e[sl], color=_color(r.controller, i), label=_label(r.controller))
-        ax.set_ylabel(label)
-        _mark_events(ax, runs)
-    axes[0].legend(fontsize=7)
+                e = r[q] - r[f"{q}_ref"]
+            st.draw_signal(ax, r.t, e, r.controller, i)
+        ax.axhline(0.0, color="0.6", lw=0.5, zorder=0.4)
+        ax.set_ylabel(ylabel)
+        mark_onsets(ax, runs)
     for ax in axes[-2:]:
         ax.set_xlabel("t [s]")
-    fig.suptitle(f"{title}: tracking errors", fontsize=8)
+    legend_below(fig, axes)
+    suptitle(fig, f"{title}: tracking errors (phi, theta against the outer loop's commands)")
     return fig
 
 
-def sliding_variables(runs: list[RunRecord], title: str) -> Figure:
-    """s (SMC), sigma (PIDSMC) and BsC's e1 per channel."""
-    fig = _figure(3, 2)
-    axes = fig.axes
-    for ax, ch in zip(axes, ("x", "phi", "y", "theta", "z", "psi"), strict=True):
-        for i, r in enumerate(runs):
-            res = r.result
-            if f"s_{ch}" not in res.columns:
-                continue
-            sl = _decimate(res.t.size)
-            ax.plot(res.t[sl], res[f"s_{ch}"][sl], color=_color(r.controller, i),
-                    label=_label(r.controller), lw=0.7)
-        ax.set_ylabel(f"s_{ch}")
-        _mark_events(ax, runs)
-    axes[0].legend(fontsize=7)
-    fig.suptitle(f"{title}: sliding variables (SMC s, PIDSMC sigma, BsC e1)", fontsize=8)
-    return fig
+def scenario_figures(runs: list[Any], rows: list[dict], folder: Path, title: str,
+                     **kwargs: Any) -> list[Path]:
+    """Every figure of one scenario's runs (plots/writer.py)."""
+    from quadrobust.plots.writer import scenario_figures as write
 
-
-BAR_METRICS = (("rmse_pos", "3-D RMSE [m]"), ("rmse_psi", "yaw RMSE [rad]"),
-               ("tv_u_m", "TV u_m [N]"), ("ci_u_phi", "CI u_phi [N m]"),
-               ("energy_u_phi", "energy u_phi [N^2 m^2 s]"), ("peak_omega", "peak Omega [rad/s]"))
-
-
-def metrics_bars(rows: list[dict], title: str) -> Figure:
-    """One bar chart of the key metrics (log scale: chattering spans orders of magnitude)."""
-    fig = _figure(2, 3, width=8.0, height=2.2, sharex=False)
-    ctrls = [r["controller"] for r in rows]
-    for ax, (key, label) in zip(fig.axes, BAR_METRICS, strict=True):
-        vals = [r[key] for r in rows]
-        finite = [isinstance(v, float) and bool(np.isfinite(v)) for v in vals]
-        shown = [v if ok else 0.0 for v, ok in zip(vals, finite, strict=True)]
-        ax.bar(range(len(rows)), shown, color=[_color(c, i) for i, c in enumerate(ctrls)])
-        for i, ok in enumerate(finite):
-            if not ok:  # a run that stopped at once or overflowed: say so, draw no bar
-                ax.text(i, 0.0, "n/a", ha="center", va="bottom", fontsize=7)
-        ax.set_xticks(range(len(rows)), [_label(c) for c in ctrls])
-        if all(ok and v > 0 for v, ok in zip(vals, finite, strict=True)):
-            ax.set_yscale("log")  # else a linear axis
-        ax.set_title(label, fontsize=7)
-    fig.suptitle(f"{title}: key metrics (whole run)", fontsize=8)
-    return fig
-
-
-PLOT_LIMIT = 1e150  # beyond it (a diverged run's last samples) a value is not drawn
-
-
-def _drop_unplottable(fig: Figure) -> None:
-    """A diverging run logs inf or values near the float range, on which matplotlib's tick
-    computation fails: such points are not drawn (NaN), and the axes rescale to the rest."""
-    for ax in fig.axes:
-        changed = False
-        for line in ax.get_lines():
-            if hasattr(line, "get_data_3d"):
-                data = [np.asarray(a, dtype=float) for a in line.get_data_3d()]
-            else:
-                data = [np.asarray(a, dtype=float) for a in line.get_data()]
-            bad = np.zeros(data[0].shape, dtype=bool)
-            for a in data:
-                bad |= ~(np.abs(a) < PLOT_LIMIT)
-            if bad.any():
-                data = [np.where(bad, np.nan, a) for a in data]
-                if hasattr(line, "set_data_3d"):
-                    line.set_data_3d(*data)
-                else:
-                    line.set_data(*data)
-                changed = True
-        if changed:
-            ax.relim()
-            ax.autoscale_view()
-            ys = [np.asarray(line.get_ydata(), dtype=float) for line in ax.get_lines()]
-            if not any(np.any(np.isfinite(y)) for y in ys) and not hasattr(ax, "get_zlim"):
-                ax.set_ylim(-1.0, 1.0)  # nothing left to draw: a neutral axis
-
-
-def save(fig: Figure, stem: Path, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
-    _drop_unplottable(fig)
-    out = []
-    for fmt in formats:
-        path = stem.with_suffix(f".{fmt}")
-        # no creation date in the file: the same figures give the same bytes (docs/cluster.md)
-        meta = {"pdf": {"CreationDate": None}, "svg": {"Date": None}}.get(fmt)
-        fig.savefig(path, dpi=130 if fmt == "png" else None, metadata=meta)
-        out.append(path)
-    return out
-
-
-def zoom_window(runs: list[RunRecord]) -> tuple[float, float]:
-    """0.5 s after the first disturbance onset (or the first 0.5 s after 5 s)."""
-    onsets = [e.time for e in runs[0].events if e.kind == "disturbance"]
-    t = runs[0].result.t
-    t0 = onsets[0] if onsets else (min(5.0, float(t[-1]) / 2) if t.size else 0.0)
-    return t0, t0 + 0.5
-
-
-def scenario_figures(runs: list[RunRecord], rows: list[dict], folder: Path,
-                     title: str) -> list[Path]:
-    paths: list[Path] = []
-    name = safe_name(runs[0].scenario)  # a name from a file never chooses the path
-    paths += save(states(runs, title), folder / f"{name}_states")
-    paths += save(inputs(runs, title, zoom_window(runs)), folder / f"{name}_inputs")
-    paths += save(trajectory_3d(runs, title), folder / f"{name}_trajectory3d")
-    paths += save(tracking_errors(runs, title), folder / f"{name}_errors")
-    paths += save(sliding_variables(runs, title), folder / f"{name}_sliding")
-    paths += save(metrics_bars(rows, title), folder / f"{name}_metrics")
-    return paths
+    return write(runs, rows, folder, title, **kwargs)

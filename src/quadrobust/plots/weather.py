@@ -4,13 +4,17 @@ spectrum against the analytic one, and the true and measured signals overlaid.""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from quadrobust.analysis.runs import RunRecord
 from quadrobust.io.names import safe_name
-from quadrobust.plots.figures import _color, _decimate, _figure, _label, save
+from quadrobust.plots.data import as_runs
+from quadrobust.plots.figures import _color, _decimate, _figure, _label, legend_below, save, suptitle
+
+if TYPE_CHECKING:  # a figure worker imports this module: no engine, no compiled controllers
+    from quadrobust.analysis.runs import RunRecord
 
 SPECTRUM_SAMPLES = 2_000_000  # a record of ~2e3 s at 1 kHz: hundreds of correlation times
 
@@ -41,7 +45,7 @@ def wind_along_run(runs: list[RunRecord], title: str) -> Figure:
     ax.set_xlabel("t [s]")
     fig.axes[0].legend(fontsize=7, loc="best")
     fig.axes[3].legend(fontsize=7, loc="best")
-    fig.suptitle(f"{title}: wind (air velocity, world frame) along the run", fontsize=8)
+    suptitle(fig, f"{title}: wind (air velocity, world frame) along the run")
     return fig
 
 
@@ -76,8 +80,8 @@ def turbulence_spectrum(runs: list[RunRecord], title: str) -> Figure | None:
                      f"L {float(turb['length'][j]):.3g} m", fontsize=7)
     fig.axes[0].set_ylabel("PSD [(m/s)^2/Hz]")
     fig.axes[0].legend(fontsize=7)
-    fig.suptitle(f"{title}: {turb['model']} turbulence, airspeed {float(turb['airspeed']):.3g} "
-                 f"m/s, altitude {float(turb['altitude']):.3g} m", fontsize=8)
+    suptitle(fig, f"{title}: {turb['model']} turbulence, airspeed "
+             f"{float(turb['airspeed']):.3g} m/s, altitude {float(turb['altitude']):.3g} m")
     return fig
 
 
@@ -85,29 +89,29 @@ MEASURED = (("x", "m"), ("phi", "rad"), ("y", "m"), ("theta", "rad"), ("z", "m")
             ("psi", "rad"))
 
 
-def measured_overlay(run: RunRecord, title: str, window: float = 1.0) -> Figure:
+def measured_overlay(run: Any, title: str, window: float = 1.0) -> Figure:
     """The true signals and what the controller saw (noise, bias, latency, hold), over a
-    `window` of seconds in the middle of the run, every sample."""
-    res = run.result
-    t = res.t
+    `window` of seconds in the middle of the run, every sample (run: a RunRecord or the
+    FigureRun of plots/data.py)."""
+    run = as_runs([run])[0]
+    res = run
+    t = run.t
     mid = 0.5 * float(t[-1])
     m = (t >= mid - window / 2) & (t <= mid + window / 2)
     fig = _figure(3, 2)
     for ax, (q, unit) in zip(fig.axes, MEASURED, strict=True):
         ax.plot(t[m], res[f"{q}_meas"][m], color=_color(run.controller, 0), lw=0.5,
                 marker=".", ms=1.5, label="measured (controller's view)")
-        ax.plot(t[m], res[q][m], color="k", lw=1.0, label="true")
+        ax.plot(t[m], res[q][m], color="k", lw=1.0, label="true", zorder=5)
         err = res[f"{q}_meas"] - res[q]  # noise, bias and the latency's lag, whole run
-        ax.text(0.99, 0.03, f"measured - true (noise, bias and the latency's lag): mean "
-                f"{err.mean():.2g}, std {err.std():.2g} {unit}", transform=ax.transAxes,
-                ha="right", va="bottom", fontsize=6,
-                bbox={"facecolor": "white", "alpha": 0.7, "lw": 0})
+        ax.set_title(f"measured - true, whole run: mean {err.mean():.2g}, std "
+                     f"{err.std():.2g} {unit}", fontsize=6.5)
         ax.set_ylabel(f"{q} [{unit}]")
     for ax in fig.axes[-2:]:
         ax.set_xlabel("t [s]")
-    fig.axes[0].legend(fontsize=7)
-    fig.suptitle(f"{title}\n{_label(run.controller)}: true and measured signals, {window:g} s "
-                 "at mid-run (every sample)", fontsize=8)
+    legend_below(fig, fig.axes[:1])
+    suptitle(fig, f"{title}. {_label(run.controller)}: true and measured signals, {window:g} s "
+             "at mid-run, every sample (measured - true: noise, bias and the latency's lag)")
     return fig
 
 
