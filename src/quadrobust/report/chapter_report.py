@@ -7,86 +7,77 @@ from typing import Any
 
 from quadrobust import __version__
 from quadrobust.analysis.runs import RunRecord
-from quadrobust.model.vehicle import UNITS
+from quadrobust.report.figure_report import figure_blocks
 from quadrobust.report.findings import findings, ranking
 from quadrobust.report.render import Block
+from quadrobust.report.setup_report import gains_blocks, simulation_blocks, source_ref, vehicle_blocks
 from quadrobust.report.weather_report import WEATHER_VARIANT, weather_blocks
 
 CHOICES = [
     "Disturbances enter as accelerations (m/s^2, rad/s^2), not divided by m (E1).",
     "Scenario 1: disturbances defined only on [0, 40] s; the default holds them at 1 to 80 s "
-    "(E38, spec §4 [C]); the variant zero_after_40 sets them to 0.",
+    "(E38, docs/model.md §4 [C]); the variant zero_after_40 sets them to 0.",
     "Scenario 1 uses the printed constants; scenario1_continuous the continuity-corrected ones "
     "(E34-E36).",
-    "Scenario 2 runs 20 s (spec §8.1 [C]); the variant 30s checks 30 s.",
-    "phi_d, theta_d from the exact inversion with the measured yaw (spec §1.2, E5, E31); "
+    "Scenario 2 runs 20 s (docs/model.md §8.1 [C]); the variant 30s checks 30 s.",
+    "phi_d, theta_d from the exact inversion with the measured yaw (docs/model.md §1.2, E5, E31); "
     "v_z clamped at -0.9 g.",
     "phi_d, theta_d pass a command filter (w_f = 50 rad/s, zeta_f = 1) that supplies their "
-    "derivatives (spec §3.5, E32); the variant raw_commands uses them unfiltered with zero "
+    "derivatives (docs/model.md §3.5, E32); the variant raw_commands uses them unfiltered with zero "
     "derivatives.",
-    "The yaw step of scenario 1 at 50 s has no Dirac term (spec §3.5, E37).",
-    "The controllers use varpi of the previous sample (spec §1.3 [C]).",
-    "Inputs are unconstrained (spec §8.4); rotor feasibility is reported on the commanded speeds "
-    "(saturation = commanded Omega^2 < 0 or above the T/W = 2 limit, spec §5).",
-    "SMC: constant-rate reaching law (Eq. 35) with sign and no boundary layer (spec §3.3, §8.5); "
+    "The yaw step of scenario 1 at 50 s has no Dirac term (docs/model.md §3.5, E37).",
+    "The controllers use varpi of the previous sample (docs/model.md §1.3 [C]).",
+    "Inputs are unconstrained (docs/model.md §8.4); rotor feasibility is reported on the commanded speeds "
+    "(saturation = commanded Omega^2 < 0 or above the T/W = 2 limit, docs/model.md §5).",
+    "SMC: constant-rate reaching law (Eq. 35) with sign and no boundary layer (docs/model.md §3.3, §8.5); "
     "PIDSMC: tanh(sigma/zeta) (E26, E30) without the oracle disturbance term (E25).",
-    "Gains are spec §6 (equal nominal poles), not the chapter's (never published).",
+    "Gains are docs/model.md §6 (equal nominal poles), not the chapter's (never published).",
     "Controller sampled at Ts = 1 ms with zero-order hold; plant by RK4, one sub-step per period.",
 ]
 
-SUMMARY_COLUMNS = [
-    ("controller", "controller"), ("status", "status"), ("rmse_x", "RMSE x"),
-    ("rmse_y", "RMSE y"), ("rmse_z", "RMSE z"), ("rmse_psi", "RMSE psi"),
-    ("rmse_pos", "3-D RMSE"), ("rmse_pos_transient", "3-D RMSE 0-5 s"),
-    ("rmse_pos_steady", "3-D RMSE 2nd half"), ("settling_time_start", "settle start [s]"),
-    ("recovery_time_disturbance", "recovery [s]"), ("peak_deviation_disturbance", "peak dev. [m]"),
-    ("mean_abs_ess_events", "mean |e_ss| [m]"), ("tv_u_m", "TV u_m [N]"),
-    ("ci_u_phi", "CI u_phi [N m]"), ("umax_u_phi", "max |u_phi|"),
-    ("energy_u_phi", "energy u_phi"), ("infeasible_fraction", "infeasible frac."),
-    ("peak_omega", "peak Omega"),
+# the rows of the metrics tables: the status, then metric names, which the renderer shows with
+# their label and unit (report/metric_units.py)
+SUMMARY_ROWS = [
+    "status", "rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rmse_pos",
+    "rmse_pos_transient", "rmse_pos_steady", "settling_time_start", "recovery_time_disturbance",
+    "peak_deviation_disturbance", "mean_abs_ess_events", "tv_u_m", "ci_u_phi", "umax_u_phi",
+    "energy_u_phi", "infeasible_fraction", "peak_omega",
 ]
 
 
 def setup_blocks(records: list[RunRecord], cases: list[Any]) -> list[Block]:
-    rec = records[0]
-    plant = rec.result.config["plant"].resolved()
-    blocks: list[Block] = [("h", 2, "Set-up")]
-    rows = [(k, v, UNITS.get(k, "")) for k, v in plant.items() if not isinstance(v, dict)]
-    rows += [(f"rotor_limits.{k}", v, UNITS.get(k, "")) for k, v in plant["rotor_limits"].items()]
-    blocks.append(("p", f"Vehicle (plant = nominal): {plant['title'] or plant['name']}."))
-    blocks.append(("table", ["parameter", "value", "unit"], rows))
-    seen = set()
-    for r in records:
-        if r.controller in seen:
-            continue
-        seen.add(r.controller)
-        gm = r.result.config["gains"]
-        dump = gm.model_dump()
-        if "gains" in dump:
-            chans = dump["gains"]
-            names = list(next(iter(chans.values())))
-            blocks.append(("p", f"Gains of {r.controller} ({type(gm).__name__}); options: "
-                           f"{dump.get('options', {})}; cascade: {dump.get('cascade', {})}."))
-            blocks.append(("table", ["channel", *names],
-                           [(c, *(v[n] for n in names)) for c, v in chans.items()]))
+    blocks: list[Block] = [("h", 2, "Set-up"), ("h", 3, "Simulation")]
+    blocks += simulation_blocks(records)
+    blocks.append(("h", 3, "Vehicle"))
+    blocks += vehicle_blocks(records)
+    blocks.append(("h", 3, "Controllers"))
+    blocks.append(("p", "Each controller's gains per channel, then its other settings (cascade: "
+                   "the outer-loop command filter of docs/model.md §3.5). Gains are in the SI "
+                   "units of their laws (docs/controllers.md)."))
+    blocks += gains_blocks(records)
     blocks.append(("h", 3, "Choices where the chapter is silent"))
+    blocks.append(("p", "E-numbers are the errata of docs/model.md §2; § numbers are its "
+                   "sections."))
     blocks.append(("list", CHOICES))
     blocks.append(("h", 3, "Variants"))
-    blocks.append(("table", ["variant", "scenario", "what changes", "spec"],
-                   [(c.variant, c.scenario, c.description, c.reference) for c in cases]))
+    blocks.append(("table", ["variant", "scenario", "what changes", "source"],
+                   [(c.variant, c.scenario, c.description, source_ref(c.reference))
+                    for c in cases]))
     return blocks
 
 
 def metrics_blocks(records: list[RunRecord]) -> list[Block]:
-    blocks: list[Block] = [("h", 2, "Metrics (spec §7)")]
+    blocks: list[Block] = [("h", 2, "Metrics (docs/model.md §7)")]
     groups: dict[tuple[str, str], list[RunRecord]] = {}
     for r in records:
         groups.setdefault((r.scenario, r.variant), []).append(r)
     for (scen, variant), recs in groups.items():
         blocks.append(("h", 3, f"{scen}, variant {variant}"))
-        blocks.append(("table", [h for _, h in SUMMARY_COLUMNS],
-                       [[r.summary[k] for k, _ in SUMMARY_COLUMNS] for r in recs]))
-    blocks.append(("p", "Units: m and rad; RMSE over the whole run unless stated; settle start = "
+        # one metric per row, one controller per column: the best of each row marked
+        blocks.append(("table", ["metric", *(r.controller for r in recs)],
+                       [[k, *(r.summary[k] for r in recs)] for k in SUMMARY_ROWS],
+                       {"by_row": True}))
+    blocks.append(("p", "RMSE over the whole run unless stated; settle start = "
                    "mean over x, y, z of the settling time after t = 0 (band max(2 % of the "
                    "initial error, 0.02 m)); recovery = mean time after each disturbance onset "
                    "until the error stays within 0.02 m of its new steady value; 'not settled' "
@@ -157,11 +148,12 @@ def real_plant_blocks(records: list[RunRecord]) -> list[Block]:
         b = by.get((r["scenario"], r["controller"]))
         detail.append((r["scenario"], r["controller"], r["status"],
                        f"{b['rmse_pos']:.4g}" if b else "-", f"{r['rmse_pos']:.4g}",
-                       f"{b['infeasible_fraction']:.1%}" if b else "-",
-                       f"{r['infeasible_fraction']:.1%}"))
+                       f"{100 * b['infeasible_fraction']:.3g}" if b else "-",
+                       f"{100 * r['infeasible_fraction']:.3g}"))
     blocks.append(("table", ["scenario", "controller", "status (rigid body)",
                              "3-D RMSE chapter plant [m]", "3-D RMSE rigid body [m]",
-                             "infeasible, chapter plant", "infeasible (at limits), rigid body"],
+                             "infeasible, chapter plant [% of the run]",
+                             "infeasible (at limits), rigid body [% of the run]"],
                    detail))
     n = sum(survived)
     blocks.append(("p", f"Finding: the chapter's ranking by 3-D RMSE survives the real plant in "
@@ -221,24 +213,34 @@ def tuned_blocks(records: list[RunRecord]) -> list[Block]:
     return blocks
 
 
-def figure_blocks(paths: list[Path], caption: str) -> list[Block]:
-    return [("img", p, f"{caption}: {p.stem.replace('_', ' ')}") for p in paths
-            if p.suffix == ".png"]
+def figure_runs(records: list[RunRecord], key: str) -> list[RunRecord]:
+    """The runs a figure group shows: key 'scenario1' the baseline (or weather) runs of
+    scenario1, 'scenario1_tuned' its runs of variant tuned (plots/study.py write_figures)."""
+    own = [r for r in records if r.scenario == key
+           and r.variant in ("baseline", WEATHER_VARIANT)]
+    return own or [r for r in records if f"{r.scenario}_{r.variant}" == key]
 
 
 def report_blocks(title: str, records: list[RunRecord], cases: list[Any],
                   figures: dict[str, list[Path]]) -> list[Block]:
     blocks: list[Block] = [("h", 1, title),
                            ("p", f"quadrobust {__version__}. Model, laws and errata: "
-                            "docs/equations.md of the quadrobust repository.")]
+                            "docs/model.md and docs/equations.md of the quadrobust "
+                            "repository.")]
     blocks += findings_blocks(records)
     blocks += real_plant_blocks(records)
     blocks += weather_blocks(records)
     blocks += tuned_blocks(records)
     blocks += setup_blocks(records, cases)
     blocks.append(("h", 2, "Figures"))
-    for name, paths in figures.items():
-        blocks += figure_blocks(paths, name)
+    for key, paths in figures.items():
+        shown = figure_runs(records, key)
+        scenario = shown[0].scenario if shown else key
+        title = shown[0].loaded.config.scenario.title if shown else ""
+        variant = shown[0].variant if shown else ""
+        extra = "" if variant in ("", "baseline", WEATHER_VARIANT) else f", variant {variant}"
+        blocks.append(("h", 3, f"{scenario}{extra}: {title}" if title else key))
+        blocks += figure_blocks(paths, scenario, shown, key)
     blocks += metrics_blocks(records)
     blocks += ranking_blocks(records)
     return blocks

@@ -12,6 +12,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from quadrobust.report.metric_units import header
+
 Row = dict[str, Any]
 
 
@@ -69,24 +71,29 @@ def _best_by(key: str, lower: bool = True) -> Callable[[dict[str, Row]], tuple[b
         vals = {k: c[k][key] for k in ("bsc", "smc", "pidsmc")}
         best = min(vals, key=vals.get) if lower else max(vals, key=vals.get)
         text = ", ".join(f"{k} {_fmt(v)}" for k, v in vals.items())
-        return best == "pidsmc", f"{key}: {text}"
+        return best == "pidsmc", f"{header(key)}: {text}"
 
     return test
+
+
+def _listing(c: dict[str, Row], keys: tuple[str, ...] | list[str]) -> str:
+    """'TV u_m [N]: bsc 4.12, smc 3.03e+04, pidsmc 6.92; ...' for the metrics `keys`."""
+    return "; ".join(f"{header(k)}: " + ", ".join(f"{n} {_fmt(c[n][k])}"
+                                                  for n in ("bsc", "smc", "pidsmc"))
+                     for k in keys)
 
 
 def _smoother(c: dict[str, Row]) -> tuple[bool, str]:
     keys = ("tv_u_m", "ci_u_m", "ci_u_phi", "ci_u_theta", "ci_u_psi")
     wins = [k for k in keys if c["pidsmc"][k] <= min(c["bsc"][k], c["smc"][k])]
-    text = "; ".join(f"{k}: " + ", ".join(f"{n} {_fmt(c[n][k])}" for n in ("bsc", "smc", "pidsmc"))
-                     for k in keys)
+    text = _listing(c, keys)
     return len(wins) == len(keys), f"PIDSMC lowest in {len(wins)}/{len(keys)} ({text})"
 
 
 def _lower_amplitude(c: dict[str, Row]) -> tuple[bool, str]:
     keys = ("umax_u_m", "umax_u_phi", "umax_u_theta", "umax_u_psi")
     wins = [k for k in keys if c["pidsmc"][k] <= min(c["bsc"][k], c["smc"][k])]
-    text = "; ".join(f"{k}: " + ", ".join(f"{n} {_fmt(c[n][k])}" for n in ("bsc", "smc", "pidsmc"))
-                     for k in keys)
+    text = _listing(c, keys)
     return len(wins) == len(keys), f"PIDSMC lowest peak in {len(wins)}/{len(keys)} ({text})"
 
 
@@ -100,8 +107,7 @@ def _smc_slower(c: dict[str, Row]) -> tuple[bool, str]:
         tested.append(k)
         if v["smc"] > max(v["bsc"], v["pidsmc"]):
             slower.append(k)
-    text = "; ".join(f"{k}: " + ", ".join(f"{n} {_fmt(c[n][k])}" for n in ("bsc", "smc", "pidsmc"))
-                     for k in tested)
+    text = _listing(c, tested)
     return bool(tested) and len(slower) > len(tested) / 2, \
         f"SMC slowest in {len(slower)}/{len(tested)} ({text})"
 
@@ -112,8 +118,7 @@ def _bsc_chatters(c: dict[str, Row]) -> tuple[bool, str]:
     keys = ("ci_u_phi", "ci_u_theta", "ci_u_psi")
     ratio_smc = [c["smc"][k] / max(c["bsc"][k], 1e-300) for k in keys]
     chatters = all(r < 10 for r in ratio_smc)
-    text = "; ".join(f"{k}: " + ", ".join(f"{n} {_fmt(c[n][k])}" for n in ("bsc", "smc", "pidsmc"))
-                     for k in keys)
+    text = _listing(c, keys)
     return chatters, f"SMC/BsC chattering-index ratios {', '.join(f'{r:.3g}' for r in ratio_smc)} ({text})"
 
 
@@ -139,7 +144,7 @@ CLAIMS = [
     ("SMC responds more slowly during transitions (settling and recovery times)",
      "Sec. 5.1 'SMC responds more slowly during transitions'", _smc_slower),
     ("BsC's inputs chatter like SMC's (premise of 'PIDSMC mitigates chattering ... in SMC and BsC')",
-     "Sec. 5.2; spec E39 notes BsC as written is continuous", _bsc_chatters),
+     "Sec. 5.2; docs/model.md E39 notes BsC as written is continuous", _bsc_chatters),
     ("PIDSMC removes the steady-state error under constant disturbances",
      "Sec. 4 'eliminate steady-state error'; Sec. 5.1 'robustness'", _pidsmc_no_offset),
 ]

@@ -8,14 +8,13 @@ from typing import Any
 
 import numpy as np
 
+from quadrobust.report.metric_units import LEAGUE, league_header
 from quadrobust.report.render import write_report
-
-UNITS = {"rmse": "RMSE [m]", "worst": "worst [m]", "cvar": "CVaR [m]", "energy": "energy [J]",
-         "input_tv": "input TV [-]", "infeasible": "infeasible [-]", "failure": "failed [-]"}
 
 
 def write_league_report(folder: Path, summary: dict[str, Any], flights: list[Any],
                         entries: list[Any]) -> list[Path]:
+    from quadrobust.plots.captions import caption
     from quadrobust.plots.figures import save
     from quadrobust.plots.league import entry_figure, places_figure, sensitivity_figure
 
@@ -45,10 +44,12 @@ def write_league_report(folder: Path, summary: dict[str, Any], flights: list[Any
              r["controller"], float("nan")), sens.get("mean_place", {}).get(
              r["controller"], float("nan")), "-".join(str(x) for x in sens.get(
                  "place_range", {}).get(r["controller"], [])))
-          for r in summary["ranking"]]),
+          for r in summary["ranking"]],
+         {"better": {"score": "lower", "first places (random weights)": "higher",
+                     "mean place": "lower"}}),
     ]
     paths = save(places_figure(names, controllers, entry_place, place), figs / "places")
-    blocks.append(("img", paths[0], "places of every controller per entry and overall"))
+    blocks.append(("img", paths[0], caption("places", "", controllers)))
     if summary["tuned"]:
         blocks.append(("p", "Tuned gains (tuned/): " + "; ".join(
             f"{c}: " + ("cached" if i.get("cached") else
@@ -58,13 +59,17 @@ def write_league_report(folder: Path, summary: dict[str, Any], flights: list[Any
         blocks.append(("h", 2, f"{e.name}"))
         blocks.append(("p", e.description + (f" ({e.runs} runs)" if e.runs > 1 else "")))
         rows = sorted(controllers, key=lambda c: per[e.name][c]["place"])
-        blocks.append(("table", ["place", "controller", *(UNITS[m] for m in metrics), "score"],
+        heads = [league_header(m) for m in metrics]
+        blocks.append(("table", ["place", "controller", *heads, "score"],
                        [(per[e.name][c]["place"], c,
                          *(float("nan") if per[e.name][c][m] is None else per[e.name][c][m]
-                           for m in metrics), per[e.name][c]["score"]) for c in rows]))
+                           for m in metrics), per[e.name][c]["score"]) for c in rows],
+                       {"better": {h: LEAGUE[m].better for h, m in zip(heads, metrics,
+                                                                      strict=True)}
+                        | {"score": "lower"}}))
         mine = [f for f in flights if f.entry == e.name]
         p = save(entry_figure(f"{e.name}: position error", mine), figs / f"entry_{e.name}")
-        blocks.append(("img", p[0], f"{e.name}: the position error of every controller"))
+        blocks.append(("img", p[0], caption("entry", e.name, controllers)))
     blocks.append(("h", 2, "Sensitivity of the ranking to the weights"))
     if sens.get("leave_one_out"):
         blocks.append(("list", [f"without {m}: " + ", ".join(order)
@@ -75,5 +80,5 @@ def write_league_report(folder: Path, summary: dict[str, Any], flights: list[Any
                             f" % of the draws; the mean Kendall tau with it is "
                             f"{sens['mean_kendall_tau']:.3f}."))
         p = save(sensitivity_figure(controllers, sens, place), figs / "sensitivity")
-        blocks.append(("img", p[0], "share of first places and range of places"))
+        blocks.append(("img", p[0], caption("sensitivity", "", controllers)))
     return write_report(blocks, folder, f"League {summary['suite']['name']}")

@@ -8,6 +8,7 @@ from typing import Any
 from matplotlib.figure import Figure
 
 from quadrobust.analysis.tuning import Space, get_path
+from quadrobust.plots.captions import caption
 from quadrobust.plots.figures import save
 from quadrobust.report.render import Block, write_report
 
@@ -49,5 +50,6 @@ def write_tune_report(folder: Path, summary: dict[str, Any], history: list[dict]
         rows.append((group or "-", gain, get_path(default, t.paths[0]),
                      get_path(tuned, t.paths[0])))
     blocks.append(("table", ["channels", "gain", "default", "tuned"], rows))
-    blocks += [("img", p, "convergence") for p in paths if p.suffix == ".png"]
+    blocks += [("img", p, caption("convergence", "", [summary["controller"]]))
+               for p in paths if p.suffix == ".png"]
     write_report(blocks, folder, f"Tuning {summary['controller']}")

@@ -20,7 +20,7 @@ CHAPTER_OF = {"helix_turbulence": "scenario2", "scenario1_gusts": "scenario1",
 def _fmt(v: Any, pct: bool = False) -> str:
     if not isinstance(v, float):
         return "-"
-    return f"{v:.1%}" if pct else f"{v:.4g}"
+    return f"{100 * v:.3g}" if pct else f"{v:.4g}"
 
 
 def weather_blocks(records: list[RunRecord]) -> list[Block]:
@@ -53,7 +53,7 @@ def weather_blocks(records: list[RunRecord]) -> list[Block]:
                       _fmt(r["infeasible_fraction"], pct=True), _fmt(r.get("ci_u_phi"))))
     blocks.append(("table", ["scenario", "controller", "status", "3-D RMSE [m]",
                              "chapter scenario [m]", "rigid body, perfect sensing [m]",
-                             "infeasible", "chattering u_phi [N m]"], table))
+                             "infeasible [% of the run]", "chattering u_phi [N m]"], table))
     rank = ranking(rows)
     lines = []
     survived = 0
