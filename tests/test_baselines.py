@@ -21,12 +21,12 @@ from quadrobust.control.contract import get_controller
 from quadrobust.control.lqr import design_gain, weights
 from quadrobust.engine.simulate import simulate
 from quadrobust.errors import ConfigError
+from quadrobust.examples import FOLDER as EXAMPLES
 from quadrobust.linear.linearize import view_derivative
 from quadrobust.model import layout as L
 from quadrobust.model.vehicle import load_vehicle
 
 runner = CliRunner()
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _scenario(make_scenario, dist="", duration=20.0, **kw):
@@ -101,7 +101,7 @@ def test_a_run_converts_to_time_response_data():
 
 
 def test_the_python_control_example_designs_and_flies():
-    module = runpy.run_path(str(ROOT / "examples" / "python_control_design.py"))
+    module = runpy.run_path(str(EXAMPLES / "python_control_design.py"))
     got = module["main"]()
     assert got["slowest_pole"] == pytest.approx(-1.5, abs=1e-6)
     assert 0.0 < got["rmse_pos"] < 1.0

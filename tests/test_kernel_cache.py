@@ -53,21 +53,32 @@ def test_kernels_built_from_other_sources_are_removed_and_the_rest_kept(tmp_path
     assert len(list(cache.glob("*.nb?"))) == 2
 
 
+def _module_level_imports(tree: ast.AST):
+    """Imports that bind a module-level (or class-level) name: those a kernel could read as a
+    global. An import inside a function runs when the function is called, in Python only."""
+    for node in ast.iter_child_nodes(tree):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda):
+            continue
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            yield node
+        yield from _module_level_imports(node)
+
+
 def test_no_module_the_kernels_can_reach_imports_a_kernel_free_folder():
-    """The premise of KERNEL_FREE: code outside those folders never imports them, so no kernel
-    can inline or freeze a value from them."""
+    """The premise of KERNEL_FREE: code outside those folders never imports them at module
+    level, so no kernel can inline or freeze a value from them."""
     offenders = []
     for path in sorted(PACKAGE_ROOT.rglob("*.py")):
         rel = path.relative_to(PACKAGE_ROOT)
         if rel.parts[0] in KERNEL_FREE:
             continue
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        for node in _module_level_imports(ast.parse(path.read_text(encoding="utf-8"))):
             names = []
-            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                names = [node.module]
-            elif isinstance(node, ast.ImportFrom) and node.level > 0:
+            if isinstance(node, ast.ImportFrom) and node.level > 0:
                 offenders.append(f"{rel}: relative import")
-            elif isinstance(node, ast.Import):
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+            else:
                 names = [a.name for a in node.names]
             for name in names:
                 parts = name.split(".")
@@ -75,6 +86,14 @@ def test_no_module_the_kernels_can_reach_imports_a_kernel_free_folder():
                     offenders.append(f"{rel}: {name}")
     assert offenders == []
     assert len(list(PACKAGE_ROOT.rglob("*.py"))) > 50  # the walk saw the package
+
+
+def test_the_premise_check_sees_module_level_imports_and_ignores_function_level_ones():
+    tree = ast.parse("from quadrobust.io import views\nclass A:\n    import quadrobust.plots\n"
+                     "def f():\n    from quadrobust.report import render\n")
+    found = [n.module if isinstance(n, ast.ImportFrom) else n.names[0].name
+             for n in _module_level_imports(tree)]
+    assert found == ["quadrobust.io", "quadrobust.plots"]
 
 
 def test_kernels_mirrored_under_numba_cache_dir_are_removed_too(tmp_path, monkeypatch):

@@ -4,7 +4,6 @@ applied inputs, and the contract every registered controller and plant must keep
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,12 +11,13 @@ import pytest
 from quadrobust.control.contract import controller_names, get_controller, load_plugin
 from quadrobust.engine import layout as E
 from quadrobust.engine.simulate import simulate, simulate_batch
+from quadrobust.examples import FOLDER as EXAMPLES
 from quadrobust.model import layout as L
 from quadrobust.model.parts import plant_names
 from quadrobust.model.vehicle import load_vehicle
 from quadrobust.scenario.config import load_scenario
 
-EXAMPLE = str(Path(__file__).resolve().parents[1] / "examples" / "pd_controller.py")
+EXAMPLE = str(EXAMPLES / "pd_controller.py")
 HOVER = "0.486*9.81"
 
 

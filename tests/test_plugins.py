@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from typer.testing import CliRunner
 
 from quadrobust.cli import app
+from quadrobust.examples import FOLDER as EXAMPLES
 
 runner = CliRunner()
-EXAMPLE = str(Path(__file__).resolve().parents[1] / "examples" / "pd_controller.py")
+EXAMPLE = str(EXAMPLES / "pd_controller.py")
 
 
 def test_example_plugin_runs_in_compare_and_run(tmp_path):

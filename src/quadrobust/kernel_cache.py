@@ -18,10 +18,12 @@ from pathlib import Path
 
 PACKAGE_ROOT = Path(__file__).resolve().parent
 STAMP_NAME = "quadrobust-sources.sha256"
-# Sub-packages that no kernel reaches: nothing outside them imports them (tests/test_kernel_cache.py
-# checks that on the package's own sources), so their code cannot be inlined or frozen into a
-# kernel, and an edit to a figure or a report does not recompile the engine (about 70 s).
-KERNEL_FREE = ("analysis", "cli", "cluster", "experiments", "io", "league", "plots", "report")
+# Sub-packages that no kernel reaches: nothing outside them imports them at module level (a
+# function may import one when it is called; tests/test_kernel_cache.py checks this on the
+# package's own sources), so their code cannot be inlined or frozen into a kernel, and an edit
+# to a figure or a report does not recompile the engine (about 70 s).
+KERNEL_FREE = ("analysis", "cli", "cluster", "examples", "experiments", "io", "league", "plots",
+               "report", "templates")
 
 
 def source_digest(root: Path = PACKAGE_ROOT, skip: tuple[str, ...] = ()) -> str:

@@ -6,12 +6,23 @@ from importlib import import_module
 from quadrobust.cli.common import app
 
 # single: run, scenarios, show, controllers, rerun; studies: reproduce, compare; jobs:
-# montecarlo, sweep, tune; league: league. Imported in this order, the order of the commands in --help.
-for _module in ("single", "studies", "jobs", "league"):
+# montecarlo, sweep, tune; league: league; init: init. Imported in this order, the order of the
+# commands in --help.
+for _module in ("single", "studies", "jobs", "league", "init"):
     import_module(f"quadrobust.cli.{_module}")
+import_module("quadrobust.cli.animate")  # animate: an MP4 or GIF of a results folder's flights
 
 __all__ = ["app", "main"]
 
 
+SIMULATING = {"run", "rerun", "reproduce", "compare", "montecarlo", "sweep", "tune", "league"}
+
+
 def main() -> None:
+    import sys
+
+    from quadrobust.cli.common import compile_notice
+
+    if SIMULATING.intersection(sys.argv[1:2]) and "--help" not in sys.argv:
+        compile_notice()
     app()

@@ -14,7 +14,29 @@ from quadrobust.cli.guard import err
 from quadrobust.errors import ConfigError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  help="Robust trajectory-tracking control of quadrotors: BsC, SMC, PIDSMC.")
+                  help="Design, compare and stress-test robust trajectory-tracking controllers for "
+                       "quadrotors.")
+
+
+def _version(value: bool) -> None:
+    if value:
+        import platform
+
+        import numba
+        import numpy
+
+        from quadrobust import __version__
+
+        typer.echo(f"quadrobust {__version__} (Python {platform.python_version()}, NumPy "
+                   f"{numpy.__version__}, Numba {numba.__version__})")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(version: Annotated[bool, typer.Option(
+        "--version", callback=_version, is_eager=True,
+        help="print the version (and those of Python, NumPy, Numba) and exit")] = False) -> None:
+    """Design, compare and stress-test robust trajectory-tracking controllers for quadrotors."""
 
 def plugins(paths: list[str] | None) -> None:
     from quadrobust.control.contract import load_plugin
@@ -87,7 +109,77 @@ def formats_option(text: str) -> tuple[str, ...]:
     return fmts
 
 
+def kernels_compiled() -> bool:
+    """Whether Numba's cache holds the engine's kernel (kernel_cache.py: where it may be)."""
+    from quadrobust.kernel_cache import PACKAGE_ROOT, cache_locations
+
+    return any(any((place / "engine" / "__pycache__").glob("kernel.simulate_one-*.nbi"))
+               for place in cache_locations(PACKAGE_ROOT))
+
+
+def compile_notice() -> None:
+    """Say so before the first run compiles the kernels: a minute or two of silence otherwise,
+    piped output included."""
+    if not kernels_compiled():
+        err.print("quadrobust: compiling the simulation kernels (once after an install or an "
+                  "upgrade; about 1-2 minutes on 2 cores) ...", highlight=False)
+
+
+PHASES = ("runs", "analysis", "tables", "figures", "report", "frames", "flights", "tuning")
+
+
+def _phase(what: str, current: str) -> str:
+    word = what.split(":", 1)[0].strip() if ":" in what else ""
+    return word if word in PHASES else current
+
+
+class PlainProgress:
+    """Progress for output that is not a terminal (a log file, a pipe, CI): a plain line when a
+    phase starts, every `every` seconds and when a phase ends, with elapsed and remaining time."""
+
+    def __init__(self, every: float = 10.0, clock=None):
+        import time
+
+        self.clock = clock or time.monotonic
+        self.every = every
+        self.t0 = self.clock()
+        self.phase = "runs"
+        self.phase_t0 = self.t0
+        self.last = -1e300
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def update(self, done: int, total: int, what: str) -> None:
+        now = self.clock()
+        phase = _phase(what, self.phase)
+        start = phase != self.phase
+        if start:
+            self.phase, self.phase_t0 = phase, now
+        if not (start or done >= total or now - self.last >= self.every):
+            return
+        self.last = now
+        spent = now - self.phase_t0
+        eta = (f", about {spent / done * (total - done):.0f} s left" if 0 < done < total
+               else "")
+        err.print(f"[{now - self.t0:7.1f} s] {what} ({done}/{total}{eta})", highlight=False,
+                  soft_wrap=True)
+
+
 def progress_bar():
+    """(context, update(done, total, what)): a bar with elapsed and remaining time on a
+    terminal, plain periodic lines otherwise. A `what` that starts with a phase word ("figures:
+    ...") starts that phase: the count and the time remaining restart."""
+    if not err.is_terminal:
+        plain = PlainProgress()
+        return plain, plain.update
+    return _rich_bar()
+
+
+def _rich_bar():
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -101,9 +193,15 @@ def progress_bar():
                    TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=err,
                    transient=True)
     task = bar.add_task("runs", total=1)
+    phase = ["runs"]
 
     def update(done: int, total: int, what: str) -> None:
-        bar.update(task, completed=done, total=total, description=what)
+        now = _phase(what, phase[0])
+        if now != phase[0]:  # a new phase: its own count, and its own rate for the ETA
+            phase[0] = now
+            bar.reset(task, total=total, completed=done, description=what)
+        else:
+            bar.update(task, completed=done, total=total, description=what)
 
     return bar, update
 

@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.table import Table
 
 from quadrobust.cli import guard as G
 from quadrobust.cli.common import (
@@ -21,6 +20,7 @@ from quadrobust.cli.common import (
     progress_bar,
 )
 from quadrobust.cli.guard import out
+from quadrobust.cli.tables import fit_table
 
 
 @app.command()
@@ -73,14 +73,14 @@ def league(
                                      overwrite=overwrite, budget=budget, progress=update,
                                      threads=threads, inputs=inputs,
                                      command=command_line(portable=True), executor=run_on)
-        table = Table(title=f"League {G.printable(summary['suite']['name'])} v"
-                      f"{summary['suite']['version']} ({'tuned' if tuned else 'default'} gains)")
-        for col in ("place", "controller", "score", "first places"):
-            table.add_column(col)
+        rows = []
         for r in summary["ranking"]:
             share = summary["sensitivity"].get("first_share", {}).get(r["controller"])
-            table.add_row(str(r["place"]), G.printable(r["controller"]), f"{r['score']:.3f}",
-                          "-" if share is None else f"{100 * share:.0f} %")
-        out.print(table)
+            rows.append([str(r["place"]), G.printable(r["controller"]), f"{r['score']:.3f}",
+                         "-" if share is None else f"{100 * share:.0f} %"])
+        out.print(fit_table(f"League {G.printable(summary['suite']['name'])} v"
+                            f"{summary['suite']['version']} ({'tuned' if tuned else 'default'} "
+                            "gains)", ["place", "controller", "score", "first places"], rows,
+                            keys=2))
         out.print(f"wrote {G.printable(out_dir)} (report: {G.printable(out_dir / 'report.html')}) in "
                   f"{time.perf_counter() - t0:.1f} s")

@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.table import Table
 from rich.text import Text
 
 from quadrobust.cli import guard as G
@@ -22,19 +21,20 @@ from quadrobust.cli.common import (
     progress_bar,
 )
 from quadrobust.cli.guard import err, out
+from quadrobust.cli.tables import fit_table
 
 
-def _metrics_table(rows: list[tuple[str, str, str, dict[str, float]]]) -> Table:
-    table = Table(title="Whole-run metrics")
-    for col in ("scenario", "controller", "status", "RMSE x [m]", "RMSE y [m]", "RMSE z [m]",
-                "RMSE psi [rad]", "RMSE 3D [m]", "TV u_m [N]", "peak Omega [rad/s]",
-                "infeasible [s]"):
-        table.add_column(col, justify="right" if "[" in col else "left")
-    for scen, ctrl, status, m in rows:
-        table.add_row(*map(G.printable, (scen, ctrl, status)), *(f"{m[k]:.4g}" for k in (
-            "rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rmse_pos", "tv_u_m", "peak_omega",
-            "infeasible_time")))
-    return table
+def _metrics_table(rows: list[tuple[str, str, str, dict[str, float]]]):
+    headers = ["scenario", "controller", "status", "RMSE x [m]", "RMSE y [m]", "RMSE z [m]",
+               "RMSE psi [rad]", "RMSE 3D [m]", "TV u_m [N]", "peak Omega [rad/s]",
+               "infeasible [s]"]
+    cells = [[*map(G.printable, (scen, ctrl, status)), *(f"{m[k]:.4g}" for k in (
+        "rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rmse_pos", "tv_u_m", "peak_omega",
+        "infeasible_time"))] for scen, ctrl, status, m in rows]
+    return fit_table("Whole-run metrics", headers, cells, keys=2)
+
+
+DEFAULT_LOG_EVERY = 10  # `run` logs one control sample in 10 unless --log-every says
 
 
 @app.command()
@@ -46,7 +46,11 @@ def run(
     vehicle: Annotated[str | None, typer.Option(help="plant vehicle preset or file")] = None,
     plant_model: Annotated[str | None, typer.Option("--plant", help=PLANT_HELP)] = None,
     duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
-    log_every: Annotated[int, typer.Option(help="log one control sample in N")] = 1,
+    log_every: Annotated[int | None, typer.Option(help=(
+        "log one control sample in N (default 10: 100 Hz at the 1 kHz control rate; "
+        "scenario1's 80 s write an 8.3 MB timeseries.csv, 83 MB with --log-every 1). The "
+        "metrics are accumulated at every control sample whatever N; a run of fewer than "
+        "10 samples logs every one by default"))] = None,
     fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat (comma-separated)")] = "csv",
     overwrite: Annotated[bool, typer.Option(
         help="replace an existing output folder that quadrobust wrote (never any other)")] = False,
@@ -62,11 +66,15 @@ def run(
 
     with G.guard(out_dir):
         plugins(plugin)
-        G.whole("--log-every", log_every, 1, G.MAX_EVERY)
+        if log_every is not None:
+            G.whole("--log-every", log_every, 1, G.MAX_EVERY)
         G.positive_duration(duration)
         formats = formats_option(fmt)
         loaded = load_scenario(scenario, duration=duration, overrides=plant_overrides(plant_model))
-        G.whole("--log-every", log_every, 1, max(1, loaded.config.simulation.n_steps))
+        n_steps = max(1, loaded.config.simulation.n_steps)
+        if log_every is None:  # the default: 100 Hz at a 1 kHz control rate
+            log_every = DEFAULT_LOG_EVERY if n_steps >= DEFAULT_LOG_EVERY else 1
+        G.whole("--log-every", log_every, 1, n_steps)
         ctrl = get_controller(controller)
         gain_model = ctrl.load_gains(gains) if gains and ctrl.load_gains else gains
         plant = load_vehicle(vehicle, source="--vehicle") if vehicle else None
@@ -98,27 +106,25 @@ def scenarios() -> None:
     """List the built-in scenarios."""
     from quadrobust.scenario.config import builtin_scenarios, load_scenario
 
-    table = Table(title="Built-in scenarios")
-    table.add_column("name")
-    table.add_column("duration [s]", justify="right")
-    table.add_column("title")
+    rows = []
     for name in builtin_scenarios():
         s = load_scenario(name)
-        table.add_row(name, f"{s.config.simulation.duration:g}", s.config.scenario.title)
-    out.print(table)
+        rows.append([name, f"{s.config.simulation.duration:g}", s.config.scenario.title])
+    out.print(fit_table("Built-in scenarios", ["name", "duration [s]", "title"], rows))
 
 
 @app.command()
 def show(name: Annotated[str, typer.Argument(help="built-in scenario name or path")]) -> None:
-    """Print a scenario fully resolved (every default filled in), with its vehicle as comments:
-    the output loads back as the same scenario."""
+    """Print a scenario fully resolved (every default filled in), with units as comments and its
+    vehicle as comments: the output loads back as the same scenario."""
     from quadrobust.io import tomlw
+    from quadrobust.io.config_units import scenario_unit
     from quadrobust.scenario.config import load_scenario
 
     with G.guard():
         s = load_scenario(name)
-    typer.echo(tomlw.dumps(s.resolved()))
-    vehicle = tomlw.dumps({"vehicle": s.vehicle.resolved()})
+    typer.echo(tomlw.dumps(s.resolved(), comment=scenario_unit))
+    vehicle = tomlw.dumps({"vehicle": s.vehicle.resolved()}, comment=scenario_unit)
     typer.echo("# the resolved vehicle (from [scenario] vehicle and [vehicle_overrides]):\n"
                + "\n".join(f"# {line}" if line else "#" for line in vehicle.splitlines()))
 

@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.table import Table
 
 from quadrobust.cli import guard as G
 from quadrobust.cli.common import (
@@ -21,19 +20,17 @@ from quadrobust.cli.common import (
     progress_bar,
 )
 from quadrobust.cli.guard import out
+from quadrobust.cli.tables import fit_table
 
 
-def _study_table(records) -> Table:
-    table = Table(title="Summary (whole run)")
-    for col in ("scenario", "variant", "controller", "status", "3-D RMSE [m]", "RMSE psi [rad]",
-                "TV u_m [N]", "CI u_phi [N m]", "peak Omega [rad/s]", "infeasible [s]"):
-        table.add_column(col)
-    for r in records:
-        s = r.summary
-        table.add_row(*(G.printable(s[k]) for k in ("scenario", "variant", "controller", "status")),
-                      *(f"{s[k]:.4g}" for k in ("rmse_pos", "rmse_psi", "tv_u_m", "ci_u_phi",
-                                                "peak_omega", "infeasible_time")))
-    return table
+def _study_table(records):
+    headers = ["scenario", "variant", "controller", "status", "3-D RMSE [m]", "RMSE psi [rad]",
+               "TV u_m [N]", "CI u_phi [N m]", "peak Omega [rad/s]", "infeasible [s]"]
+    rows = [[*(G.printable(r.summary[k]) for k in ("scenario", "variant", "controller", "status")),
+             *(f"{r.summary[k]:.4g}" for k in ("rmse_pos", "rmse_psi", "tv_u_m", "ci_u_phi",
+                                               "peak_omega", "infeasible_time"))]
+            for r in records]
+    return fit_table("Summary (whole run)", headers, rows, keys=3)
 
 
 
@@ -87,7 +84,8 @@ def compare(
     overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
     fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat")] = "csv",
     export_every: Annotated[int, typer.Option(
-        help="write every N-th 1 ms sample of each run's time series (metrics use all)")] = 1,
+        help="write every N-th 1 ms sample of each run's time series (metrics and figures use "
+             "all; the default 10 writes 8.3 MB of CSV per 80 s run, 1 writes 83 MB)")] = 10,
     plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
     measured: Annotated[bool, typer.Option(
         help="with \\[sensors]: a figure per controller of the true and measured signals")] = False,

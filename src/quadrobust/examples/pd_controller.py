@@ -2,7 +2,8 @@
 
 Use it from the command line with --plugin, for example
 
-    quadrobust compare scenario2 --plugin examples/pd_controller.py --controllers bsc,pd
+    quadrobust init plugin pd_controller.py      # a copy to edit (the package ships this file)
+    quadrobust compare scenario2 --plugin pd_controller.py --controllers bsc,pd
 
 A law of the channel template mu_j = g_j^-1 (-f_j + ddr_j + w_j) is one file: its feedback w_j,
 its own memory (none here) and a step that hands both to the package's cascade

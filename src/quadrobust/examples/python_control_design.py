@@ -8,7 +8,7 @@
    control/lqr.py), on the chapter's scenario 2; the run converts back to python-control's
    TimeResponseData.
 
-Run:  python examples/python_control_design.py
+Run:  quadrobust init python-control design.py && python design.py
 """
 
 from __future__ import annotations

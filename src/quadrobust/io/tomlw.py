@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
+
+Comment = Callable[[tuple[str, ...]], "str | None"]  # key path -> a trailing comment, or None
 
 
 def _scalar(v: Any) -> str:
@@ -52,25 +55,33 @@ def _key(k: str) -> str:
     return k if k.replace("_", "").replace("-", "").isalnum() else _scalar(k)
 
 
-def dumps(data: dict[str, Any]) -> str:
-    """TOML text of a nested dict; None values are left out (TOML has no null)."""
+def dumps(data: dict[str, Any], comment: Comment | None = None) -> str:
+    """TOML text of a nested dict; None values are left out (TOML has no null). `comment`
+    gives a trailing comment (a unit, say) per key path; a comment never changes the data."""
     lines: list[str] = []
-    _table(data, [], lines)
+    _table(data, [], lines, comment or (lambda path: None))
     return "\n".join(lines).strip() + "\n"
 
 
-def _table(data: dict[str, Any], path: list[str], lines: list[str]) -> None:
+def _note(text: str | None) -> str:
+    if not text:
+        return ""
+    return "  # " + " ".join(text.split())  # one line: a newline would end the comment
+
+
+def _table(data: dict[str, Any], path: list[str], lines: list[str], comment: Comment) -> None:
     scalars = {k: v for k, v in data.items() if not isinstance(v, dict) and v is not None}
     tables = {k: v for k, v in data.items() if isinstance(v, dict)}
     if path and (scalars or not tables):
         lines.append("")
         lines.append("[" + ".".join(_key(p) for p in path) + "]")
     for k, v in scalars.items():
+        note = _note(comment((*path, k)))
         if isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-            lines.append(f"{_key(k)} = [")
+            lines.append(f"{_key(k)} = [{note}")
             lines.extend(f"  {_scalar(x)}," for x in v)
             lines.append("]")
         else:
-            lines.append(f"{_key(k)} = {_scalar(v)}")
+            lines.append(f"{_key(k)} = {_scalar(v)}{note}")
     for k, v in tables.items():
-        _table(v, path + [k], lines)
+        _table(v, path + [k], lines, comment)
