@@ -373,3 +373,122 @@ def test_diverged_run_is_animated_up_to_its_stop(make_scenario, tmp_path: Path) 
     scene = Scene([f], frame_times(0.0, float(f.t[-1]), 10.0, 1.0), "t", (4.0, 3.0), 40, 1)
     texts = [t.get_text() for t in scene.fig.axes[0].get_legend().get_texts()]
     assert f"BsC (stopped at {f.t[-1]:.2f} s)" in texts
+
+
+# --- review of the 0.8.0 inputs ----------------------------------------------------------
+
+
+def _tampered(rigid: Path, tmp_path: Path, change) -> Path:
+    folder = tmp_path / "tampered"
+    shutil.copytree(rigid, folder)
+    lines = (folder / "timeseries.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    rows = [line.split(",") for line in lines[1:]]
+    change(header, rows)
+    (folder / "timeseries.csv").write_text(
+        "\n".join([",".join(header)] + [",".join(r) for r in rows]) + "\n")
+    return folder
+
+
+def _set(names, value):
+    def change(header, rows):
+        for r in rows:
+            for n in names:
+                r[header.index(n)] = value
+    return change
+
+
+@pytest.mark.parametrize(("names", "value"), [
+    (("x", "y", "z"), "nan"), (("x", "y", "z"), "1e300"), (("x", "y", "z"), "inf"),
+    (("x_ref", "y_ref", "z_ref"), "nan"),
+])
+def test_series_with_nothing_drawable_is_refused_not_a_traceback(rigid: Path, tmp_path: Path,
+                                                                 names, value) -> None:
+    """All positions NaN, inf or 1e300 (beyond the drawn 1e6): it was a ValueError traceback
+    ('cannot convert float NaN to integer') from the scene's box."""
+    folder = _tampered(rigid, tmp_path, _set(names, value))
+    before = _listing(tmp_path)
+    r = _cli(["animate", folder, "-o", tmp_path / "a.gif", "--fps", 5, *SMALL])
+    assert r.exit_code == 2, r.output
+    text = " ".join(r.output.split())
+    assert "timeseries.csv" in text and f"columns {', '.join(names)}" in text
+    assert _listing(tmp_path) == before
+
+
+@pytest.mark.parametrize("args", [["--speed", "1e-300"], ["--speed", "1e-200", "--fps", "50"]])
+def test_an_astronomical_frame_count_is_refused_before_allocating(study: Path, tmp_path: Path,
+                                                                  args) -> None:
+    """It was 'ValueError: Maximum allowed size exceeded' from np.arange (a traceback)."""
+    r = _cli(["animate", study, "-o", tmp_path / "a.gif", *args, *SMALL])
+    assert r.exit_code == 2, r.output
+    text = " ".join(r.output.split())
+    assert "--fps" in text and "more than 20000" in text and len(text) < 400
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_log_with_huge_times_is_refused_by_its_frame_count(rigid: Path, tmp_path: Path):
+    def scale_t(header, rows):
+        j = header.index("t")
+        for r in rows:
+            r[j] = repr(float(r[j]) * 1e300)
+    folder = _tampered(rigid, tmp_path, scale_t)
+    r = _cli(["animate", folder, "-o", tmp_path / "a.gif", *SMALL])
+    assert r.exit_code == 2 and "more than 20000" in r.output, r.output
+    assert not (tmp_path / "a.gif").exists()
+
+
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_a_tiny_fps_is_refused(study: Path, tmp_path: Path, suffix: str) -> None:
+    """--fps 0.001: the GIF's 16-bit delay overflowed (OverflowError traceback); --fps 1e-300
+    failed inside ffmpeg (exit 74)."""
+    for fps in ("0.001", "1e-300"):
+        r = _cli(["animate", study, "-o", tmp_path / f"a{suffix}", "--fps", fps, *SMALL])
+        assert r.exit_code == 2, r.output
+        assert "--fps" in r.output and "at least 0.01" in r.output
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_long_output_name_is_written_and_an_overlong_one_refused(rigid: Path,
+                                                                   tmp_path: Path) -> None:
+    """A 250-byte name is legal; the temporary '.NAME.partial-PID.gif' was over 255 bytes
+    (exit 74). A name over the limit is bad input: exit 2."""
+    ok = tmp_path / ("z" * 246 + ".gif")
+    r = _cli(["animate", rigid, "-o", ok, "--fps", 2, *SMALL])
+    assert r.exit_code == 0, r.output
+    bad = tmp_path / ("z" * 260 + ".gif")
+    r = _cli(["animate", rigid, "-o", bad, "--fps", 2, *SMALL])
+    assert r.exit_code == 2 and "--out" in r.output and "at most 255" in r.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == [ok.name]
+
+
+def test_a_link_planted_at_the_temporary_name_is_never_written_through(rigid: Path,
+                                                                       tmp_path: Path) -> None:
+    """The temporary file was `.NAME.partial-PID.gif`, opened "wb": a link planted there had
+    its target truncated and overwritten. Now it is created O_EXCL under a random name."""
+    import os
+
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    (tmp_path / f".a.partial-{os.getpid()}.gif").symlink_to(victim)
+    r = _cli(["animate", rigid, "-o", tmp_path / "a.gif", "--fps", 2, *SMALL])
+    assert r.exit_code == 0, r.output
+    assert victim.read_text() == "precious\n"
+    assert not [p for p in tmp_path.iterdir() if ".partial-" in p.name and not p.is_symlink()]
+
+
+def test_a_dollar_in_the_title_or_a_run_name_is_drawn_as_text(rigid: Path, tmp_path: Path):
+    """A scenario title 'bad $\\frac{$' was parsed as mathtext: ParseSyntaxException (a
+    traceback) at the first frame, after the temporary file was opened."""
+    import re
+
+    from quadrobust.plots.animation import plain_text
+
+    folder = tmp_path / "dollar"
+    shutil.copytree(rigid, folder)
+    scen = folder / "scenario.toml"
+    scen.write_text(re.sub(r'^title = .*$', r'title = "bad $\\\\frac{$ title, costs $5"',
+                           scen.read_text(), count=1, flags=re.M))
+    r = _cli(["animate", folder, "-o", tmp_path / "a.gif", "--fps", 2, *SMALL])
+    assert r.exit_code == 0, r.output
+    assert plain_text("a $x$ b") == r"a \$x\$ b"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.gif", "dollar"]

@@ -104,3 +104,88 @@ def test_a_symbolic_link_is_never_replaced(tmp_path):
     res = _init("scenario", str(link), "--overwrite")
     assert res.exit_code == 2 and "not a regular file" in res.output
     assert target.read_text() == "precious\n" and link.is_symlink()
+
+
+# --- review of the 0.8.0 inputs (tests/test_init.py) -----------------------------------------
+
+def test_a_long_valid_name_is_written_and_an_overlong_one_refused_with_exit_2(tmp_path):
+    """A 250-byte name is legal: the temporary name must not be longer than FILE's (it was
+    `.NAME.PID.tmp`, over 255 bytes, exit 74). A name over the limit is bad input (exit 2)."""
+    ok = tmp_path / ("x" * 245 + ".toml")
+    res = _init("scenario", str(ok))
+    assert res.exit_code == 0, res.output
+    assert ok.is_file()
+    bad = tmp_path / ("y" * 300 + ".toml")
+    res = _init("scenario", str(bad))
+    assert res.exit_code == 2 and "error: FILE: " in res.output and "at most 255" in res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == [ok.name]
+
+
+@pytest.mark.parametrize("special", ["/dev/null", "fifo"])
+def test_a_device_or_fifo_says_never_replaced_at_once(special, tmp_path):
+    """Not "exists; pass --overwrite" first, to then refuse it with --overwrite."""
+    import os
+
+    path = special
+    if special == "fifo":
+        path = str(tmp_path / "fifo")
+        os.mkfifo(path)
+    for extra in ([], ["--overwrite"]):
+        res = _init("scenario", path, *extra)
+        assert res.exit_code == 2 and "not a regular file" in res.output, res.output
+
+
+def test_the_shipped_template_itself_is_never_the_destination():
+    from quadrobust.cli.init import template_path
+
+    source = template_path("scenario", None)
+    before = source.stat()
+    res = _init("scenario", str(source), "--overwrite")
+    assert res.exit_code == 2 and "the template shipped in the package" in res.output
+    assert source.stat().st_ino == before.st_ino
+
+
+def test_a_newline_in_the_name_is_shown_escaped(tmp_path):
+    path = tmp_path / "a\nwrote evil.toml"
+    res = _init("scenario", str(path))
+    assert res.exit_code == 0 and path.is_file()
+    assert "a\\nwrote evil.toml" in res.output and "\nwrote evil" not in res.output
+
+
+def test_a_planted_link_at_the_old_temporary_name_is_not_followed(tmp_path, monkeypatch):
+    """The temporary file is created O_EXCL under a random name: a link planted at the name
+    the old code used (`.NAME.PID.tmp`) is left alone, and so is its target."""
+    import os
+
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    (tmp_path / f".s.toml.{os.getpid()}.tmp").symlink_to(victim)
+    assert _init("scenario", str(tmp_path / "s.toml")).exit_code == 0
+    assert victim.read_text() == "precious\n"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".quadrobust-init-")]
+
+
+def test_a_file_appearing_after_the_check_is_not_replaced(tmp_path, monkeypatch):
+    from quadrobust.cli import init as I
+
+    path = tmp_path / "s.toml"
+    real = I.check_destination
+
+    def check_then_race(p, overwrite, source=None):
+        real(p, overwrite, source)
+        p.write_text("theirs\n")
+
+    monkeypatch.setattr(I, "check_destination", check_then_race)
+    res = _init("scenario", str(path))
+    assert res.exit_code == 2 and "appeared" in res.output
+    assert path.read_text() == "theirs\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_overwrite_of_a_hard_link_leaves_the_other_name_untouched(tmp_path):
+    orig = tmp_path / "orig.toml"
+    orig.write_text("mine\n")
+    (tmp_path / "hard.toml").hardlink_to(orig)
+    assert _init("scenario", str(tmp_path / "hard.toml"), "--overwrite").exit_code == 0
+    assert orig.read_text() == "mine\n"
+    assert "[scenario]" in (tmp_path / "hard.toml").read_text()

@@ -93,6 +93,8 @@ def animate(
         MAX_FPS,
         MAX_FRAMES,
         MAX_SPEED,
+        MIN_FPS,
+        frame_count,
         frame_times,
         remove_quietly,
         render,
@@ -103,6 +105,9 @@ def animate(
     with G.guard():
         target = Path(out_file) if out_file is not None else Path(folder) / DEFAULT_NAME
         _number("--fps", fps, 0.0, MAX_FPS, f"above 0 and at most {MAX_FPS:g} frames per second")
+        if fps < MIN_FPS:  # a GIF delay is at most 655.35 s; ffmpeg fails on tiny rates
+            raise ConfigError("--fps", f"must be at least {MIN_FPS:g} frames per second (one "
+                              f"frame every {1 / MIN_FPS:g} s), got {fps:g}")
         if target.suffix.lower() == ".gif" and fps > MAX_GIF_FPS:
             raise ConfigError("--fps", f"a GIF plays at most {MAX_GIF_FPS:g} frames per second "
                               f"(its delays are whole centiseconds); got {fps:g}: lower --fps "
@@ -124,12 +129,14 @@ def animate(
                 update(k, len(chosen), f"runs: reading {info.name}")
                 flights.append(load_flight(info, label))
             t0, t1 = window(flights, start, end, duration_limit)
-            times = frame_times(t0, t1, fps, speed)
-            if times.size > MAX_FRAMES:
-                raise ConfigError("--fps", f"{times.size} frames ({t1 - t0:g} s of flight at "
+            count = frame_count(t0, t1, fps, speed)
+            if count > MAX_FRAMES:
+                shown = str(count) if count < 10**12 else f"{float(count):.3g}"
+                raise ConfigError("--fps", f"{shown} frames ({t1 - t0:g} s of flight at "
                                   f"--speed {speed:g} and --fps {fps:g}) is more than "
                                   f"{MAX_FRAMES}; raise --speed, lower --fps or shorten the "
                                   "window (--start, --end)")
+            times = frame_times(t0, t1, fps, speed)
             title = f"{title_of(chosen[0])}  (speed x{speed:g})"
             tmp = temporary_name(target)
             started = time.perf_counter()

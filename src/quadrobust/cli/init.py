@@ -9,6 +9,7 @@ every one with the loader the commands use.
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 from typing import Annotated
 
@@ -49,25 +50,77 @@ def template_path(kind: str, controller: str | None) -> Path:
     return PACKAGE / rel
 
 
-def check_destination(path: Path, overwrite: bool) -> None:
-    if path.is_dir():
-        raise ConfigError("FILE", f"{path} is a folder; give a file name")
-    if (path.exists() or path.is_symlink()) and not overwrite:
-        raise ConfigError("FILE", f"{path} exists; choose another name or pass --overwrite")
-    if path.is_symlink() or (path.exists() and not path.is_file()):
-        raise ConfigError("FILE", f"{path} is not a regular file; it is never replaced")
-    if not path.parent.is_dir():
-        raise ConfigError("FILE", f"the folder {path.parent} does not exist")
+def _shown(path: Path) -> str:
+    """A file name for a message: newlines and control characters escaped, so a name cannot
+    fake a line of output or drive the terminal."""
+    return G.printable(str(path).replace("\n", "\\n"))
 
 
-def write_template(source: Path, path: Path) -> None:
-    """Written beside the destination, then renamed over it: never a half file."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+def _name_max(folder: Path) -> int:
     try:
-        tmp.write_bytes(source.read_bytes())
-        os.replace(tmp, path)
+        return int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (OSError, ValueError):
+        return 255
+
+
+def check_destination(path: Path, overwrite: bool, source: Path | None = None) -> None:
+    shown = _shown(path)
+    limit = _name_max(path.parent)
+    if len(os.fsencode(path.name)) > limit:
+        raise ConfigError("FILE", f"the name {shown} is {len(os.fsencode(path.name))} bytes "
+                          f"long; the file system allows at most {limit}")
+    if not path.name or path.is_dir():
+        raise ConfigError("FILE", f"{shown} is a folder; give a file name")
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        raise ConfigError("FILE", f"{shown} is not a regular file (a symbolic link, a device, "
+                          "a pipe ...); it is never replaced, --overwrite or not")
+    if path.exists() and not overwrite:
+        raise ConfigError("FILE", f"{shown} exists; choose another name or pass --overwrite")
+    if not path.parent.is_dir():
+        raise ConfigError("FILE", f"the folder {_shown(path.parent)} does not exist")
+    if source is not None and path.exists():
+        try:
+            same = path.samefile(source)
+        except OSError:
+            same = False
+        if same:
+            raise ConfigError("FILE", f"{shown} is the template shipped in the package; "
+                              "write the copy elsewhere")
+
+
+def write_template(source: Path, path: Path, overwrite: bool = False) -> None:
+    """Written beside the destination under a fresh hidden name (O_EXCL: never through a
+    planted link, and short whatever FILE's length), then moved to FILE: linked without
+    --overwrite (so a file that appeared meanwhile is never replaced), renamed with it. Never
+    a half file, never a temporary file left."""
+    fd, name = tempfile.mkstemp(prefix=".quadrobust-init-", suffix=".tmp", dir=path.parent)
+    tmp = Path(name)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(source.read_bytes())
+        os.chmod(tmp, 0o666 & ~_umask())
+        if overwrite:
+            check_destination(path, overwrite=True, source=source)  # again, just before
+            os.replace(tmp, path)
+        else:
+            try:
+                os.link(tmp, path)
+            except FileExistsError:
+                raise ConfigError("FILE", f"{_shown(path)} appeared while the template was "
+                                  "written; it was left as it is") from None
+            except OSError:  # a file system without hard links: the check above stands
+                if path.exists() or path.is_symlink():
+                    raise ConfigError("FILE", f"{_shown(path)} exists; choose another name "
+                                      "or pass --overwrite") from None
+                os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _help() -> str:
@@ -86,7 +139,7 @@ def init(
     python-control. Every template loads as it is."""
     with G.guard():
         source = template_path(kind, controller)
-        check_destination(file, overwrite)
-        write_template(source, file)
+        check_destination(file, overwrite, source)
+        write_template(source, file, overwrite)
     what = f"the default gains of {controller or 'bsc'}" if kind == "gains" else KINDS[kind][1]
-    out.print(f"wrote {G.printable(file)} ({what})", highlight=False)
+    out.print(f"wrote {_shown(file)} ({what})", highlight=False)

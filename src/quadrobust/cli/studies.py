@@ -20,6 +20,7 @@ from quadrobust.cli.common import (
     progress_bar,
 )
 from quadrobust.cli.guard import out
+from quadrobust.cli.single import DEFAULT_LOG_EVERY
 from quadrobust.cli.tables import fit_table
 
 
@@ -83,9 +84,10 @@ def compare(
         "quadrobust-compare"),
     overwrite: Annotated[bool, typer.Option(help=OVERWRITE_HELP)] = False,
     fmt: Annotated[str, typer.Option("--format", help="csv,netcdf,mat")] = "csv",
-    export_every: Annotated[int, typer.Option(
+    export_every: Annotated[int | None, typer.Option(
         help="write every N-th 1 ms sample of each run's time series (metrics and figures use "
-             "all; the default 10 writes 8.3 MB of CSV per 80 s run, 1 writes 83 MB)")] = 10,
+             "all; the default 10 writes 8.3 MB of CSV per 80 s run, 1 writes 83 MB; a run of "
+             "fewer than 10 samples writes every one)")] = None,
     plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
     measured: Annotated[bool, typer.Option(
         help="with \\[sensors]: a figure per controller of the true and measured signals")] = False,
@@ -101,13 +103,18 @@ def compare(
     with G.guard(out_dir):
         plugins(plugin)
         formats = formats_option(fmt)
-        G.whole("--export-every", export_every, 1, G.MAX_EVERY)
+        if export_every is not None:
+            G.whole("--export-every", export_every, 1, G.MAX_EVERY)
         G.positive_duration(duration)
         names = parse_controllers(controllers)
         gain_models = parse_gains(gains, names)
         plant = load_vehicle(vehicle, source="--vehicle") if vehicle else None
         overrides = plant_overrides(plant_model)
         loaded = load_scenario(scenario, duration=duration, overrides=overrides)
+        n_steps = max(1, loaded.config.simulation.n_steps)
+        if export_every is None:  # as `run`: every 10th sample, or all of a shorter run
+            export_every = DEFAULT_LOG_EVERY if n_steps >= DEFAULT_LOG_EVERY else 1
+        G.whole("--export-every", export_every, 1, n_steps)
         inputs = G.input_files(scenario, gains, vehicle, plugin, *G.scenario_inputs(loaded))
         check_target(out_dir, overwrite, inputs)
         if measured and not compile_scenario(loaded).weather.sensing_on:

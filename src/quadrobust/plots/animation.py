@@ -29,6 +29,7 @@ from quadrobust.plots import style as S
 
 SIGNATURE = b"written by quadrobust animate"  # in every file we write: --overwrite reads it
 MAX_FPS = 120.0
+MIN_FPS = 0.01  # a GIF frame lasts at most 655.35 s (16-bit centiseconds)
 MAX_SPEED = 1000.0
 MAX_FRAMES = 20000
 HUBS = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -95,17 +96,33 @@ def vehicle_outline(p: np.ndarray, r: np.ndarray, arm: float, n_disc: int = 16
     return np.stack([p, hubs[0]]), np.concatenate(pieces)
 
 
+def frame_count(start: float, end: float, fps: float, speed: float) -> int:
+    """N = floor((end - start) fps/speed) + 1, computed without building the grid (a window of
+    1e300 s, or --speed 1e-300, gives a count to refuse, not an array too big to allocate)."""
+    frames = (end - start) / (speed / fps) + 1e-9
+    if not math.isfinite(frames):
+        return MAX_FRAMES + 1 if frames > 0 else 1
+    return int(math.floor(frames)) + 1
+
+
 def frame_times(start: float, end: float, fps: float, speed: float) -> np.ndarray:
     """t_k = start + k speed/fps for k = 0..N-1, N = floor((end - start) fps/speed) + 1: a
     uniform grid of flight time, the last frame within one frame of `end`."""
-    step = speed / fps
-    n = int(math.floor((end - start) / step + 1e-9)) + 1
-    return start + step * np.arange(n)
+    n = frame_count(start, end, fps, speed)
+    if n > MAX_FRAMES:
+        raise ValueError(f"{n} frames is more than {MAX_FRAMES}")
+    return start + (speed / fps) * np.arange(n)
 
 
 def time_decimals(fps: float, speed: float) -> int:
     """Decimals of the time text: enough that two frames never show the same time."""
     return max(1, math.ceil(-math.log10(speed / fps) - 1e-9))
+
+
+def plain_text(text: str) -> str:
+    """Text drawn as written: a '$' of a scenario's title or a run's name escaped, so matplotlib
+    never reads it as mathtext (an unbalanced '$\\frac{$' raised at the first frame)."""
+    return str(text).replace("$", r"\$")
 
 
 def _finite(a: np.ndarray) -> np.ndarray:
@@ -148,7 +165,10 @@ def scene_box(flights: list[Flight], start: float, end: float) -> tuple[np.ndarr
         p = _finite(f.position[m])
         pts.append(p[np.all(np.abs(p - centre) <= 3 * reach, axis=1)])
     allp = np.concatenate(pts)
-    lo, hi = np.nanmin(allp, axis=0), np.nanmax(allp, axis=0)
+    allp = allp[np.all(np.isfinite(allp), axis=1)]
+    if allp.size == 0:  # nothing finite in the window: a box around the centre
+        allp = np.stack([centre - 1.0, centre + 1.0])
+    lo, hi = np.min(allp, axis=0), np.max(allp, axis=0)
     span = np.maximum(hi - lo, 0.25 * max(float(np.max(hi - lo)), 1e-3))
     mid = (lo + hi) / 2
     return mid - 0.55 * span, mid + 0.55 * span
@@ -189,7 +209,7 @@ class Scene:
         self._draw_strip(flights)
         ax.legend(handles=self.handles, loc="upper left", bbox_to_anchor=(1.0, 0.98),
                   fontsize=7, frameon=False)
-        self.fig.text(0.01, 0.975, title, fontsize=8, va="top")
+        self.fig.text(0.01, 0.975, plain_text(title), fontsize=8, va="top")
         note = f"vehicle drawn x{self.scale:g} (arm {arm_max:g} m); dark arm: front (rotor 1)"
         self.fig.text(0.755, 0.62, note, fontsize=6, va="top", wrap=True)
         self.clock = self.fig.text(0.755, 0.16, "", fontsize=11, va="center",
@@ -217,7 +237,7 @@ class Scene:
             c = S.color(f.controller, i)
             idx = np.flatnonzero((f.t >= t0) & (f.t <= t1))
             idx = idx[S.stride(idx.size, PATH_POINTS)]
-            label = f.label
+            label = plain_text(f.label)
             if f.stopped:
                 label += f" (stopped at {f.t[-1]:.2f} s)"
             elif f.t[-1] < t1 - 1e-9:

@@ -55,6 +55,14 @@ def written_by_us(path: Path) -> bool:
 def check_output(out: Path, overwrite: bool) -> None:
     """Refuse, before anything is drawn, an output this command must not write or replace."""
     suffix = out.suffix.lower()
+    try:
+        name_max = int(os.pathconf(out.absolute().parent, "PC_NAME_MAX"))
+    except (OSError, ValueError):
+        name_max = 255
+    if len(os.fsencode(out.name)) > name_max:
+        raise ConfigError("--out", f"{out.name[:40]}...: the name is "
+                          f"{len(os.fsencode(out.name))} bytes long; the file system allows at "
+                          f"most {name_max}")
     if suffix not in EXTENSIONS:
         raise ConfigError("--out", f"{out}: unknown extension {out.suffix or '(none)'!r}; give "
                           "a file name ending in .mp4 (video) or .gif")
@@ -81,8 +89,19 @@ def check_output(out: Path, overwrite: bool) -> None:
 
 
 def temporary_name(out: Path) -> Path:
-    """A hidden name beside the output, with its extension (ffmpeg picks the format by it)."""
-    return out.with_name(f".{out.stem}.partial-{os.getpid()}{out.suffix}")
+    """A hidden file beside the output, with its extension (ffmpeg picks the format by it),
+    created empty here with O_EXCL (tempfile.mkstemp): never a link or a file planted at a
+    guessable name, followed and overwritten by the encoder, and a name short enough
+    whatever the output's (`.NAME.partial-PID-XXXXXXXX.mp4`, NAME cut to 64 characters)."""
+    import tempfile
+
+    fd, name = tempfile.mkstemp(prefix=f".{out.stem[:64]}.partial-{os.getpid()}-",
+                                suffix=out.suffix, dir=out.absolute().parent)
+    os.close(fd)
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(name, 0o666 & ~mask)
+    return Path(name)
 
 
 def publish(tmp: Path, out: Path, overwrite: bool) -> None:
@@ -143,7 +162,10 @@ class GifSink:
     to 10 ms."""
 
     def __init__(self, path: Path, width: int, height: int, fps: float) -> None:
-        self._fh = open(path, "wb")  # noqa: SIM115 (closed in close())
+        # the temporary file temporary_name() created: never through a link put in its place
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0),
+                     0o666)
+        self._fh = os.fdopen(fd, "wb")  # closed in close()
         self._fps, self._k, self._prev, self._palette = fps, 0, None, None
 
     def _delay_ms(self) -> int:

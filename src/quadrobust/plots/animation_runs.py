@@ -128,9 +128,13 @@ def load_flight(info: RunInfo, label: str) -> Flight:
     if missing:
         raise ConfigError(str(path), f"has no column {', '.join(missing)}; an animation needs "
                           f"{', '.join(NEEDED)}")
-    if data.shape[0] < 2 or data.shape[1] != len(header):
-        raise ConfigError(str(path), "needs at least two rows, each with every column of the "
-                          "header")
+    if data.shape[0] < 2:
+        raise ConfigError(str(path), f"has {data.shape[0]} row(s) of data; an animation needs "
+                          "at least two. A run shorter than its decimation (compare and "
+                          "reproduce write one sample in --export-every, default 10) keeps "
+                          "only its first sample: write it again with --export-every 1")
+    if data.shape[1] != len(header):
+        raise ConfigError(str(path), "needs every column of the header in each row")
     t = data[:, col["t"]]
     if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)):
         raise ConfigError(str(path), "column t must be finite and increasing")
@@ -138,6 +142,12 @@ def load_flight(info: RunInfo, label: str) -> Flight:
     def cols(names: tuple[str, ...]) -> np.ndarray:
         return data[:, [col[n] for n in names]]
 
+    for names in (("x", "y", "z"), ("x_ref", "y_ref", "z_ref")):
+        with np.errstate(invalid="ignore"):
+            drawable = np.all(np.abs(cols(names)) < 1e6, axis=1)  # as animation._finite
+        if not drawable.any():
+            raise ConfigError(str(path), f"columns {', '.join(names)} hold no finite value "
+                              "below 1e6 m in any row; there is nothing to draw")
     quat = cols(QUATERNION) if all(q in col for q in QUATERNION) else None
     arm = _toml(info.folder / "vehicle.toml").get("vehicle", {}).get("arm_length", DEFAULT_ARM)
     arm = float(arm) if isinstance(arm, int | float) and 0 < arm < 100 else DEFAULT_ARM
