@@ -23,7 +23,8 @@ from quadrobust.cluster.connect import open_executor
 from quadrobust.cluster.spec import parse_cluster
 from quadrobust.config import validate
 from quadrobust.examples import FOLDER as EXAMPLES
-from quadrobust.experiments.montecarlo import run_montecarlo, run_sweep
+from quadrobust.experiments.montecarlo import run_montecarlo
+from quadrobust.experiments.sweep import run_sweep
 from quadrobust.experiments.tune import run_tune
 from quadrobust.io.resumable import partial_folder
 from quadrobust.scenario.config import load_scenario

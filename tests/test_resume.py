@@ -14,7 +14,8 @@ from typer.testing import CliRunner
 from quadrobust.analysis.study_config import Study
 from quadrobust.cli import app
 from quadrobust.config import validate
-from quadrobust.experiments.montecarlo import run_montecarlo, run_sweep
+from quadrobust.experiments.montecarlo import run_montecarlo
+from quadrobust.experiments.sweep import run_sweep
 from quadrobust.io.resumable import partial_folder
 from quadrobust.scenario.config import load_scenario
 

@@ -71,6 +71,7 @@ def montecarlo(
 
     target = resume or out_dir
     varied: list[str] = []
+    sampled: list[str] = []
 
     def prepare():
         if resume is not None and plant_model is not None:
@@ -113,7 +114,13 @@ def montecarlo(
         loaded = load_scenario(scenario, duration=duration,
                                overrides=plant_overrides(plant_model))
         st = with_sampling(load_study(study), sampling)
+        if sampling is None and study is not None:  # say where the method came from
+            from quadrobust.analysis.sampling import check_sampling
+
+            check_sampling(st.study.sampling, runs, f"--runs (with [study] sampling = "
+                           f"\"{st.study.sampling}\" of {study})")
         varied.extend(check_study(st, loaded, runs, study))
+        sampled.append(st.study.sampling)
         inputs = G.input_files(scenario, study, gains, plugin, *G.scenario_inputs(loaded))
         return lambda update, ex: run_montecarlo(
             loaded, names, runs, seed, st, study or "", out_dir, overwrite, threads,
@@ -127,13 +134,13 @@ def montecarlo(
     names = list(dict.fromkeys(r["controller"] for r in rows))
     n = len(rows) // max(len(names), 1)
     if varied:
-        out.print(f"varied between the runs: {', '.join(varied)}")
+        _say(f"varied between the runs ({sampled[0]} sampling): {', '.join(varied)}")
     elif resume is None:
-        out.print("nothing varies: one nominal run per controller (no statistics to speak of)")
+        _say("nothing varies: one nominal run per controller (no statistics to speak of)")
     for part in montecarlo_tables(summary, n, len(names)):
         out.print(part)
     if summary:
-        out.print(f"intervals: {method_note(summary[0]['confidence'])}")
+        _say(f"intervals: {method_note(summary[0]['confidence'])}")
     diverged = sum(r["status"] != "ok" for r in rows)
     out.print(f"wrote {G.printable(target)} ({len(rows)} runs in {elapsed:.1f} s; {diverged} "
               "diverged)")
@@ -142,10 +149,21 @@ def montecarlo(
 TABLE_METRICS = ("rmse_pos", "tv_u_m", "peak_omega", "infeasible_time")
 
 
+def _say(text: str) -> None:
+    """A line of text, wrapped to the width the tables fit (cli/tables.py)."""
+    import textwrap
+
+    from quadrobust.cli.tables import table_width
+
+    out.print(textwrap.fill(text, table_width(), break_long_words=False,
+                            break_on_hyphens=False), highlight=False)
+
+
 def _interval(low: float, high: float, fmt: str = ".4g") -> str:
+    """'[low,high]': one word, so a table never wraps it."""
     if low != low or high != high:  # NaN: fewer than two values
         return "n/a"
-    return f"{low:{fmt}} to {high:{fmt}}"
+    return f"[{low:{fmt}},{high:{fmt}}]"
 
 
 def montecarlo_tables(summary: list[dict], runs: int, controllers: int) -> list:
@@ -166,14 +184,15 @@ def montecarlo_tables(summary: list[dict], runs: int, controllers: int) -> list:
         "controller", "runs", "completed", "diverged", "failed", "failure rate [%]",
         f"{level} CI (Wilson)"], counts)]
     for m in TABLE_METRICS:  # one table per metric: its unit in the title
-        rows = [[G.printable(r["controller"]), f"{r['mean']:.4g}",
-                 _interval(r["mean_low"], r["mean_high"]), f"{r['p95']:.4g}",
+        rows = [[G.printable(r["controller"]), str(r["n"]), str(r["excluded"]),
+                 f"{r['mean']:.4g}", _interval(r["mean_low"], r["mean_high"]),
+                 f"{r['p95']:.4g}", _interval(r["p95_low"], r["p95_high"]),
                  f"{r['cvar10']:.4g}", _interval(r["cvar10_low"], r["cvar10_high"])]
                 for r in summary if r["metric"] == m]
         if rows:
             tables.append(fit_table(f"{header(m)} over the completed runs", [
-                "controller", "mean", f"mean {level} CI", "p95", "CVaR10", f"CVaR10 {level} CI"],
-                rows))
+                "controller", "n", "excluded", "mean", f"mean {level} CI", "p95",
+                f"p95 {level} CI", "CVaR10", f"CVaR10 {level} CI"], rows))
     return tables
 
 
@@ -199,8 +218,8 @@ def sweep(
     cluster: ClusterOption = None,
 ) -> None:
     """Grid over one or two parameters (vehicle, disturbance_scale, x0_<state>, gains.<name>)."""
-    from quadrobust.experiments.montecarlo import parse_axis, run_sweep, sweep_plan
     from quadrobust.experiments.study import parse_controllers
+    from quadrobust.experiments.sweep import parse_axis, run_sweep, sweep_plan
     from quadrobust.io.tables import require_parquet
     from quadrobust.scenario.config import load_scenario
 

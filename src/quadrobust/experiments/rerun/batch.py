@@ -294,7 +294,7 @@ def _as_written_by(run: dict[str, Any], summary: list[dict], report: Report) -> 
 
 def rerun_sweep(folder: Path, report: Report, wanted: int, changed: set[str],
                 progress: Any = None) -> dict[str, Any]:
-    from quadrobust.experiments.montecarlo import parse_axis, sweep_plan
+    from quadrobust.experiments.sweep import parse_axis, sweep_plan
 
     src = str(folder / "run.toml")
     run = read_run(folder)
