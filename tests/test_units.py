@@ -160,3 +160,28 @@ def test_report_and_figure_units_are_read_from_the_tables():
     assert [p[2] for p in figures.STATE_PANELS] == ["x [m]", "phi [rad]", "y [m]",
                                                     "theta [rad]", "z [m]", "psi [rad]"]
     assert figures.ERROR_PANELS[1] == ("phi", "phi - phi_d [rad]")
+
+
+def _built_in_controllers() -> list[str]:
+    from quadrobust.control.contract import controller_names
+
+    return controller_names()
+
+
+BUILT_IN = _built_in_controllers()  # at collection, before any test registers a plugin
+
+
+def test_every_built_in_controllers_diagnostics_have_a_declared_unit():
+    """The files label what the reports plot: no built-in diagnostic is 'not declared'
+    (a plugin's may be, and its long name says so)."""
+    from quadrobust.control.contract import get_controller
+    from quadrobust.io.units import describe
+
+    assert {"bsc", "smc", "pidsmc", "pid", "se3", "stsmc", "adrc", "lqr"} <= set(BUILT_IN)
+    undeclared = [(n, d) for n in BUILT_IN for d in get_controller(n).diagnostics
+                  if "not declared" in describe(d)[1]]
+    assert undeclared == []
+    assert describe("s_x")[0] == "m s-1" and describe("s_psi")[0] == "rad s-1"
+    assert describe("nu_z")[0] == "m s-2" and describe("I_vx")[0] == "m"
+    assert describe("my_plugin_signal") == (
+        "1", "controller diagnostic 'my_plugin_signal' (unit not declared by the controller)")

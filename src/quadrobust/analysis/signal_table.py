@@ -76,6 +76,22 @@ DIAGNOSTICS: dict[str, tuple[str, str]] = {
        for c in L.CHANNELS},
     **{f"ehat_{c}": (channel_unit(c), f"{DIAG}: observer error on {c} (ADRC)")
        for c in L.CHANNELS},
+    # the chapter's laws and STSMC (control/bsc.py, smc.py, pidsmc.py, stsmc.py): each logs a
+    # sliding variable, a rate of the channel's error, and the chapter laws its Lyapunov value
+    **{f"s_{c}": (_rate(c), f"{DIAG}: sliding variable of {c} (BsC e1 = de + c1 e, SMC and "
+                  "STSMC s = de + lambda e, PIDSMC sigma = K_P e + K_I int e + K_D de)")
+       for c in L.CHANNELS},
+    **{f"V_{c}": (f"({_rate(c)})^2", f"{DIAG}: Lyapunov function of {c} (SMC s^2/2, PIDSMC "
+                  "sigma^2/2; BsC e^2/2 + e1^2/2 adds the squared error numerically, as the "
+                  "chapter does)") for c in L.CHANNELS},
+    **{f"I_v{a}": ("m", f"{DIAG}: integral of the velocity error {a} (PID; clamped at "
+                   "vel_i_max / I_vel)") for a in "xyz"},
+    **{f"I_{a}": ("rad", f"{DIAG}: integral of the body-rate error {a} (PID; clamped at "
+                  "rate_i_max / I_rate)") for a in "pqr"},
+    **{f"e_R{a}": ("-", f"{DIAG}: attitude error e_R {a} = vee(R_d^T R - R^T R_d)/2 (Lee et "
+                   "al. 2010, Eq. 10)") for a in "xyz"},
+    **{f"nu_{c}": (_acceleration(c), f"{DIAG}: super-twisting integral term of {c} (STSMC; "
+                   "it tends to minus the disturbance)") for c in L.CHANNELS},
 }
 
 # the sliding variable s = de + lambda e of each channel (docs/controllers.md; control/smc.py)
