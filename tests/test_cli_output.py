@@ -136,3 +136,12 @@ def test_the_kernels_are_found_in_the_cache_once_compiled():
 
     simulate("scenario2", "bsc", duration=0.01)  # compiles the kernels, or loads them
     assert kernels_compiled()
+
+
+def test_the_controller_list_fits_80_columns_when_piped():
+    proc = subprocess.run([sys.executable, "-m", "quadrobust.cli", "controllers"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert max(len(line) for line in proc.stdout.splitlines()) <= 80
+    for name in ("bsc", "smc", "pidsmc", "pid", "se3", "stsmc", "adrc", "lqr", "openloop"):
+        assert re.search(rf"^│ {name}\s+│", proc.stdout, re.M), name

@@ -25,4 +25,17 @@ def main() -> None:
 
     if SIMULATING.intersection(sys.argv[1:2]) and "--help" not in sys.argv:
         compile_notice()
+    _quiet_numba()
     app()
+
+
+def _quiet_numba() -> None:
+    """Numba warns, while compiling, that the first-class function types the engine uses are
+    experimental: a message for developers (docs/design-notes.md), not for a user's terminal."""
+    import warnings
+
+    try:
+        from numba.core.errors import NumbaExperimentalFeatureWarning
+    except ImportError:  # another Numba layout: its warnings stay visible
+        return
+    warnings.filterwarnings("ignore", category=NumbaExperimentalFeatureWarning)

@@ -134,8 +134,8 @@ def controllers() -> None:
     """List the registered controllers."""
     from quadrobust.control.contract import controller_names, get_controller
 
-    for name in controller_names():
-        out.print(f"{name:10s} {get_controller(name).title}")
+    rows = [[name, get_controller(name).title] for name in controller_names()]
+    out.print(fit_table("Registered controllers", ["name", "title"], rows))
 
 
 @app.command()
