@@ -125,8 +125,18 @@ def test_rotor_limits_at_the_vehicles_values_and_infeasible_share(records):
         assert limits == pytest.approx([plant.rotor_limits.omega_min, omega_max], rel=1e-12)
     for col, r in enumerate(records):  # the title's share is the metrics' infeasible fraction
         title = fig.axes[col].get_title()
-        share = float(re.search(r"infeasible (\d+) %", title).group(1))
-        assert share == pytest.approx(100 * r.summary["infeasible_fraction"], abs=0.5)
+        m = re.search(r"infeasible (< )?([\d.]+) %", title)
+        share = float(m.group(2))
+        want = 100 * r.summary["infeasible_fraction"]
+        assert share == pytest.approx(want, rel=0.05, abs=0.1)
+        assert (share == 0.0) == (want == 0.0)  # a short infeasible spike is not '0 %'
+
+
+def test_share_text_says_zero_only_for_none():
+    assert controls.share_text(0.0) == "0 %"
+    assert controls.share_text(0.04) == "< 0.1 %"
+    assert controls.share_text(0.4) == "0.4 %"
+    assert controls.share_text(92.3) == "92 %"
 
 
 def test_chattering_zoom_shows_every_sample_after_the_onset(records):
@@ -234,3 +244,95 @@ def test_figure_data_crosses_to_a_worker(records, tmp_path):
     assert set(back.runs[1].columns) == {*(f"w{i}" for i in range(1, 5)),
                                          *(f"w{i}_cmd" for i in range(1, 5))}
     np.testing.assert_array_equal(back.runs[1]["w1"], records[1].result["w1"])
+
+
+def test_onsets_are_told_apart_from_the_dotted_commands(records):
+    """The commands phi_d, theta_d are dotted; the onsets must not be (the legend showed two
+    identical dotted grey samples)."""
+    assert style.ONSET["ls"] != ":"
+    fig = figures.states(records, "t")
+    legend = fig.legends[0]
+    styles = {t.get_text(): h.get_linestyle() for t, h in
+              zip(legend.get_texts(), legend.legend_handles, strict=True)}
+    onset = styles["disturbance onset"]
+    command = next(v for k, v in styles.items() if k.startswith("commands"))
+    assert onset != command
+    assert "solid grey verticals" in captions.caption("states", "T", CONTROLLERS)
+    fig = diagnostics.sliding_variables(records, "t")  # onsets drawn between the controllers
+    names = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert names[-1] == "disturbance onset" and names[:3] == ["BsC", "SMC", "PIDSMC"]
+
+
+def test_input_envelope_note_looks_at_every_input():
+    t = np.arange(80_001) * 1e-3
+    smooth, switching = np.sin(t), np.sign(np.sin(500 * t))
+    note = style.envelope_note(["bsc", "smc"], [[smooth, smooth], [smooth, switching]])
+    assert "SMC" in note and "BsC" not in note  # SMC's second input switches
+    assert style.envelope_note(["bsc"], [smooth]) == ""
+    assert "SMC's" not in captions.caption("inputs", "T", CONTROLLERS)  # no fixed name
+
+
+def test_sliding_titles_and_caption_state_the_error_signs(records):
+    fig = diagnostics.sliding_variables(records, "t")
+    titles = " ".join(ax.get_title() for ax in fig.axes)
+    assert "e = r - q" in titles and "e = q - r" in titles
+    text = captions.caption("sliding", "T", CONTROLLERS)
+    assert "e = r - q" in text and "e = q - r" in text
+
+
+def test_sweep_and_study_axes_carry_units():
+    rows = [{**r, "mass": r["a"], "disturbance_scale": r["b"]} for r in _sweep_rows(None)]
+    fig = montecarlo.sweep_maps(rows, CONTROLLERS, "mass", "disturbance_scale", "rmse_pos")
+    maps = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    bars = [ax for ax in fig.axes if ax.get_label() == "<colorbar>"]
+    assert maps[0].get_xlabel() == "mass [kg]"
+    assert maps[0].get_ylabel() == "disturbance_scale [-]"
+    assert all("3-D RMSE [m]" in b.get_ylabel() for b in bars)
+    line = montecarlo.sweep_lines(rows, CONTROLLERS, "mass", "rmse_pos")
+    assert line.axes[0].get_ylabel() == "3-D RMSE [m]" and line.axes[0].get_xlabel() == \
+        "mass [kg]"
+    mc = montecarlo.robustness_map([{**r, "Ixx": r["a"], "Iyy": r["b"]} for r in rows],
+                                   CONTROLLERS, "Ixx", "Iyy")
+    assert mc.axes[0].get_xlabel() == "Ixx [kg m^2]" and mc.axes[0].get_ylabel() == \
+        "Iyy [kg m^2]"
+
+
+def test_distribution_boxes_have_hatches_and_black_medians():
+    rows = [{"controller": c, "status": "ok", **{k: 1.0 + i + 0.1 * j for k, _ in
+                                                  montecarlo.DIST_METRICS}}
+            for i, c in enumerate(CONTROLLERS) for j in range(5)]
+    fig = montecarlo.distributions(rows, CONTROLLERS)
+    ax = fig.axes[0]
+    hatches = [p.get_hatch() for p in ax.patches]
+    assert len(set(hatches)) == len(CONTROLLERS)
+    medians = [ln for ln in ax.get_lines() if ln.get_color() == "black" and ln.get_lw() >= 1.2]
+    assert len(medians) == len(CONTROLLERS)
+
+
+def test_league_entry_lines_have_dashes_and_markers_and_an_outside_legend():
+    from types import SimpleNamespace
+
+    from quadrobust.plots import league
+
+    t = np.linspace(0, 10, 500)
+    flights = [SimpleNamespace(controller=c, t=t, error=np.exp(-2 * t) * (i + 1), failed=0, runs=1)
+               for i, c in enumerate(["bsc", "smc", "pidsmc", "pid", "se3", "stsmc", "adrc",
+                                      "lqr"])]
+    fig = league.entry_figure("e", flights)
+    lines = fig.axes[0].get_lines()
+    assert len({(str(ln.get_linestyle()), ln.get_marker()) for ln in lines}) == 8
+    assert not fig.axes[0].get_legend() and fig.legends  # under the axis, not over the traces
+    assert "drawn at it" in fig.axes[0].get_title()  # exp(-20) is below the 1e-6 m floor
+
+
+def test_league_sensitivity_legend_names_the_marks_outside_the_axes():
+    from quadrobust.plots import league
+
+    names = ["bsc", "smc", "pidsmc"]
+    sens = {"first_share": {"bsc": 0.5, "smc": 0.0, "pidsmc": 0.5},
+            "place_range": {"bsc": [1, 2], "smc": [2, 3], "pidsmc": [1, 3]},
+            "mean_place": {"bsc": 1.5, "smc": 2.8, "pidsmc": 1.7}, "draws": 10}
+    fig = league.sensitivity_figure(names, sens, np.array([1, 3, 2]))
+    assert not fig.axes[1].get_legend() and fig.legends
+    labels = {t.get_text() for t in fig.legends[0].get_texts()}
+    assert labels == {"range of places", "mean place", "place at the stated weights"}

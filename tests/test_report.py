@@ -323,3 +323,41 @@ def test_figure_captions_name_the_scenario_controllers_units_and_chapter_figure(
     x = decode(spec["panels"][0]["traces"][-1])  # the reference, within its 16-bit step
     step = spec["panels"][0]["traces"][-1]["dy"]
     assert np.allclose(x, recs[0].result["x_ref"], atol=step)
+
+
+def test_interactive_traces_keep_the_figures_dashes_and_markers(tmp_path):
+    """BsC and SMC are both solid: the interactive view gives each controller the figures'
+    dash pattern and marker, the onsets a legend entry, and the time axis from the run's start."""
+    from quadrobust.analysis.runs import analyse
+    from quadrobust.engine.simulate import simulate
+    from quadrobust.plots import style
+    from quadrobust.report.figure_report import series_blocks
+    from quadrobust.scenario.config import load_scenario
+
+    s = load_scenario("scenario1", duration=5.5)
+    recs = [analyse(simulate(s, c), s) for c in ("bsc", "smc", "pidsmc")]
+    spec = series_blocks(recs, "states", "T")[0][1]
+    traces = spec["panels"][0]["traces"]
+    ctrl = [t for t in traces if t["name"] != "reference"]
+    assert len({(t["dash"], t["symbol"]) for t in ctrl}) == 3
+    assert {t["symbol"] for t in ctrl} == {"circle", "square", "triangle-up"}
+    ref = [t for t in traces if t["name"] == "reference"][0]
+    assert ref["dash"] == "dashdot" and "dash-dot" in spec["caption"]
+    assert traces[-1] is ref  # drawn last: on top
+    assert spec["onsets"] == [5.0] and spec["xrange"][0] == 0.0
+    assert style.plotly_dash("-") == "solid"
+    assert style.plotly_dash((0, (4, 1.5))) == "7px,3px"
+    page = to_html([("series", spec)], "t")
+    assert "disturbance onset" in page and "lines+markers" in page
+
+
+def test_study_and_sweep_figures_get_real_captions():
+    """The Monte Carlo and sweep pages captioned their figures with the bare file stem."""
+    import inspect
+
+    from quadrobust.report import montecarlo_report
+
+    src = inspect.getsource(montecarlo_report)
+    assert 'p.stem.replace("_", " ")' not in src and '"sweep") for p' not in src
+    assert montecarlo_report.axis_header("mass") == "mass [kg]"
+    assert montecarlo_report.axis_header("x0_dz") == "x0_dz [m/s]"

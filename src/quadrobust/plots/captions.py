@@ -18,25 +18,28 @@ CAPTIONS: dict[str, str] = {
     "states": "{title}: positions x, y, z [m] and attitude angles phi, theta, psi [rad] of "
               "{controllers} against time t [s]; the reference in black dash-dot, drawn on top, "
               "for x, y, z and psi; beside phi and theta the commanded angles phi_d, theta_d of "
-              "each controller's outer loop (dotted, in its colour); dotted grey verticals: "
+              "each controller's outer loop (dotted, in its colour); solid grey verticals: "
               "disturbance onsets. A switching signal is drawn as its min-max envelope per time "
-              "bin under the bin mean.",
+              "bin under the bin mean (the title names the controllers drawn so).",
     "inputs": "{title}: control inputs u_m [N] and u_phi, u_theta, u_psi [N m] of {controllers} "
-              "against time t [s] over the whole run; a switching input (SMC's) as its min-max "
-              "envelope per time bin (shaded) under its bin mean, the smooth inputs as lines on "
-              "top; dotted verticals: disturbance onsets.",
+              "against time t [s] over the whole run; a switching input as its min-max envelope "
+              "per time bin (shaded) under its bin mean (the title names the controllers drawn "
+              "so), the smooth inputs as lines on top; solid grey verticals: disturbance "
+              "onsets.",
     "chattering": "{title}: chattering zoom: the inputs u_m [N] and u_phi, u_theta, u_psi "
                   "[N m] of {controllers} over 0.2 s from the first disturbance onset (or from "
                   "5 s), every sample as the zero-order hold applies it.",
     "trajectory3d": "{title}: 3-D trajectory (x, y, z [m]) of {controllers} against the "
                     "reference (black dash-dot, on top).",
-    "errors": "{title}: tracking errors of {controllers} against time t [s]: e_x, e_y, e_z [m], "
+    "errors": "{title}: tracking errors e = actual - reference (the sign of the metrics, "
+              "docs/model.md §7) of {controllers} against time t [s]: e_x, e_y, e_z [m], "
               "e_psi [rad] (wrapped), and phi - phi_d, theta - theta_d [rad] against each "
-              "controller's outer-loop commands.",
+              "controller's outer-loop commands; solid grey verticals: disturbance onsets.",
     "sliding": "{title}: the sliding variables of {controllers}, one axis per controller and "
                "channel: SMC's s = de + lambda e, PIDSMC's sigma = K_P e + K_I int e + K_D de "
-               "(K_D dimensionless) and BsC's e1 = de + c1 e, each in m/s for x, y, z and "
-               "rad/s for phi, theta, psi.",
+               "(K_D dimensionless), both with e = q - r, and BsC's e1 = de + c1 e with the "
+               "chapter's e = r - q (docs/model.md §0: the same offset shows with opposite "
+               "signs), each in m/s for x, y, z and rad/s for phi, theta, psi.",
     "metrics": "{title}: key metrics of {controllers} over the whole run on linear axes from "
                "zero, the value on each bar: 3-D RMSE [m], yaw RMSE [rad], total variation of "
                "u_m [N], chattering index of u_phi [N m], energy of u_phi [(N m)^2 s], peak "
@@ -62,7 +65,7 @@ CAPTIONS: dict[str, str] = {
              "(colorbar) per controller; blank cells and x marks: diverged.",
     "places": "League: the place of {controllers} on every entry and overall (1 = best).",
     "entry": "League entry {title}: position error norm [m] of {controllers} against time [s] "
-             "(median over the entry's runs), log axis.",
+             "(the median over the entry's runs where it has several), log axis.",
     "sensitivity": "League: share of first places and range of places of {controllers} under "
                    "random weight vectors.",
     "convergence": "Tuning: the objective against evaluations ({controllers}).",

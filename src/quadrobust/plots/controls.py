@@ -39,7 +39,9 @@ def inputs(runs: list[Any], title: str) -> Figure:
         ax.set_ylabel(ylabel)
         mark_onsets(ax, runs)
     fig.axes[-1].set_xlabel("t [s]")
-    note = st.envelope_note([r.controller for r in runs], [r["u_phi"] for r in runs])
+    # named from all four inputs: a controller whose u_psi alone switches is shaded there too
+    note = st.envelope_note([r.controller for r in runs],
+                            [[r[name] for name, _ in INPUTS] for r in runs])
     legend_below(fig, fig.axes)
     suptitle(fig, f"{title}: control inputs{note} (chattering zoom: the chattering figure)")
     return fig
@@ -86,6 +88,16 @@ def _shade(ax: Any, t: np.ndarray, mask: np.ndarray) -> None:
                     **st.INFEASIBLE)
 
 
+def share_text(pct: float) -> str:
+    """A share of the run in per cent: '0 %' only where it is none (a 0.4 % spike of
+    infeasible commands was shown as '0 %'), '< 0.1 %' for a trace, else 2 digits."""
+    if pct <= 0.0:
+        return "0 %"
+    if pct < 0.1:
+        return "< 0.1 %"
+    return f"{pct:.2g} %" if pct < 10 else f"{pct:.0f} %"
+
+
 def rotors(runs: list[Any], title: str) -> Figure:
     """w1..w4 of each controller (applied, and commanded where they differ) with the vehicle's
     rotor limits as horizontal lines and the intervals of an infeasible command shaded."""
@@ -115,8 +127,8 @@ def rotors(runs: list[Any], title: str) -> Figure:
             if col == 0:
                 ax.set_ylabel(f"w{j} [rad/s]")
         share = 100.0 * any_bad.mean() if any_bad.size else 0.0
-        axes[0, col].set_title(f"{st.label(r.controller)}: infeasible {share:.0f} % of the "
-                               "run", fontsize=7)
+        axes[0, col].set_title(f"{st.label(r.controller)}: infeasible {share_text(share)} of "
+                               "the run", fontsize=7)
         axes[-1, col].set_xlabel("t [s]")
     extra = [Patch(label="command outside the limits", **{k: v for k, v in st.INFEASIBLE.items()
                                                           if k != "zorder"})]

@@ -18,11 +18,14 @@ from quadrobust.plots.figures import _figure, legend_below, mark_onsets, suptitl
 # controller -> (symbol, definition) of what it logs as s_* (plain text:
 # mathtext costs a parse per label and per renderer)
 # (docs/controllers.md; control/smc.py, pidsmc.py, bsc.py)
+# the error signs differ (docs/model.md §0): BsC keeps the chapter's e = r - q, SMC and PIDSMC
+# e = q - r, so the same offset shows with opposite signs in their columns
 SLIDING = {
-    "smc": ("s", "s = de + lambda e (Eq. 26)"),
-    "stsmc": ("s", "s = de + lambda e (Eq. 26)"),
-    "pidsmc": ("\u03c3", "sigma = K_P e + K_I int e + K_D de (Eq. 40), K_D dimensionless"),
-    "bsc": ("e1", "e1 = de + c1 e (Eq. 4)"),
+    "smc": ("s", "s = de + lambda e, e = q - r (Eq. 26)"),
+    "stsmc": ("s", "s = de + lambda e, e = q - r (Eq. 26)"),
+    "pidsmc": ("\u03c3", "sigma = K_P e + K_I int e + K_D de, e = q - r (Eq. 40), K_D "
+                        "dimensionless"),
+    "bsc": ("e1", "e1 = de + c1 e, e = r - q (Eq. 4)"),
 }
 # each is a rate of the channel's error: m/s for positions, rad/s for angles
 # (analysis/signal_table.py SLIDING_UNITS)

@@ -76,6 +76,10 @@ def legend_below(fig: Figure, axes: list[Any], extra: list[Any] = ()) -> None:
         if h.get_label() not in labels:
             handles.append(h)
             labels.append(h.get_label())
+    if st.ONSET["label"] in labels:  # after the controllers, not between them
+        k = labels.index(st.ONSET["label"])
+        handles.append(handles.pop(k))
+        labels.append(labels.pop(k))
     if handles:
         cols = legend_columns(labels, fig.get_figwidth())
         fig.legend(handles, labels, loc="outside lower center", ncols=cols, fontsize=7,
@@ -115,7 +119,7 @@ def states(runs: list[Any], title: str) -> Figure:
     runs = as_runs(runs)
     fig = _figure(3, 2, height=1.8)
     axes = fig.axes
-    cmd_proxy = Line2D([], [], color="0.3", lw=0.8, ls=":",
+    cmd_proxy = Line2D([], [], color="0.3", lw=0.9, ls=":",
                        label="commands phi_d, theta_d (dotted, controller's colour)")
     for ax, (q, ref, ylabel) in zip(axes, STATE_PANELS, strict=True):
         for i, r in enumerate(runs):
@@ -131,7 +135,9 @@ def states(runs: list[Any], title: str) -> Figure:
     for ax in axes[-2:]:
         ax.set_xlabel("t [s]")
     legend_below(fig, axes, [cmd_proxy])
-    suptitle(fig, f"{title}: time responses")
+    note = st.envelope_note([r.controller for r in runs],
+                            [[r[q] for q, _, _ in STATE_PANELS] for r in runs])
+    suptitle(fig, f"{title}: time responses{note}")
     return fig
 
 
@@ -168,12 +174,14 @@ def tracking_errors(runs: list[Any], title: str) -> Figure:
     runs = as_runs(runs)
     fig = _figure(3, 2, height=1.8)
     axes = fig.axes
+    errors: list[list[np.ndarray]] = [[] for _ in runs]
     for ax, (q, ylabel) in zip(axes, ERROR_PANELS, strict=True):
         for i, r in enumerate(runs):
             if q == "psi":
                 e = wrap(r["psi"] - r["psi_ref"])  # e_psi wrapped (spec §7)
             else:
                 e = r[q] - r[f"{q}_ref"]
+            errors[i].append(e)
             st.draw_signal(ax, r.t, e, r.controller, i)
         ax.axhline(0.0, color="0.6", lw=0.5, zorder=0.4)
         ax.set_ylabel(ylabel)
@@ -181,7 +189,9 @@ def tracking_errors(runs: list[Any], title: str) -> Figure:
     for ax in axes[-2:]:
         ax.set_xlabel("t [s]")
     legend_below(fig, axes)
-    suptitle(fig, f"{title}: tracking errors (phi, theta against the outer loop's commands)")
+    note = st.envelope_note([r.controller for r in runs], errors)
+    suptitle(fig, f"{title}: tracking errors e = actual - reference (phi, theta against the "
+             f"outer loop's commands){note}")
     return fig
 
 

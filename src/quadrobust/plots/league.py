@@ -8,30 +8,42 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from quadrobust.plots.figures import STYLE, _color, _label
+from quadrobust.plots import style as st
+from quadrobust.plots.figures import STYLE, _color, _label, legend_below
+
+ERROR_FLOOR = 1e-6  # m: the log axis's floor; an error below it is drawn at it
 
 
 def entry_figure(title: str, flights: list[Any]) -> Figure:
-    """|e_pos|(t) of every controller on one entry (the median over its completed runs)."""
+    """|e_pos|(t) of every controller on one entry (the median over its completed runs), each
+    in its colour, dash pattern and marker (eight controllers in colour alone could not be
+    told apart), the legend under the axis (inside, it hid the upper traces)."""
     import matplotlib as mpl
 
     with mpl.rc_context(STYLE):
-        fig = Figure(figsize=(8, 3.2), layout="constrained")
+        fig = Figure(figsize=(8, 3.6), layout="constrained")
         ax = fig.subplots()
+        floored = False
         for i, f in enumerate(flights):
+            name = _label(f.controller)
             if f.error.size:
-                ax.plot(f.t, np.maximum(f.error, 1e-6), color=_color(f.controller, i),
-                        label=_label(f.controller) + (f" ({f.failed}/{f.runs} failed)"
-                                                      if f.failed else ""))
+                e = np.asarray(f.error, dtype=float)
+                floored |= bool(np.any(e < ERROR_FLOOR))
+                # a chattering error as its min-max envelope per bin, as in the other figures
+                st.draw_signal(ax, np.asarray(f.t, dtype=float), np.maximum(e, ERROR_FLOOR),
+                               f.controller, i, lw=1.0, overrides={
+                                   "label": name + (f" ({f.failed}/{f.runs} failed)"
+                                                    if f.failed else "")})
             else:
-                ax.plot([], [], color=_color(f.controller, i),
-                        label=f"{_label(f.controller)} (every run failed)")
+                ax.plot([], [], **{**st.line_kwargs(f.controller, i, 1),
+                                   "label": f"{name} (every run failed)"})
         ax.set_yscale("log")
         ax.set_xlabel("t [s]")
         ax.set_ylabel("|position error| [m]" + (" (median over runs)"
                                                 if flights and flights[0].runs > 1 else ""))
-        ax.set_title(title, fontsize=9)
-        ax.legend(fontsize=7, ncols=4, loc="upper right")
+        ax.set_title(title + (f" (errors below {ERROR_FLOOR:g} m drawn at it)" if floored
+                              else ""), fontsize=9)
+        legend_below(fig, [ax])
     return fig
 
 
@@ -60,7 +72,7 @@ def sensitivity_figure(controllers: list[str], sens: dict[str, Any], place: np.n
     import matplotlib as mpl
 
     with mpl.rc_context(STYLE):
-        fig = Figure(figsize=(8, 3.0), layout="constrained")
+        fig = Figure(figsize=(8, 3.3), layout="constrained")
         a, b = fig.subplots(1, 2)
         order = np.argsort(place)
         names = [controllers[i] for i in order]
@@ -71,11 +83,17 @@ def sensitivity_figure(controllers: list[str], sens: dict[str, Any], place: np.n
         a.set_ylim(0, 1)
         for k, n in enumerate(names):
             lo, hi = sens["place_range"][n]
-            b.plot([k, k], [lo, hi], color=_color(n, k), linewidth=3)
-            b.plot(k, sens["mean_place"][n], "ko", markersize=4)
-            b.plot(k, place[order[k]], "r_", markersize=12)
+            b.plot([k, k], [lo, hi], color=_color(n, k), linewidth=3,
+                   label="range of places" if k == 0 else "_nolegend_")
+            b.plot(k, sens["mean_place"][n], "ko", markersize=4,
+                   label="mean place" if k == 0 else "_nolegend_")
+            b.plot(k, place[order[k]], "r_", markersize=12, mew=2,
+                   label="place at the stated weights" if k == 0 else "_nolegend_")
         b.set_xticks(range(len(names)), [_label(n) for n in names], rotation=30, ha="right")
-        b.set_ylabel("place (range, mean o, stated weights -)")
+        b.set_ylabel("place (1 = best)")
         b.invert_yaxis()
+        handles, labels = b.get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncols=3, fontsize=7,
+                   frameon=False)  # inside the axes it hid the lower places
         fig.suptitle(f"The ranking under {sens['draws']} random weight vectors", fontsize=9)
     return fig

@@ -49,7 +49,8 @@ LABELS = {"bsc": "BsC", "smc": "SMC", "pidsmc": "PIDSMC", "pid": "PID (PX4)", "s
 REFERENCE = {"color": "black", "lw": 1.5, "ls": (0, (7, 2, 1.5, 2)), "zorder": 10.0,
              "label": "reference"}
 COMMAND = {"lw": 0.8, "alpha": 0.9}  # phi_d, theta_d: the controller's colour, thin, dotted
-ONSET = {"color": "0.35", "lw": 0.8, "ls": ":", "zorder": 0.5, "label": "disturbance onset"}
+# the onsets solid grey: dotted they matched the dotted phi_d, theta_d commands in the legend
+ONSET = {"color": "0.72", "lw": 0.75, "ls": "-", "zorder": 0.5, "label": "disturbance onset"}
 LIMIT = {"color": "black", "lw": 1.1, "ls": (0, (4, 2)), "zorder": 9.0}
 INFEASIBLE = {"color": OKABE_ITO["yellow"], "alpha": 0.35, "lw": 0, "zorder": 0.2}
 
@@ -153,8 +154,30 @@ def draw_signal(ax: Any, t: np.ndarray, y: np.ndarray, name: str, i: int,
     ax.plot(tt, yy, **kw)
 
 
-def envelope_note(names: list[str], arrays: list[np.ndarray]) -> str:
-    """' (shaded: min-max of SMC per 0.08 s bin)' naming the controllers drawn as envelopes."""
-    shown = [label(n) for n, y in zip(names, arrays, strict=True) if chatters(y)]
-    return f"; shaded: min-max envelope of {', '.join(shown)}, line: its bin mean" if shown \
-        else ""
+def envelope_note(names: list[str], arrays: list[Any]) -> str:
+    """'; shaded: min-max envelope per time bin of SMC (line: the bin mean)' naming the
+    controllers drawn as envelopes; an entry of `arrays` is one signal or a list of them (a figure's panels: a
+    controller is named where any of its signals is drawn as an envelope)."""
+    def any_chatters(y: Any) -> bool:
+        ys = y if isinstance(y, (list, tuple)) else [y]
+        return any(chatters(np.asarray(v, dtype=float)) for v in ys)
+
+    shown = [label(n) for n, y in zip(names, arrays, strict=True) if any_chatters(y)]
+    return f"; shaded: min-max envelope per time bin of {', '.join(shown)} (line: the bin " \
+        "mean)" if shown else ""
+
+
+# matplotlib marker -> Plotly marker symbol (the interactive series of report.html)
+PLOTLY_SYMBOL = {"o": "circle", "s": "square", "^": "triangle-up", "D": "diamond",
+                 "v": "triangle-down", "P": "cross", "X": "x", "*": "star", "h": "hexagon",
+                 "p": "pentagon", "<": "triangle-left", ">": "triangle-right"}
+
+
+def plotly_dash(linestyle: Any, lw: float = 1.2) -> str:
+    """A Plotly dash of a matplotlib line style: 'solid', or the on-off pattern in pixels
+    (matplotlib's pattern is in line widths)."""
+    if linestyle in ("-", "solid", None):
+        return "solid"
+    named = {"--": (0, (3.7, 1.6)), ":": (0, (1, 1.65)), "-.": (0, (6.4, 1.6, 1, 1.6))}
+    _, pattern = named.get(linestyle, linestyle)
+    return ",".join(f"{max(1.0, 1.5 * v * lw):.0f}px" for v in pattern)

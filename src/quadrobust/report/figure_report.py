@@ -9,7 +9,7 @@ from pathlib import Path
 from quadrobust.analysis.runs import RunRecord
 from quadrobust.io.names import safe_name
 from quadrobust.plots.captions import caption, chapter_figure, kind_of, variant_of
-from quadrobust.plots.style import color, label, style
+from quadrobust.plots.style import PLOTLY_SYMBOL, color, label, plotly_dash, style
 from quadrobust.report.render import Block
 from quadrobust.report.series import resolution, series_spec
 from quadrobust.report.weather_report import WEATHER_VARIANT
@@ -32,17 +32,21 @@ def series_blocks(records: list[RunRecord], kind: str, title: str) -> list[Block
     names = [r.controller for r in records]
     labels = {c: label(c) for c in names}
     colors = {c: color(c, i) for i, c in enumerate(names)}
-    dashes = {c: "solid" if style(c, i).linestyle == "-" else "dash"
-              for i, c in enumerate(names)}
+    # the figures' dash pattern and marker of each controller (BsC and SMC are both solid:
+    # the marker tells them apart in greyscale, as in the PNGs)
+    dashes = {c: plotly_dash(style(c, i).linestyle) for i, c in enumerate(names)}
+    symbols = {c: PLOTLY_SYMBOL.get(style(c, i).marker, "circle") for i, c in enumerate(names)}
     who = ", ".join(labels[c] for c in names)
     text = (f"{title}: " + INTERACTIVE[kind].format(controllers=who)
-            + f" against time [s]; dotted verticals: disturbance onsets. {resolution(records)}")
+            + f" against time t [s]; each controller in its colour, dash pattern and marker "
+            f"as in the figures; grey verticals: disturbance onsets. {resolution(records)}")
     # drawn in the figures' order (a chattering SMC underneath), listed in the runs' order
     drawn = sorted(records, key=lambda r: style(r.controller, names.index(r.controller)).zorder)
     spec = series_spec(drawn, kind, text, safe_name(records[0].scenario), labels, colors)
     for panel in spec["panels"]:
         for tr, r in zip(panel["traces"], drawn, strict=False):
             tr["dash"] = dashes[r.controller]
+            tr["symbol"] = symbols[r.controller]
             tr["rank"] = names.index(r.controller)
         for tr in panel["traces"][len(drawn):]:
             tr["dash"], tr["rank"] = "dashdot", len(names)

@@ -11,6 +11,7 @@ import numpy as np
 
 from quadrobust.engine.simulate import simulate_batch
 from quadrobust.plots import montecarlo as mcplots
+from quadrobust.plots.captions import caption, kind_of
 from quadrobust.plots.figures import save
 from quadrobust.report import metric_units
 from quadrobust.report.render import Block, fmt, write_report
@@ -139,25 +140,16 @@ def write_montecarlo_report(folder: Path, loaded, controllers: list[str], rows: 
     traces = _worst_traces(loaded, controllers, rows, plan, base.pack())
     paths += save(mcplots.worst_runs(traces), figs / "worst_runs")
     blocks.append(("h", 2, "Figures"))
-    blocks += [("img", p, p.stem.replace("_", " ")) for p in paths if p.suffix == ".png"]
+    blocks += [("img", p, caption(kind_of(p.stem), loaded.name, controllers)
+                + (f" Metric: {mcplots.metric_label('rmse_pos')}."
+                   if kind_of(p.stem) == "robustness_map" else ""))
+               for p in paths if p.suffix == ".png"]
     write_report(blocks, folder, f"Monte Carlo: {study.study.name}")
 
 
 def axis_header(name: str) -> str:
-    """A sweep axis with its unit: a vehicle parameter's, an initial state's, '-' for the
-    disturbance scale; a gain keeps its bare name (its unit depends on the controller)."""
-    from quadrobust.model.vehicle import UNITS
-
-    if name in UNITS:
-        return f"{name} [{UNITS[name]}]"
-    if name == "disturbance_scale":
-        return f"{name} [-]"
-    if name.startswith("x0_"):
-        state = name[3:]
-        base = metric_units.SIGNAL_UNITS.get(state.removeprefix("d"))
-        if base is not None:
-            return f"{name} [{base}/s]" if state.startswith("d") else f"{name} [{base}]"
-    return name
+    """A sweep axis with its unit (the figures' axis label, plots/montecarlo.py)."""
+    return mcplots.axis_label(name)
 
 
 def write_sweep_report(folder: Path, loaded, controllers: list[str], rows: list[dict],
@@ -186,5 +178,9 @@ def write_sweep_report(folder: Path, loaded, controllers: list[str], rows: list[
     headers = [axis_header(c) if c in axes else c for c in cols]
     blocks.append(("h", 2, "Grid points"))
     blocks.append(("table", headers, [[r[k] for k in cols] for r in rows]))
-    blocks += [("img", p, "sweep") for p in paths if p.suffix == ".png"]
+    blocks.append(("h", 2, "Figures"))
+    blocks += [("img", p, caption("sweep", loaded.name, controllers)
+                + (f" Metric: {mcplots.metric_label(metric)}." if len(axes) > 1 else
+                   f" Metric: {mcplots.metric_label(metric)}, log axis."))
+               for p in paths if p.suffix == ".png"]
     write_report(blocks, folder, "Sweep")

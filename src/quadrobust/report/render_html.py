@@ -65,12 +65,13 @@ DRIVER = """
     spec.panels.forEach(function(p, k){
       var ax = k === 0 ? '' : String(k + 1);
       layout['xaxis' + ax] = {matches: k === 0 ? undefined : 'x', showticklabels:true,
+        range: spec.xrange, autorange: spec.xrange ? false : true,
         title: k >= spec.panels.length - cols ? {text:spec.xlabel} : undefined};
       layout['yaxis' + ax] = {title:{text:p.label, font:{size:11}}};
-      (spec.onsets || []).forEach(function(t){  // disturbance onsets, dotted as in the figures
+      (spec.onsets || []).forEach(function(t){  // disturbance onsets, solid grey as in the figures
         (layout.shapes = layout.shapes || []).push({type:'line', xref:'x' + ax,
           yref:'y' + ax + ' domain', x0:t, x1:t, y0:0, y1:1, layer:'below',
-          line:{color:'#999999', width:1, dash:'dot'}});
+          line:{color:'#b8b8b8', width:1, dash:'solid'}});
       });
       p.traces.forEach(function(tr){
         var b = atob(tr.q), n = b.length / 2, x = new Array(n), y = new Array(n);
@@ -80,13 +81,26 @@ DRIVER = """
           x[i] = tr.t0 + i * tr.step;
           y[i] = q === -32768 ? null : tr.y0 + q * tr.dy;
         }
-        data.push({x:x, y:y, name:tr.name, type:'scatter', mode:'lines',
+        var trace = {x:x, y:y, name:tr.name, type:'scatter', mode:'lines',
           legendgroup:tr.name, showlegend:k === 0, legendrank:1000 + (tr.rank || 0),
           xaxis:'x' + ax, yaxis:'y' + ax,
           line:{color:tr.color, width:1.2, dash:tr.dash},
-          hovertemplate:'%{y:.5g}'});
+          hovertemplate:'%{y:.5g}'};
+        if (tr.symbol) {  // the figures' marker, about ten along the line (size 0 elsewhere)
+          var every = Math.max(1, Math.floor(n / 10)), off = (tr.rank || 0) * Math.floor(every / 4);
+          var size = new Array(n);
+          for (var j = 0; j < n; j++) size[j] = (j % every === off % every) ? 6 : 0;
+          trace.mode = 'lines+markers';
+          trace.marker = {symbol:tr.symbol, size:size, color:tr.color};
+        }
+        data.push(trace);
       });
     });
+    if ((spec.onsets || []).length) {  // the onsets in the legend, as in the figures
+      data.push({x:[null], y:[null], name:'disturbance onset', type:'scatter', mode:'lines',
+        line:{color:'#b8b8b8', width:1}, hoverinfo:'skip', legendrank:3000});
+    }
+    layout.legend.itemsizing = 'constant';
     Plotly.newPlot(el, data, layout, {responsive:true, displaylogo:false});
     (groups[spec.group] = groups[spec.group] || []).push(el);
     el.on('plotly_relayout', function(ev){

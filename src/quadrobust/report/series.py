@@ -114,6 +114,10 @@ def series_spec(records: list[RunRecord], which: str, caption: str, group: str,
             traces.append(_trace(r0.t, r0[ref], "reference", "#000000", "dash", dt))
         panels.append({"label": f"{label} [{unit}]", "traces": traces})
     onsets = sorted({float(e.time) for e in records[0].events if e.kind == "disturbance"})
+    ends = [float(r.result.t[-1]) for r in records if r.result.t.size]
+    t_start = min((float(r.result.t[0]) for r in records if r.result.t.size), default=0.0)
+    # the time axis over the whole run from its start (Plotly's own range began at the first
+    # bucket's midpoint, so t = 0 had no tick)
     return {"kind": which, "group": group, "columns": 2 if which == "states" else 1,
-            "panels": panels, "onsets": onsets,
+            "panels": panels, "onsets": onsets, "xrange": [t_start, max(ends, default=1.0)],
             "xlabel": "t [s]", "caption": caption}
