@@ -110,3 +110,25 @@ def test_in_kernel_metrics_equal_the_logged_signal_metrics(controller):
                 "energy_u_phi", "energy_u_m", "umax_u_theta", "peak_omega", "max_tilt"):
         assert r.metrics[key] == pytest.approx(full[key], rel=1e-9), key
     assert r.metrics["negative_omega_sq_time"] <= r.metrics["infeasible_time"]
+
+
+@pytest.mark.parametrize("where", ["vehicle_overrides", "actuators"])
+def test_the_infeasible_time_of_the_logs_equals_the_kernels_with_a_lower_rotor_limit(
+        where, tmp_path):
+    """Both count a commanded Omega^2 below omega_min^2 or above omega_max^2 (they disagreed
+    when omega_min > 0: the logs counted only Omega^2 < 0)."""
+    from quadrobust.analysis.runs import analyse
+    from quadrobust.engine.simulate import simulate
+    from quadrobust.scenario.config import builtin_dir, load_scenario
+
+    text = (builtin_dir() / "scenario2.toml").read_text()
+    limit = ("\n[vehicle_overrides.rotor_limits]\nomega_min = 180.0\n"
+             if where == "vehicle_overrides" else "")
+    path = tmp_path / "s.toml"
+    path.write_text(text + limit)
+    overrides = {"actuators": {"omega_min": 180.0}} if where == "actuators" else {}
+    s = load_scenario(str(path), duration=4.0, overrides=overrides)
+    r = simulate(s, "smc")
+    logs = analyse(r, s).windows["all"]
+    assert r.metrics["infeasible_time"] > r.metrics["negative_omega_sq_time"]  # the limit bites
+    assert logs["infeasible_time"] == pytest.approx(r.metrics["infeasible_time"], abs=1e-12)

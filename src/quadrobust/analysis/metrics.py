@@ -133,8 +133,10 @@ def _amax(a: np.ndarray) -> float:
 
 
 def window_metrics(sig: dict[str, np.ndarray], dt: float, mask: np.ndarray,
-                   mass_gravity: float, omega_max: float) -> dict[str, float]:
-    """All window metrics of spec §7 over the samples in `mask`."""
+                   mass_gravity: float, omega_max: float,
+                   omega_min: float = 0.0) -> dict[str, float]:
+    """All window metrics of spec §7 over the samples in `mask`. A commanded Omega^2 outside
+    [omega_min^2, omega_max^2] is infeasible, as the kernel counts it (engine/kernel.py)."""
     t = sig["t"][mask]
     err = {a: v[mask] for a, v in errors(sig).items()}
     dur = float(mask.sum() * dt)
@@ -166,7 +168,7 @@ def window_metrics(sig: dict[str, np.ndarray], dt: float, mask: np.ndarray,
     cmd = [f"w{i}_cmd" if f"w{i}_cmd" in sig else f"w{i}" for i in range(1, 5)]
     sq = np.stack([sig[c][mask] * np.abs(sig[c][mask]) for c in cmd])
     rotors = np.abs(rotors)
-    over = np.any((sq > omega_max**2) | (sq < 0), axis=0)
+    over = np.any((sq > omega_max**2) | (sq < omega_min**2), axis=0)
     m["infeasible_time"] = float(dt * np.count_nonzero(over))
     m["infeasible_fraction"] = m["infeasible_time"] / dur if dur else float("nan")
     m["peak_omega"] = _amax(rotors)

@@ -63,11 +63,13 @@ def analyse(result: Result, loaded: LoadedScenario, variant: str = "baseline") -
     # same samples as the in-kernel accumulators; a diverged run ends at its stop time
     end = float(result.t_stop) if result.t_stop > 0 or t.size == 0 else float(t[-1]) + dt
     mg = plant.mass * plant.gravity
-    omega_max = plant.omega_max
+    act = loaded.config.actuators  # the scenario's [actuators] limits win, as in the kernel
+    limits = (plant.omega_max if act.omega_max is None else act.omega_max,
+              plant.rotor_limits.omega_min if act.omega_min is None else act.omega_min)
     windows = {
-        "all": window_metrics(sig, dt, t < end, mg, omega_max),
-        "transient": window_metrics(sig, dt, t < TRANSIENT_END, mg, omega_max),
-        "steady": window_metrics(sig, dt, t >= end / 2, mg, omega_max),
+        "all": window_metrics(sig, dt, t < end, mg, *limits),
+        "transient": window_metrics(sig, dt, t < TRANSIENT_END, mg, *limits),
+        "steady": window_metrics(sig, dt, t >= end / 2, mg, *limits),
     }
     events = scenario_events(loaded)
     rows = event_metrics(sig, events, end)
