@@ -190,3 +190,23 @@ def test_compare_writes_every_sample_of_a_run_shorter_than_the_default_export(tm
                "--controllers", "bsc", "--out", tmp_path / "x")
     assert res.exit_code == 2 and "--export-every" in res.output and "1 to 50" in res.output
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("value", ["abc", "0", "-2", "1e3", "257", "٣"])
+def test_a_bad_figure_worker_setting_is_refused_before_anything_flies(value, tmp_path,
+                                                                      monkeypatch):
+    monkeypatch.setenv("QUADROBUST_FIGURE_WORKERS", value)
+    for cmd in (["compare", "scenario2", "--duration", "0.5"], ["reproduce"]):
+        res = _cli(*cmd, "--out", tmp_path / "o")
+        assert res.exit_code == 2
+        assert "QUADROBUST_FIGURE_WORKERS" in _flat(res) and "1 to 256" in _flat(res)
+        assert not (tmp_path / "o").exists()
+
+
+def test_a_good_figure_worker_setting_is_taken(monkeypatch):
+    from quadrobust.plots.writer import default_workers, workers_setting
+
+    monkeypatch.setenv("QUADROBUST_FIGURE_WORKERS", " 3 ")
+    assert workers_setting() == 3 and default_workers(10) == 3 and default_workers(2) == 2
+    monkeypatch.setenv("QUADROBUST_FIGURE_WORKERS", "")
+    assert workers_setting() is None and default_workers(10) >= 1

@@ -22,6 +22,7 @@ from quadrobust.cli.common import (
 from quadrobust.cli.guard import out
 from quadrobust.cli.single import DEFAULT_LOG_EVERY
 from quadrobust.cli.tables import fit_table
+from quadrobust.plots.writer import workers_setting
 
 
 def _study_table(records):
@@ -55,6 +56,7 @@ def reproduce(
     from quadrobust.io.folder import check_target
 
     with G.guard(out_dir):
+        workers_setting()  # QUADROBUST_FIGURE_WORKERS checked before anything flies
         formats = formats_option(fmt)
         G.whole("--export-every", export_every, 1, G.MAX_EVERY)
         gain_models = parse_gains(gains, CONTROLLERS)
@@ -101,6 +103,7 @@ def compare(
     from quadrobust.scenario.config import load_scenario
 
     with G.guard(out_dir):
+        workers_setting()  # QUADROBUST_FIGURE_WORKERS checked before anything flies
         plugins(plugin)
         formats = formats_option(fmt)
         if export_every is not None:

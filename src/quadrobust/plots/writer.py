@@ -96,16 +96,33 @@ def measured_tasks(runs: list[Any], folder: Path, title: str,
     return tasks
 
 
+WORKERS_ENV = "QUADROBUST_FIGURE_WORKERS"
+MAX_WORKERS = 256
+
+
+def workers_setting() -> int | None:
+    """QUADROBUST_FIGURE_WORKERS as a number of workers, None when unset or empty; anything
+    else is refused (the commands check it before they fly anything)."""
+    from quadrobust.errors import ConfigError
+
+    text = os.environ.get(WORKERS_ENV, "").strip()
+    if not text:
+        return None
+    if not (text.isascii() and text.isdigit()) or not 1 <= int(text) <= MAX_WORKERS:
+        raise ConfigError(WORKERS_ENV, f"expected a whole number of figure workers from 1 to "
+                          f"{MAX_WORKERS} (1: in this process), or unset for one per idle "
+                          f"core; got {text[:40]!r}")
+    return int(text)
+
+
 def default_workers(n_tasks: int) -> int:
     """One worker per idle core, at most one per task: the cores less the 1-minute load
     average, this process's own share (the runs before the figures) not counted; a worker
     costs a second or two to start, so on a busy machine the figures are written in this
     process (measured in docs/benchmarks.md), the same files either way.
     QUADROBUST_FIGURE_WORKERS overrides (1: serial, in this process)."""
-    env = os.environ.get("QUADROBUST_FIGURE_WORKERS", "").strip()
-    if env.isdigit() and int(env) > 0:
-        n = int(env)
-    else:
+    n = workers_setting()
+    if n is None:
         cores = os.cpu_count() or 1
         try:
             busy = max(0, int(round(os.getloadavg()[0])) - 1)
