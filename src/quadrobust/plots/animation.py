@@ -322,7 +322,7 @@ def render(flights: list[Flight], out: Path, tmp: Path, times: np.ndarray, fps: 
                     sink = kind(tmp, frame.shape[1], frame.shape[0], fps)
                 sink.write(frame)
                 if progress is not None:
-                    progress(k + 1, n, f"frames: {k + 1}/{n}")
+                    progress(k + 1, n, f"frames: t = {times[k]:.2f} s")
         finally:
             if sink is not None:
                 sink.close()
