@@ -9,7 +9,6 @@ every one with the loader the commands use.
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 from typing import Annotated
 
@@ -19,6 +18,8 @@ from quadrobust.cli import guard as G
 from quadrobust.cli.common import app
 from quadrobust.cli.guard import out
 from quadrobust.errors import ConfigError
+from quadrobust.io.folder import rename_noreplace
+from quadrobust.io.new_file import check_name_length, temporary_beside
 
 PACKAGE = Path(__file__).resolve().parents[1]
 KINDS = {
@@ -56,19 +57,9 @@ def _shown(path: Path) -> str:
     return G.printable(str(path).replace("\n", "\\n"))
 
 
-def _name_max(folder: Path) -> int:
-    try:
-        return int(os.pathconf(folder, "PC_NAME_MAX"))
-    except (OSError, ValueError):
-        return 255
-
-
 def check_destination(path: Path, overwrite: bool, source: Path | None = None) -> None:
     shown = _shown(path)
-    limit = _name_max(path.parent)
-    if len(os.fsencode(path.name)) > limit:
-        raise ConfigError("FILE", f"the name {shown} is {len(os.fsencode(path.name))} bytes "
-                          f"long; the file system allows at most {limit}")
+    check_name_length(path, "FILE", shown)
     if not path.name or path.is_dir():
         raise ConfigError("FILE", f"{shown} is a folder; give a file name")
     if path.is_symlink() or (path.exists() and not path.is_file()):
@@ -89,38 +80,23 @@ def check_destination(path: Path, overwrite: bool, source: Path | None = None) -
 
 
 def write_template(source: Path, path: Path, overwrite: bool = False) -> None:
-    """Written beside the destination under a fresh hidden name (O_EXCL: never through a
-    planted link, and short whatever FILE's length), then moved to FILE: linked without
-    --overwrite (so a file that appeared meanwhile is never replaced), renamed with it. Never
-    a half file, never a temporary file left."""
-    fd, name = tempfile.mkstemp(prefix=".quadrobust-init-", suffix=".tmp", dir=path.parent)
-    tmp = Path(name)
+    """Written beside the destination under a fresh hidden name, then moved to FILE: without
+    --overwrite by a rename that never replaces (a file that appeared meanwhile is left as it
+    is), with it by a rename over the file checked again just before. Never a half file,
+    never a temporary file left."""
+    tmp = temporary_beside(path, ".quadrobust-init-", ".tmp", source.read_bytes())
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(source.read_bytes())
-        os.chmod(tmp, 0o666 & ~_umask())
         if overwrite:
             check_destination(path, overwrite=True, source=source)  # again, just before
             os.replace(tmp, path)
         else:
             try:
-                os.link(tmp, path)
+                rename_noreplace(tmp, path)
             except FileExistsError:
                 raise ConfigError("FILE", f"{_shown(path)} appeared while the template was "
                                   "written; it was left as it is") from None
-            except OSError:  # a file system without hard links: the check above stands
-                if path.exists() or path.is_symlink():
-                    raise ConfigError("FILE", f"{_shown(path)} exists; choose another name "
-                                      "or pass --overwrite") from None
-                os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def _help() -> str:

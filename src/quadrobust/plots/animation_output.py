@@ -19,6 +19,7 @@ import numpy as np
 
 from quadrobust.errors import ConfigError, OutputExistsError, PublishError
 from quadrobust.io.folder import check_writable, rename_noreplace
+from quadrobust.io.new_file import check_name_length, temporary_beside
 from quadrobust.plots.animation import SIGNATURE
 
 EXTENSIONS = (".mp4", ".gif")
@@ -55,14 +56,7 @@ def written_by_us(path: Path) -> bool:
 def check_output(out: Path, overwrite: bool) -> None:
     """Refuse, before anything is drawn, an output this command must not write or replace."""
     suffix = out.suffix.lower()
-    try:
-        name_max = int(os.pathconf(out.absolute().parent, "PC_NAME_MAX"))
-    except (OSError, ValueError):
-        name_max = 255
-    if len(os.fsencode(out.name)) > name_max:
-        raise ConfigError("--out", f"{out.name[:40]}...: the name is "
-                          f"{len(os.fsencode(out.name))} bytes long; the file system allows at "
-                          f"most {name_max}")
+    check_name_length(out, "--out", f"{out.name[:40]}...")
     if suffix not in EXTENSIONS:
         raise ConfigError("--out", f"{out}: unknown extension {out.suffix or '(none)'!r}; give "
                           "a file name ending in .mp4 (video) or .gif")
@@ -89,19 +83,9 @@ def check_output(out: Path, overwrite: bool) -> None:
 
 
 def temporary_name(out: Path) -> Path:
-    """A hidden file beside the output, with its extension (ffmpeg picks the format by it),
-    created empty here with O_EXCL (tempfile.mkstemp): never a link or a file planted at a
-    guessable name, followed and overwritten by the encoder, and a name short enough
-    whatever the output's (`.NAME.partial-PID-XXXXXXXX.mp4`, NAME cut to 64 characters)."""
-    import tempfile
-
-    fd, name = tempfile.mkstemp(prefix=f".{out.stem[:64]}.partial-{os.getpid()}-",
-                                suffix=out.suffix, dir=out.absolute().parent)
-    os.close(fd)
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(name, 0o666 & ~mask)
-    return Path(name)
+    """A hidden, empty file beside the output, with its extension (ffmpeg picks the format by
+    it): `.NAME.partial-PID-XXXXXXXX.mp4`, NAME cut to 64 characters (io/new_file.py)."""
+    return temporary_beside(out, f".{out.stem[:64]}.partial-{os.getpid()}-", out.suffix)
 
 
 def publish(tmp: Path, out: Path, overwrite: bool) -> None:
