@@ -76,7 +76,7 @@ def layout(columns: tuple[str, ...]) -> list[tuple[str, tuple[str, ...], bool]]:
 
 def group_attrs(var: str) -> dict[str, str]:
     cols, long = ROTOR_GROUPS[var]
-    return {"units": "rad s-1", "long_name": long, "quadrobust_column": " ".join(cols)}
+    return {"units": U.unit(cols[0]), "long_name": long, "quadrobust_column": " ".join(cols)}
 
 
 def global_attrs(title: str, history: str) -> dict[str, str]:

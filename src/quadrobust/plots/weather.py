@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from quadrobust.analysis.signal_table import signal_unit
 from quadrobust.io.names import safe_name
 from quadrobust.plots.data import as_runs
 from quadrobust.plots.figures import _color, _decimate, _figure, _label, legend_below, save, suptitle
@@ -85,8 +86,7 @@ def turbulence_spectrum(runs: list[RunRecord], title: str) -> Figure | None:
     return fig
 
 
-MEASURED = (("x", "m"), ("phi", "rad"), ("y", "m"), ("theta", "rad"), ("z", "m"),
-            ("psi", "rad"))
+MEASURED = tuple((q, signal_unit(q)) for q in ("x", "phi", "y", "theta", "z", "psi"))
 
 
 def measured_overlay(run: Any, title: str, window: float = 1.0) -> Figure:

@@ -17,14 +17,14 @@ from typing import Any
 import numpy as np
 
 from quadrobust.analysis.runs import RunRecord
+from quadrobust.analysis.signal_table import signal_unit
 from quadrobust.plots.style import PLOT_LIMIT
 
 BUCKETS = 1000  # per trace: at most 2 * BUCKETS points
-STATES = (("x", "x_ref", "x", "m"), ("phi", "phi_ref", "phi", "rad"),
-          ("y", "y_ref", "y", "m"), ("theta", "theta_ref", "theta", "rad"),
-          ("z", "z_ref", "z", "m"), ("psi", "psi_ref", "psi", "rad"))
-INPUTS = (("u_m", None, "u_m", "N"), ("u_phi", None, "u_phi", "N m"),
-          ("u_theta", None, "u_theta", "N m"), ("u_psi", None, "u_psi", "N m"))
+# (signal, its reference, label, unit); units from the one signal table
+STATES = tuple((q, f"{q}_ref", q, signal_unit(q))
+               for q in ("x", "phi", "y", "theta", "z", "psi"))
+INPUTS = tuple((u, None, u, signal_unit(u)) for u in ("u_m", "u_phi", "u_theta", "u_psi"))
 # the chapter's figures draw the references of the positions and of the yaw (phi_d, theta_d
 # are internal commands); the same here
 REFERENCED = ("x", "y", "z", "psi")
