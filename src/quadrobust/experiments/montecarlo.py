@@ -18,6 +18,7 @@ from quadrobust.config import StrictModel
 from quadrobust.control.contract import get_controller
 from quadrobust.engine.result import status_text
 from quadrobust.errors import ConfigError
+from quadrobust.experiments.progress import phase
 from quadrobust.io import tomlw
 from quadrobust.io.folder import write_json
 from quadrobust.io.names import safe_name
@@ -287,8 +288,8 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
                         executor)
         summary = summarise(rows, controllers, study.failure.max_rmse_pos, seed=seed,
                             confidence=study.statistics.confidence, progress=progress)
-        _phase(progress, 1, 1, "analysis: intervals done")
-        _phase(progress, 0, 2, "tables: runs.csv, runs.nc, summary")
+        phase(progress, 1, 1, "analysis: intervals done")
+        phase(progress, 0, 2, "tables: runs.csv, runs.nc, summary")
         tmp = job.result_folder()
         write_rows(tmp / "runs.csv", rows)
         from quadrobust.io.runs_dataset import write_runs_dataset
@@ -312,17 +313,12 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
             encoding="utf-8")
         from quadrobust.report.montecarlo_report import write_montecarlo_report
 
-        _phase(progress, 0, 1, "report: figures, report.html and report.md")
+        phase(progress, 0, 1, "report: figures, report.html and report.md")
         write_montecarlo_report(tmp, loaded, controllers, rows, summary, study, plan, base, seed)
-        _phase(progress, 1, 1, "report: written")
+        phase(progress, 1, 1, "report: written")
         job.finish()
     return rows, summary
 
-
-def _phase(progress: Any, done: int, total: int, what: str) -> None:
-    """A phase of a study's progress after its runs (cli/common.py: progress_bar)."""
-    if progress is not None:
-        progress(done, total, what)
 
 
 def run_metrics_names() -> list[str]:

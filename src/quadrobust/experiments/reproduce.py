@@ -66,29 +66,26 @@ TUNED_CASES = [
 def write_study(records: list[RunRecord], cases: list[Case], tmp: Path, formats: tuple[str, ...],
                 title: str, export_every: int = 1, measured: bool = True,
                 progress: Any = None) -> None:
+    from quadrobust.experiments.progress import phase
     from quadrobust.io.study_dataset import write_study_dataset
     from quadrobust.plots.study import write_figures
     from quadrobust.report.chapter_report import report_blocks
     from quadrobust.report.render import write_report
 
-    def phase(done: int, total: int, what: str) -> None:
-        if progress is not None:
-            progress(done, total, what)
-
-    phase(0, 3, "tables: each run's folder")
+    phase(progress, 0, 3, "tables: each run's folder")
     write_runs(records, tmp / "runs", formats, export_every)
-    phase(1, 3, "tables: results.nc")
+    phase(progress, 1, 3, "tables: results.nc")
     write_study_dataset(records, tmp / "results.nc", export_every, title)
-    phase(2, 3, "tables: metrics, events and windows")
+    phase(progress, 2, 3, "tables: metrics, events and windows")
     write_tables(records, tmp)
-    phase(3, 3, "tables: written")
+    phase(progress, 3, 3, "tables: written")
     figs = tmp / "figures"
     figs.mkdir()
     figures = write_figures(records, figs, measured, progress,
                             weather_variants=("baseline", WEATHER_VARIANT))
-    phase(0, 1, "report: report.html and report.md")
+    phase(progress, 0, 1, "report: report.html and report.md")
     write_report(report_blocks(title, records, cases, figures), tmp, title)
-    phase(1, 1, "report: written")
+    phase(progress, 1, 1, "report: written")
 
 
 def run_reproduce(out_dir: Path, overwrite: bool = False, formats: tuple[str, ...] = ("csv",),

@@ -17,12 +17,12 @@ from quadrobust.errors import ConfigError
 from quadrobust.experiments.montecarlo import (
     CHUNK,
     BatchPlan,
-    _phase,
     _unique_controllers,
     _write_nominal,
     run_metrics_names,
     run_plan,
 )
+from quadrobust.experiments.progress import phase
 from quadrobust.io import tomlw
 from quadrobust.io.resumable import ResumableJob
 from quadrobust.io.run_folder import load_saved_scenario, save_scenario, versions
@@ -191,8 +191,8 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
             "axes": [f"{n}={v[0]}:{v[-1]}:{v.size}" for n, v in axes], "metric": metric,
             "nominal": "nominal.toml: the scenario's vehicle (every grid point's controller "
                        "keeps this nominal model)"}}), encoding="utf-8")
-        _phase(progress, 0, 1, "report: figures, report.html and report.md")
+        phase(progress, 0, 1, "report: figures, report.html and report.md")
         write_sweep_report(tmp, loaded, controllers, rows, [n for n, _ in axes], metric)
-        _phase(progress, 1, 1, "report: written")
+        phase(progress, 1, 1, "report: written")
         job.finish()
     return rows
