@@ -21,8 +21,11 @@ MAX_GIF_FPS = 50.0  # GIF delays are whole centiseconds; browsers slow 10 ms fra
 WINDOW_TOL = 1e-9  # s
 
 
-def _number(option: str, value: float | None, low: float, high: float, what: str) -> None:
-    if value is not None and not (math.isfinite(value) and low < value <= high):
+def _number(option: str, value: float | None, low: float, high: float, what: str,
+            low_ok: bool = False) -> None:
+    """value in (low, high], or [low, high] with low_ok; finite."""
+    if value is not None and not (math.isfinite(value) and high >= value
+                                  and (value >= low if low_ok else value > low)):
         raise ConfigError(option, f"must be {what}, got {value}")
 
 
@@ -104,10 +107,9 @@ def animate(
 
     with G.guard():
         target = Path(out_file) if out_file is not None else Path(folder) / DEFAULT_NAME
-        _number("--fps", fps, 0.0, MAX_FPS, f"above 0 and at most {MAX_FPS:g} frames per second")
-        if fps < MIN_FPS:  # a GIF delay is at most 655.35 s; ffmpeg fails on tiny rates
-            raise ConfigError("--fps", f"must be at least {MIN_FPS:g} frames per second (one "
-                              f"frame every {1 / MIN_FPS:g} s), got {fps:g}")
+        # at least MIN_FPS: a GIF delay is at most 655.35 s, and ffmpeg fails on tiny rates
+        _number("--fps", fps, MIN_FPS, MAX_FPS, f"above 0: at least {MIN_FPS:g} (one frame every "
+                f"{1 / MIN_FPS:g} s) and at most {MAX_FPS:g} frames per second", low_ok=True)
         if target.suffix.lower() == ".gif" and fps > MAX_GIF_FPS:
             raise ConfigError("--fps", f"a GIF plays at most {MAX_GIF_FPS:g} frames per second "
                               f"(its delays are whole centiseconds); got {fps:g}: lower --fps "
