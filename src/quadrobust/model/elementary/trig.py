@@ -1,4 +1,4 @@
-"""sin and cos of the Euler angles for the RK stages, inlined instead of called from libm.
+"""sin and cos, inlined instead of called from libm.
 
 The plant needs sin and cos of phi, theta and psi at every RK stage: twelve libm sincos calls
 per control step were about a quarter of its instructions, and each call spills every live
@@ -27,6 +27,8 @@ from __future__ import annotations
 import math
 
 from numba import njit
+
+from quadrobust.model.elementary.bits import select
 
 _INV_PIO2 = 6.36619772367581382433e-01
 _PIO2_1 = 1.57079632673412561417e00  # first 33 bits of pi/2
@@ -82,12 +84,20 @@ def sincos_reduced(x):
     y = (hi - r) - w
     s = _kernel_sin(r, y)
     c = _kernel_cos(r, y)
-    n = int(fn) & 3 if fn == fn else 0
-    if n & 1:
-        s, c = c, -s
-    if n & 2:
-        s, c = -s, -c
-    return s, c
+    return quadrant(fn, s, c)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def quadrant(fn, s, c):
+    """(sin, cos) of r + fn pi/2 from s = sin r, c = cos r, by selects (no branch): quadrant
+    q = fn mod 4 as a float (floor is an instruction); odd q swaps, q >= 2 negates. NaN fn
+    leaves (s, c) as they are."""
+    q = fn - 4.0 * math.floor(0.25 * fn)
+    odd = (q == 1.0) | (q == 3.0)
+    s1 = select(odd, c, s)
+    c1 = select(odd, -s, c)
+    neg = q >= 2.0
+    return select(neg, -s1, s1), select(neg, -c1, c1)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -120,35 +130,3 @@ def sincos_near(y, x, sx, cx):
     if not abs(y - x) <= NEAR_MAX:  # rare: libm, so that the inlined code stays small
         return math.sin(y), math.cos(y)
     return sincos_near_series(y, x, sx, cx)
-
-
-# Cephes' tanh (S. L. Moshier, freely usable; also Go's math.Tanh): a rational in x^2 below
-# |x| = 0.625, 1 - 2/(exp(2|x|) + 1) above. For the tanh switching function of the sliding-mode
-# laws: libm's tanh goes through expm1 and two divisions, and six of them per step cost PIDSMC
-# a quarter of its speed; this form has one division below 0.625, where the surfaces live.
-_TANH_P0 = -9.64399179425052238628e-1
-_TANH_P1 = -9.92877231001918586564e1
-_TANH_P2 = -1.61468768441708447952e3
-_TANH_Q0 = 1.12811678491632931402e2
-_TANH_Q1 = 2.23548839060100448583e3
-_TANH_Q2 = 4.84406305325125486048e3
-_TANH_ONE = 44.0  # beyond, tanh x = 1 to double precision (and exp(2|x|) stays finite)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def tanh(x):
-    """tanh x, within 1.3 ulp of the exact value where checked against 120-bit mpmath and within
-    2 ulp of libm's (tests/test_elementary.py); odd (the sign of zero included), +-1 at +-inf,
-    NaN for NaN."""
-    ax = abs(x)
-    if ax < 0.625:
-        s = ax * ax
-        p = ((_TANH_P0 * s + _TANH_P1) * s + _TANH_P2) * s
-        q = ((s + _TANH_Q0) * s + _TANH_Q1) * s + _TANH_Q2
-        z = ax + ax * (p / q)
-    elif ax > _TANH_ONE:
-        z = 1.0
-    else:
-        z = 1.0 - 2.0 / (math.exp(2.0 * ax) + 1.0)
-    return math.copysign(z, x)
-
