@@ -170,15 +170,15 @@ def test_stage_trigonometry_reports_when_it_is_out_of_range():
     """The switch to the libm redo: stage 0 needs |angle| <= 1e5, later stages offsets <= 0.02."""
     from numba import njit
 
-    from quadrobust.model.plants import chapter as chapter_plant
+    from quadrobust.model.plants import chapter_stages
 
     @njit(cache=False)
     def in_range(s, state, stage, p):
         out = np.zeros(12)
         trig0 = (0.0, 1.0, 0.0, 1.0, 0.0, 1.0)
-        _, ok = chapter_plant._stage_derivative(s, stage, state, trig0, np.zeros(4), np.zeros(6),
-                                                0.0, p, out, False, 0.0,
-                                                (0.0, 0.0, 0.0))
+        _, ok = chapter_stages._stage_derivative(s, stage, state, trig0, np.zeros(4),
+                                                 np.zeros(6), 0.0, p, out, False, 0.0,
+                                                 (0.0, 0.0, 0.0))
         return ok
 
     p = load_vehicle("A").pack()

@@ -14,7 +14,7 @@ from typing import Any
 
 from quadrobust.kernel_cache import invalidate_stale_kernels
 
-__version__ = "0.8.0"
+__version__ = "0.9.0.dev1"
 
 invalidate_stale_kernels()  # before any kernel module is imported (kernel_cache.py says why)
 

@@ -113,9 +113,9 @@ class DaskExecutor:
         try:
             for fut in queue:
                 key, setup = meta.pop(fut)
-                status, acc, logs = fut.result()
+                status, acc, logs, engine = fut.result()
                 fut.release()
-                on_result(key, setup.result(status, acc, logs))
+                on_result(key, setup.result(status, acc, logs, engine))
                 top_up()
         finally:
             for fut in meta:
@@ -130,8 +130,10 @@ class DaskExecutor:
                     parts.__setitem__)
         ordered = [parts[str(k)] for k in range(len(bounds))]
         logs = None if ordered[0].logs is None else np.concatenate([p.logs for p in ordered])
+        engines = list(dict.fromkeys(p.engine for p in ordered))  # in order, each once
         return setup.result(np.concatenate([p.status for p in ordered]),
-                            np.concatenate([p.accumulators for p in ordered]), logs)
+                            np.concatenate([p.accumulators for p in ordered]), logs,
+                            "; ".join(engines))
 
     def call(self, fn: Callable[..., Any], items: list[tuple[Any, ...]]) -> list[Any]:
         from quadrobust.cluster import tasks as T

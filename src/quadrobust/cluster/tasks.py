@@ -37,14 +37,15 @@ def worker_threads() -> int:
 
 
 def fly(comp: CompiledScenario, setup: BatchSetup, runs: RunArrays
-        ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """One chunk: (status, accumulators, logs or None) of engine/simulate.py: run_prepared.
-    The setup travels without its compiled scenario, which each worker holds once (`comp`)."""
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str]:
+    """One chunk: (status, accumulators, logs or None, engine) of engine/simulate.py:
+    run_prepared. The setup travels without its compiled scenario, which each worker holds
+    once (`comp`)."""
     from quadrobust.engine.simulate import run_prepared
 
     with _ONE_AT_A_TIME:
         res = run_prepared(dataclasses.replace(setup, comp=comp), runs, worker_threads())
-    return res.status, res.accumulators, res.logs
+    return res.status, res.accumulators, res.logs, res.engine
 
 
 def call(fn: Callable[..., Any], *args: Any) -> Any:

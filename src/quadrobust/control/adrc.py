@@ -27,10 +27,19 @@ from __future__ import annotations
 from numba import njit
 
 from quadrobust.control.cascade import wrap_angle
-from quadrobust.control.chapter import GAINS_PER_CHANNEL, N_MEMORY, G, cascade_step, law_gains
+from quadrobust.control.chapter import (
+    GAINS_PER_CHANNEL,
+    N_MEMORY,
+    G,
+    cascade_lanes_with,
+    cascade_step,
+    law_gains,
+)
 from quadrobust.control.contract import STEP_SIGNATURE
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
+from quadrobust.model.elementary import select
+from quadrobust.model.lane_block import LANE_STEP_SIGNATURE
 
 GAIN_NAMES = ("omega_c", "omega_o")
 DERIVED_NAMES = ()
@@ -51,11 +60,11 @@ def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
     """Returns (w, z3, z1 - e) for one channel: the disturbance estimate and the observer's
     error are logged as dhat_j and ehat_j."""
     wc = gains[off + LG.omega_c]
-    if law_memory[LM.started] == 0.0:  # each channel's first call (the psi channel is last)
-        law_memory[LM.z1 + j] = e_tilde
-        law_memory[LM.z2 + j] = de_tilde
-        if j == L.N_CHANNELS - 1:
-            law_memory[LM.started] = 1.0
+    first = law_memory[LM.started] == 0.0  # each channel's first call (the psi channel is last)
+    law_memory[LM.z1 + j] = select(first, e_tilde, law_memory[LM.z1 + j])  # selects: lanes
+    law_memory[LM.z2 + j] = select(first, de_tilde, law_memory[LM.z2 + j])
+    if j == L.N_CHANNELS - 1:  # j is a constant at every call site (control/chapter.py)
+        law_memory[LM.started] = 1.0
     z1 = law_memory[LM.z1 + j]
     z2 = law_memory[LM.z2 + j]
     z3 = law_memory[LM.z3 + j]
@@ -76,31 +85,46 @@ def update_memory(law_memory, e, dt, hold, gains):
         inn = law_memory[LM.e + j] - z1
         law_memory[LM.z1 + j] = z1 + dt * (z2 + 3.0 * wo * inn)
         law_memory[LM.z2 + j] = z2 + dt * (z3 + law_memory[LM.w + j] + 3.0 * wo * wo * inn)
-        if not hold:  # anti-windup: the estimate is frozen while the rotor limits are hit
-            law_memory[LM.z3 + j] = z3 + dt * (wo * wo * wo * inn)
+        # anti-windup: the estimate is frozen while the rotor limits are hit (a select)
+        law_memory[LM.z3 + j] = select(hold, z3, z3 + dt * (wo * wo * wo * inn))
 
 
 TRACKED = (L.X, L.Y, L.Z, L.PSI)  # the channels whose reference is the reference vector's
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _follow_channel(law_memory, prev, ref, dt, started, i, j, wrap):
+    """follow_reference for tracked channel j (entry i of the reference vector); i, j and wrap
+    are constants at each call site, so the loop over the lanes keeps no branch."""
+    dr_jump = ref[L.R.r + i] - prev[L.R.r + i]
+    if wrap:
+        dr_jump = wrap_angle(dr_jump)
+    jump = dr_jump - 0.5 * dt * (ref[L.R.dr + i] + prev[L.R.dr + i])
+    jump_rate = (ref[L.R.dr + i] - prev[L.R.dr + i]
+                 - 0.5 * dt * (ref[L.R.ddr + i] + prev[L.R.ddr + i]))
+    z1 = law_memory[LM.z1 + j]
+    z2 = law_memory[LM.z2 + j]
+    law_memory[LM.z1 + j] = select(started, z1 - jump, z1)
+    law_memory[LM.z2 + j] = select(started, z2 - jump_rate, z2)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def follow_reference(law_memory, ref, dt):
-    """Move z1, z2 of the tracked channels by the reference's jump since the last sample (the
-    module docstring), then keep this sample's reference."""
-    prev = law_memory[LM.ref_prev : LM.ref_prev + L.N_REF]
-    if law_memory[LM.started] != 0.0:
-        for i in range(4):
-            j = TRACKED[i]
-            dr_jump = ref[L.R.r + i] - prev[L.R.r + i]
-            if j == L.PSI:
-                dr_jump = wrap_angle(dr_jump)
-            jump = dr_jump - 0.5 * dt * (ref[L.R.dr + i] + prev[L.R.dr + i])
-            jump_rate = (ref[L.R.dr + i] - prev[L.R.dr + i]
-                         - 0.5 * dt * (ref[L.R.ddr + i] + prev[L.R.ddr + i]))
-            law_memory[LM.z1 + j] -= jump
-            law_memory[LM.z2 + j] -= jump_rate
+    """Move z1, z2 of the tracked channels (x, y, z, psi) by the reference's jump since the
+    last sample (the module docstring), then keep this sample's reference."""
+    prev = law_memory[LM.ref_prev:]
+    started = law_memory[LM.started] != 0.0
+    _follow_channel(law_memory, prev, ref, dt, started, 0, L.X, False)
+    _follow_channel(law_memory, prev, ref, dt, started, 1, L.Y, False)
+    _follow_channel(law_memory, prev, ref, dt, started, 2, L.Z, False)
+    _follow_channel(law_memory, prev, ref, dt, started, 3, L.PSI, True)
     for i in range(L.N_REF):
         prev[i] = ref[i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _prepare(mem, ref, dt):
+    follow_reference(mem[N_MEMORY:], ref, dt)
 
 
 @njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
@@ -108,3 +132,9 @@ def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, dia
     follow_reference(mem[N_MEMORY:], ref, dt)
     return cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev, mem,
                         gains, nominal, u, cmd, diag)
+
+
+@njit(LANE_STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step_lanes(t, dt, blk, lanes):
+    """step on every lane of a lane block (engine/lanes.py): the same bits per lane."""
+    cascade_lanes_with(_prepare, feedback, update_memory, t, dt, blk, lanes)

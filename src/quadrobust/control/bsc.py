@@ -9,9 +9,10 @@ from __future__ import annotations
 
 from numba import njit
 
-from quadrobust.control.chapter import cascade_step, law_gains, no_memory
+from quadrobust.control.chapter import cascade_lanes, cascade_step, law_gains, no_memory
 from quadrobust.control.contract import STEP_SIGNATURE
 from quadrobust.layouts import Layout
+from quadrobust.model.lane_block import LANE_STEP_SIGNATURE
 
 GAIN_NAMES = ("c1", "c2")
 MEMORY = Layout("NoMemory", [])  # no memory of its own
@@ -38,3 +39,9 @@ def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
 def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
     return cascade_step(feedback, no_memory, t, dt, state, ref, dist, omega_r_prev, mem, gains,
                         nominal, u, cmd, diag)
+
+
+@njit(LANE_STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step_lanes(t, dt, blk, lanes):
+    """step on every lane of a lane block (engine/lanes.py): the same bits per lane."""
+    cascade_lanes(feedback, no_memory, t, dt, blk, lanes)

@@ -13,7 +13,7 @@ from pydantic import AfterValidator, Field, create_model, field_validator, model
 
 from quadrobust.config import StrictModel, merge, read_toml, validate
 from quadrobust.control import chapter as ch
-from quadrobust.control.cascade import SWITCH_NAMES
+from quadrobust.control.cascade import SWITCH_NAMES, filter_discretise
 from quadrobust.control.contract import STEP_SIGNATURE, Controller, Tunable, register_controller
 from quadrobust.control.tunables import channel_tunables, reaching_floor
 from quadrobust.errors import ConfigError
@@ -165,9 +165,17 @@ def _pack_cascade(switch: str, cascade: Cascade, antiwindup: bool,
     return g
 
 
-def cascade_memory(law: Any) -> Callable[[Any, np.ndarray], np.ndarray]:
-    """init_memory of a cascade law: zeros, the cascade's memory and then the law's."""
-    return lambda gains, t: np.zeros(ch.memory_size(law))
+def cascade_memory(law: Any) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """memory_from_packed of a cascade law: the cascade's memory and then the law's, zeros but
+    for the command filter's discrete-time coefficients over the control period of t (the
+    step reads them; computed here once by the kernels' own compiled function)."""
+    def memory(g: np.ndarray, t: np.ndarray) -> np.ndarray:
+        mem = np.zeros(ch.memory_size(law))
+        dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+        filter_discretise(float(g[ch.G.omega_f]), float(g[ch.G.zeta_f]), dt,
+                             mem[ch.M.fd : ch.M.fd + 6])
+        return mem
+    return memory
 
 
 @njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
@@ -214,11 +222,12 @@ def cascade_controller(name: str, title: str, law: Any, gains_model: type, defau
 
     return Controller(
         name=name, title=title, step=law.step, gains_model=gains_model,
-        default_gains=default_gains, pack=pack, init_memory=cascade_memory(law),
+        default_gains=default_gains, pack=pack,
+        init_memory=lambda gm, t: cascade_memory(law)(pack(gm), t),
         memory_from_packed=cascade_memory(law),
         diagnostics=getattr(law, "DIAGNOSTICS", ch.DIAGNOSTICS),
         load_gains=load_gains, oracle=lambda gm: gm.cascade.disturbance_feedforward,
-        tunable=tunable,
+        tunable=tunable, step_lanes=getattr(law, "step_lanes", None),
     )
 
 

@@ -6,9 +6,19 @@ from __future__ import annotations
 import math
 
 from numba import njit
+from numba.extending import overload
 
+from quadrobust.lanes import LaneViewType
 from quadrobust.model import layout as L
-from quadrobust.model.elementary import tanh
+from quadrobust.model.elementary import (
+    asin,
+    atan2,
+    select,
+    sincos_reduced,
+    sqrt,
+    tanh,
+    tanh_branching,
+)
 from quadrobust.model.mixer import unmix
 
 SWITCH_SIGN = 0
@@ -29,16 +39,36 @@ def wrap_angle(a):
 def switching(kind, s, inv_width):
     """sign(s) with sign(0) = 0 (Eq. 30); sat(s/width); tanh(s/width) (spec §3.3, §3.4), with
     inv_width = 1/width precomputed by the packer."""
+    x = s * inv_width
+    sign = select(s > 0.0, 1.0, select(s < 0.0, -1.0, 0.0))
+    sat = max(-1.0, min(1.0, x))
+    smooth = tanh(x)  # Cephes' form (model/elementary): all three evaluated, one selected
+    return select(kind == SWITCH_SIGN, sign, select(kind == SWITCH_SAT, sat, smooth))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def switching_branching(kind, s, inv_width):
+    """switching() with branches: the same values, without evaluating the forms it does not
+    return (a sign law computes no tanh). For scalar code; a loop over lanes needs switching()."""
     if kind == SWITCH_SIGN:
-        if s > 0.0:
-            return 1.0
-        if s < 0.0:
-            return -1.0
-        return 0.0
+        return select(s > 0.0, 1.0, select(s < 0.0, -1.0, 0.0))
     x = s * inv_width
     if kind == SWITCH_SAT:
         return max(-1.0, min(1.0, x))
-    return tanh(x)  # Cephes' form (model/elementary.py): one division where |x| < 0.625
+    return tanh_branching(x)
+
+
+def switching_for(like, kind, s, inv_width):  # noqa: ANN001, ANN201
+    """The switching function for a law's step: switching() where `like` (the law's gains) is
+    a lane view (engine/lanes.py), switching_branching() on a single run's arrays."""
+    raise NotImplementedError("compiled only")
+
+
+@overload(switching_for, jit_options={"error_model": "numpy"})
+def _switching_for(like, kind, s, inv_width):  # noqa: ANN001, ANN202
+    if isinstance(like, LaneViewType):
+        return lambda like, kind, s, inv_width: switching(kind, s, inv_width)
+    return lambda like, kind, s, inv_width: switching_branching(kind, s, inv_width)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -47,18 +77,15 @@ def attitude_from_virtual(vx, vy, vz, psi, p):
     clamped). Exact inversion of Eq. (1b) for psi* = psi; v_z is clamped at -0.9 g."""
     g = p[L.P.gravity]
     m = p[L.P.mass]
-    clamped = False
-    if vz < -VZ_CLAMP_RATIO * g:
-        vz = -VZ_CLAMP_RATIO * g
-        clamped = True
-    a = math.sqrt(vx * vx + vy * vy + (vz + g) * (vz + g))
+    clamped = vz < -VZ_CLAMP_RATIO * g
+    vz = select(clamped, -VZ_CLAMP_RATIO * g, vz)
+    a = sqrt(vx * vx + vy * vy + (vz + g) * (vz + g))
     u_m = m * a
-    sp = math.sin(psi)
-    cp = math.cos(psi)
+    sp, cp = sincos_reduced(psi)  # the polynomial forms (model/elementary): no libm call
     arg = (vx * sp - vy * cp) / a
     arg = max(-1.0, min(1.0, arg))
-    phi_d = math.asin(arg)
-    theta_d = math.atan2(vx * cp + vy * sp, vz + g)
+    phi_d = asin(arg)
+    theta_d = atan2(vx * cp + vy * sp, vz + g)
     return u_m, phi_d, theta_d, clamped
 
 
@@ -107,13 +134,11 @@ def filter_discretise(omega_f, zeta_f, dt, out):
 def nominal_saturated(u, nominal, wsq):
     """True when the inputs u ask the controller's own (nominal) rotors for a speed outside
     [omega_min, omega_max] (only where its limits are on); wsq receives the squared speeds."""
-    if nominal[L.P.limits_on] == 0.0:
-        return False
     unmix(u, nominal, wsq)
     lo = nominal[L.P.omega_min]
     hi = nominal[L.P.omega_max]
     out = False
     for i in range(4):
-        if wsq[i] > hi * hi or wsq[i] < lo * lo:
-            out = True
+        out = out | (wsq[i] > hi * hi) | (wsq[i] < lo * lo)
+    out = out & (nominal[L.P.limits_on] != 0.0)
     return out

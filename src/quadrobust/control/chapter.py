@@ -24,13 +24,15 @@ from numba import njit
 from quadrobust.control.cascade import (
     attitude_from_virtual,
     filter_accel,
-    filter_discretise,
     nominal_saturated,
     wrap_angle,
 )
 from quadrobust.control.contract import FLAG_CLAMPED, FLAG_SATURATED
+from quadrobust.lanes import lane
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
+from quadrobust.model.elementary import select
+from quadrobust.model.lane_block import B
 from quadrobust.model.plant import drift, input_gain_inverse
 
 # gains vector: the cascade's header, then GAINS_PER_CHANNEL entries for each channel x..psi
@@ -47,7 +49,7 @@ MEMORY = Layout("CascadeMemory", [
     ("r", L.N_CHANNELS), ("dr", L.N_CHANNELS), ("ddr", L.N_CHANNELS),  # the six channels' r
     ("f", L.N_CHANNELS), ("g", L.N_CHANNELS), ("e", L.N_CHANNELS),  # drift, 1/g, errors
     ("wsq", 4),  # nominal squared rotor speeds (anti-windup)
-    ("fd", 6),  # the filter's discrete-time coefficients (Phi, Gamma), set on the first call
+    ("fd", 6),  # the filter's discrete-time coefficients (Phi, Gamma), set by init_memory
 ])
 M = MEMORY.at
 N_MEMORY = MEMORY.size  # the cascade's part; a law's memory follows it
@@ -112,30 +114,24 @@ def cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev,
     vz = channel_input(feedback, 2, state, dist, mem, law_memory, gains, diag)
     u_m, phi_d, theta_d, clamped = attitude_from_virtual(vx, vy, vz, state[L.V.q + L.PSI],
                                                          nominal)
-    if clamped:
-        flags |= FLAG_CLAMPED
+    flags |= select(clamped, FLAG_CLAMPED, 0)
     cmd[0] = phi_d
     cmd[1] = theta_d
-    if mem[M.started] == 0.0:  # filter initialised at (q_d(t0), 0) (spec §3.5 step 4)
-        mem[M.filter] = phi_d
-        mem[M.filter + 1] = 0.0
-        mem[M.filter + 2] = theta_d
-        mem[M.filter + 3] = 0.0
-        filter_discretise(gains[G.omega_f], gains[G.zeta_f], dt, mem[M.fd : M.fd + 6])
-        mem[M.started] = 1.0
+    first = mem[M.started] == 0.0  # filter initialised at (q_d(t0), 0) (spec §3.5 step 4);
+    mem[M.filter] = select(first, phi_d, mem[M.filter])  # selects, no branch (engine/lanes.py)
+    mem[M.filter + 1] = select(first, 0.0, mem[M.filter + 1])
+    mem[M.filter + 2] = select(first, theta_d, mem[M.filter + 2])
+    mem[M.filter + 3] = select(first, 0.0, mem[M.filter + 3])
+    mem[M.started] = 1.0
     omega_f = gains[G.omega_f]
     zeta_f = gains[G.zeta_f]
     n_diag_law = 2 * L.N_CHANNELS
-    for i in range(2):
+    filtered = gains[G.filter] != 0.0
+    for i in range(2):  # without the filter: q_c = q_d, dq_c = ddq_c = 0 (selects, no branch)
         q_d = phi_d if i == 0 else theta_d
-        if gains[G.filter] != 0.0:
-            q_c = mem[M.filter + 2 * i]
-            dq_c = mem[M.filter + 2 * i + 1]
-            ddq_c = filter_accel(q_d, q_c, dq_c, omega_f, zeta_f)
-        else:
-            q_c = q_d
-            dq_c = 0.0
-            ddq_c = 0.0
+        q_c = select(filtered, mem[M.filter + 2 * i], q_d)
+        dq_c = select(filtered, mem[M.filter + 2 * i + 1], 0.0)
+        ddq_c = select(filtered, filter_accel(q_d, q_c, dq_c, omega_f, zeta_f), 0.0)
         mem[M.r + L.PHI + i] = q_c
         mem[M.dr + L.PHI + i] = dq_c
         mem[M.ddr + L.PHI + i] = ddq_c
@@ -143,21 +139,23 @@ def cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev,
         diag[n_diag_law + 2 + i] = dq_c
         diag[n_diag_law + 4 + i] = ddq_c
     u[0] = u_m
-    for j in range(3, 6):  # inner loop: torques
-        u[j - 2] = channel_input(feedback, j, state, dist, mem, law_memory, gains, diag)
+    # inner loop: torques (written out: a loop whose body holds a law's switching function is
+    # not unrolled by the compiler, and a loop inside the lane loop keeps it scalar)
+    u[1] = channel_input(feedback, 3, state, dist, mem, law_memory, gains, diag)
+    u[2] = channel_input(feedback, 4, state, dist, mem, law_memory, gains, diag)
+    u[3] = channel_input(feedback, 5, state, dist, mem, law_memory, gains, diag)
     saturated = nominal_saturated(u, nominal, mem[M.wsq : M.wsq + 4])  # its own rotor limits
-    if saturated:
-        flags |= FLAG_SATURATED
+    flags |= select(saturated, FLAG_SATURATED, 0)
     update_memory(law_memory, mem[M.e : M.e + 6], dt,
-                  saturated and gains[G.antiwindup] != 0.0, gains)  # spec §3.5 step 8
-    if gains[G.filter] != 0.0:  # exact ZOH update of the filter over the period
-        for i in range(2):
-            q_d = phi_d if i == 0 else theta_d
-            q_c = mem[M.filter + 2 * i]
-            dq_c = mem[M.filter + 2 * i + 1]
-            mem[M.filter + 2 * i] = mem[M.fd] * q_c + mem[M.fd + 1] * dq_c + mem[M.fd + 4] * q_d
-            mem[M.filter + 2 * i + 1] = (mem[M.fd + 2] * q_c + mem[M.fd + 3] * dq_c
-                                         + mem[M.fd + 5] * q_d)
+                  saturated & (gains[G.antiwindup] != 0.0), gains)  # spec §3.5 step 8
+    for i in range(2):  # exact ZOH update of the filter over the period (kept without it)
+        q_d = phi_d if i == 0 else theta_d
+        q_c = mem[M.filter + 2 * i]
+        dq_c = mem[M.filter + 2 * i + 1]
+        q_next = mem[M.fd] * q_c + mem[M.fd + 1] * dq_c + mem[M.fd + 4] * q_d
+        dq_next = mem[M.fd + 2] * q_c + mem[M.fd + 3] * dq_c + mem[M.fd + 5] * q_d
+        mem[M.filter + 2 * i] = select(filtered, q_next, q_c)
+        mem[M.filter + 2 * i + 1] = select(filtered, dq_next, dq_c)
     return flags
 
 
@@ -165,3 +163,30 @@ def cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev,
 def no_memory(law_memory, e, dt, hold, gains):
     """update_memory of a law without memory of its own."""
     pass
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def cascade_lanes_with(prepare, feedback, update_memory, t, dt, blk, lanes):
+    """cascade_step on every lane of a lane block (model/lane_block.py), after
+    prepare(memory, ref, dt) (a law's own work before the cascade, ADRC's): the same code on
+    lane views, so each lane gives the bits of a single run; the loop over the lanes is
+    vectorised."""
+    for l in range(lanes):
+        mem = lane(blk, B.memory, l)
+        ref = lane(blk, B.ref, l)
+        prepare(mem, ref, dt)
+        cascade_step(feedback, update_memory, t, dt, lane(blk, B.measured, l), ref,
+                     lane(blk, B.dist, l), lane(blk, B.omega_r, l)[0], mem,
+                     lane(blk, B.gains, l), lane(blk, B.nominal, l), lane(blk, B.u, l),
+                     lane(blk, B.cmd, l), lane(blk, B.diag, l))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _nothing_first(mem, ref, dt):
+    pass
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def cascade_lanes(feedback, update_memory, t, dt, blk, lanes):
+    """cascade_lanes_with for a law with nothing to do before the cascade."""
+    cascade_lanes_with(_nothing_first, feedback, update_memory, t, dt, blk, lanes)

@@ -33,13 +33,13 @@ import numpy as np
 from numba import float64, int64, types
 
 from quadrobust.errors import ConfigError
+from quadrobust.model.lane_block import MAX_DIAG  # diagnostics a controller may write
 
 _vec = float64[::1]
 STEP_SIGNATURE = int64(float64, float64, _vec, _vec, _vec, float64, _vec, _vec, _vec, _vec, _vec,
                        _vec)
 STEP_TYPE = types.FunctionType(STEP_SIGNATURE)
 
-MAX_DIAG = 64  # diagnostics a controller may write (the engine's buffer)
 FLAG_SATURATED = 1  # the controller's nominal rotor limits were hit (anti-windup active)
 FLAG_CLAMPED = 2  # the v_z >= -0.9 g safeguard of spec §1.2 was active
 
@@ -78,6 +78,9 @@ class Controller:
     load_gains: Callable[[str | None], Any] | None = None
     oracle: Callable[[Any], bool] = field(default=lambda g: False)
     memory_from_packed: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+    # the step on every lane of a lane block (model/lane_block.py: LANE_STEP_SIGNATURE), the
+    # same bits per lane as `step`; None: the law flies in the per-vehicle batch
+    step_lanes: Any = None
     design: Callable[[Any, np.ndarray], np.ndarray] | None = None
     tunable: tuple[Tunable, ...] = ()
 

@@ -11,11 +11,13 @@ from __future__ import annotations
 
 from numba import njit
 
-from quadrobust.control.cascade import switching
-from quadrobust.control.chapter import cascade_step, law_gains
+from quadrobust.control.cascade import switching_for
+from quadrobust.control.chapter import cascade_lanes, cascade_step, law_gains
 from quadrobust.control.contract import STEP_SIGNATURE
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
+from quadrobust.model.elementary import select
+from quadrobust.model.lane_block import LANE_STEP_SIGNATURE
 
 GAIN_NAMES = ("K_P", "K_I", "K_D", "eta", "zeta")
 DERIVED_NAMES = ("1/K_D", "1/zeta")  # filled by the packer after GAIN_NAMES (no division per step)
@@ -34,7 +36,7 @@ def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
     inv_kd = gains[off + LG.inv_K_D]
     inv_zeta = gains[off + LG.inv_zeta]
     sigma = kp * e_tilde + ki * law_memory[LM.integral + j] + kd * de_tilde  # Eq. (40)
-    w = -(kp * de_tilde + ki * e_tilde + eta * switching(switch, sigma, inv_zeta)) * inv_kd  # (44)
+    w = -(kp * de_tilde + ki * e_tilde + eta * switching_for(gains, switch, sigma, inv_zeta)) * inv_kd  # (44)
     return w, sigma, 0.5 * sigma * sigma
 
 
@@ -42,12 +44,18 @@ def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
 def update_memory(law_memory, e, dt, hold, gains):
     """I += e dt for the six channels (rectangle rule, spec §3.5 step 8), unless the nominal
     rotor limits were hit with anti-windup on (hold)."""
-    if not hold:
-        for j in range(L.N_CHANNELS):
-            law_memory[LM.integral + j] += e[j] * dt
+    for j in range(L.N_CHANNELS):  # a select, not a branch (engine/lanes.py)
+        i = law_memory[LM.integral + j]
+        law_memory[LM.integral + j] = select(hold, i, i + e[j] * dt)
 
 
 @njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
 def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
     return cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev, mem,
                         gains, nominal, u, cmd, diag)
+
+
+@njit(LANE_STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step_lanes(t, dt, blk, lanes):
+    """step on every lane of a lane block (engine/lanes.py): the same bits per lane."""
+    cascade_lanes(feedback, update_memory, t, dt, blk, lanes)

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 from numba import njit
 
-from quadrobust.control.cascade import switching
-from quadrobust.control.chapter import cascade_step, law_gains, no_memory
+from quadrobust.control.cascade import switching_for
+from quadrobust.control.chapter import cascade_lanes, cascade_step, law_gains, no_memory
 from quadrobust.control.contract import STEP_SIGNATURE
 from quadrobust.layouts import Layout
+from quadrobust.model.lane_block import LANE_STEP_SIGNATURE
 
 GAIN_NAMES = ("lam", "K", "k", "phi")
 MEMORY = Layout("NoMemory", [])  # no memory of its own
@@ -29,7 +30,7 @@ def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
     k = gains[off + LG.k]
     inv_width = gains[off + LG.inv_phi]
     s = de_tilde + lam * e_tilde  # Eq. (26)
-    w = -lam * de_tilde - k * s - big_k * switching(switch, s, inv_width)  # Eqs. (33), (35)/(36)
+    w = -lam * de_tilde - k * s - big_k * switching_for(gains, switch, s, inv_width)  # Eqs. (33), (35)/(36)
     return w, s, 0.5 * s * s
 
 
@@ -37,3 +38,9 @@ def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
 def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
     return cascade_step(feedback, no_memory, t, dt, state, ref, dist, omega_r_prev, mem, gains,
                         nominal, u, cmd, diag)
+
+
+@njit(LANE_STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step_lanes(t, dt, blk, lanes):
+    """step on every lane of a lane block (engine/lanes.py): the same bits per lane."""
+    cascade_lanes(feedback, no_memory, t, dt, blk, lanes)

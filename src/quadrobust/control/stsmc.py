@@ -24,10 +24,12 @@ import math
 from numba import njit
 
 from quadrobust.control.cascade import SWITCH_SIGN, switching
-from quadrobust.control.chapter import GAINS_PER_CHANNEL, G, cascade_step, law_gains
+from quadrobust.control.chapter import GAINS_PER_CHANNEL, G, cascade_lanes, cascade_step, law_gains
 from quadrobust.control.contract import STEP_SIGNATURE
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
+from quadrobust.model.elementary import select
+from quadrobust.model.lane_block import LANE_STEP_SIGNATURE
 
 GAIN_NAMES = ("lam", "k1", "k2")
 DERIVED_NAMES = ()
@@ -56,14 +58,20 @@ def feedback(gains, off, switch, e_tilde, de_tilde, law_memory, j):
 @njit(cache=True, error_model="numpy", inline="always")
 def update_memory(law_memory, e, dt, hold, gains):
     """nu += -k2 sign(s) dt for the six channels, unless anti-windup holds it."""
-    if not hold:
-        for j in range(L.N_CHANNELS):
-            off = G.size + GAINS_PER_CHANNEL * j  # channel j's block (chapter.py)
-            sign = switching(SWITCH_SIGN, law_memory[LM.s + j], 1.0)
-            law_memory[LM.nu + j] -= gains[off + LG.k2] * sign * dt
+    for j in range(L.N_CHANNELS):  # a select, not a branch (engine/lanes.py)
+        off = G.size + GAINS_PER_CHANNEL * j  # channel j's block (chapter.py)
+        sign = switching(SWITCH_SIGN, law_memory[LM.s + j], 1.0)
+        nu = law_memory[LM.nu + j]
+        law_memory[LM.nu + j] = select(hold, nu, nu - gains[off + LG.k2] * sign * dt)
 
 
 @njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
 def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
     return cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev, mem,
                         gains, nominal, u, cmd, diag)
+
+
+@njit(LANE_STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step_lanes(t, dt, blk, lanes):
+    """step on every lane of a lane block (engine/lanes.py): the same bits per lane."""
+    cascade_lanes(feedback, update_memory, t, dt, blk, lanes)

@@ -35,12 +35,14 @@ class BatchSetup:
     columns: tuple[str, ...]
     log_every: int
 
-    def result(self, status: np.ndarray, acc: np.ndarray, logs: np.ndarray | None
-               ) -> BatchResult:
-        """The BatchResult of this batch's kernel outputs (flown here or on a worker)."""
+    def result(self, status: np.ndarray, acc: np.ndarray, logs: np.ndarray | None,
+               engine: str = "") -> BatchResult:
+        """The BatchResult of this batch's kernel outputs (flown here or on a worker); engine
+        says which batch kernel flew it (engine/lanes.py)."""
         return BatchResult(scenario=self.scenario, controller=self.controller.name,
                            status=status, accumulators=acc, duration=self.duration,
-                           columns=self.columns, logs=logs, plant_model=self.plant.name)
+                           columns=self.columns, logs=logs, plant_model=self.plant.name,
+                           engine=engine)
 
     def __getstate__(self) -> dict[str, Any]:
         from quadrobust.control.contract import get_controller

@@ -102,6 +102,7 @@ class BatchResult:
     columns: tuple[str, ...]
     logs: np.ndarray | None = None
     plant_model: str = "chapter"
+    engine: str = ""  # which batch kernel flew it: the lanes, or per-vehicle and why
 
     def metrics(self, i: int) -> dict[str, float]:
         dur = min(self.duration, float(self.status[i, 2])) or self.duration

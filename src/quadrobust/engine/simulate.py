@@ -213,7 +213,7 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
                    log_every: int = 0, threads: int | None = None,
                    plant_model: str | Plant | None = None,
                    weather: np.ndarray | None = None,
-                   sensors: np.ndarray | None = None) -> BatchResult:
+                   sensors: np.ndarray | None = None, lanes: bool = True) -> BatchResult:
     """N runs of one scenario in one parallel kernel call.
 
     Per-run inputs (each optional, broadcast from the scenario's defaults): plants and nominals
@@ -222,13 +222,14 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
     weather (N, N_WEATHER) and sensors (N, SENSORS.size) packed per run (study_weather.py),
     default the scenario's single-run vectors (the same wind and noise in every run).
     log_every = 0: no logs (memory independent of the number of steps); N > 0: decimated logs.
-    The scenario's [actuators] settings apply to every plant.
+    The scenario's [actuators] settings apply to every plant. lanes=False flies the
+    per-vehicle batch even where the lane batch covers the runs (the same bits).
     """
     setup, runs = prepare_batch(scenario, controller, plants=plants, nominals=nominals,
                                 gains=gains, x0=x0, dist_scale=dist_scale, n_runs=n_runs,
                                 duration=duration, log_every=log_every,
                                 plant_model=plant_model, weather=weather, sensors=sensors)
-    return run_prepared(setup, runs, threads)
+    return run_prepared(setup, runs, threads, lanes)
 
 
 def prepare_batch(scenario: str | LoadedScenario, controller: str | Controller = "bsc", *,
@@ -303,16 +304,24 @@ def prepare_batch(scenario: str | LoadedScenario, controller: str | Controller =
     return setup, runs
 
 
-def run_prepared(setup: BatchSetup, runs: RunArrays, threads: int | None = None
-                 ) -> BatchResult:
-    """Fly a prepared batch in one parallel kernel call (Numba `threads`, default all)."""
+def run_prepared(setup: BatchSetup, runs: RunArrays, threads: int | None = None,
+                 lanes: bool = True) -> BatchResult:
+    """Fly a prepared batch in one parallel kernel call (Numba `threads`, default all): in the
+    lane batch where it covers the batch (engine/lanes.py), else, or with lanes=False, in the
+    per-vehicle batch; the same bits either way, and the result's `engine` says which."""
+    from quadrobust.engine.lanes import LANE_ENGINE, fly_lanes, lane_refusal
+
     comp, part, cw, n = setup.comp, setup.plant, setup.comp.weather, runs.n
+    tableau = tableau_array(comp)
+    refusal = lane_refusal(setup, runs, tableau) if lanes else "asked for"
+    if refusal is None:  # the lane batch: the same bits, several vehicles per instruction
+        status, acc = fly_lanes(setup, runs, tableau, threads)
+        return setup.result(status, acc, None, LANE_ENGINE)
     rows = _n_rows(comp.n_steps, setup.log_every)
     check_log_size(n, rows, len(setup.columns))
     logs = np.zeros((n, rows, len(setup.columns)))
     acc = np.zeros((n, E.N_ACCUMULATORS))
     status = np.zeros((n, E.N_STATUS))
-    tableau = tableau_array(comp)
     n_stage = comp.tableau.b.size
     old = numba.get_num_threads()
     if threads is not None:
@@ -331,4 +340,4 @@ def run_prepared(setup: BatchSetup, runs: RunArrays, threads: int | None = None
         )
     finally:
         numba.set_num_threads(old)
-    return setup.result(status, acc, logs if rows else None)
+    return setup.result(status, acc, logs if rows else None, f"per-vehicle ({refusal})")

@@ -109,12 +109,14 @@ def _chunk_check(name: str, a: int, b: int, plan: BatchPlan, metrics: list[str])
 
 def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, nominal: np.ndarray,
              chunk: int = CHUNK, threads: int | None = None, progress: Any = None,
-             job: ResumableJob | None = None, executor: Any = None) -> list[dict]:
+             job: ResumableJob | None = None, executor: Any = None,
+             engines: dict[str, str] | None = None) -> list[dict]:
     """Fly every controller over every run of the plan in chunks; one row per run, in the
     order controllers x runs whatever order the chunks finish in. With a job, each finished
     chunk is saved as it arrives and chunks already saved are read back (validated), not
     re-run. `executor` (cluster/executor.py) is where the chunks fly: this process by
-    default, with `threads` Numba threads."""
+    default, with `threads` Numba threads. `engines` receives, per controller, which batch
+    kernel flew its chunks (engine/lanes.py: the lanes, or per-vehicle and why)."""
     from quadrobust.cluster.executor import InProcess
     from quadrobust.engine.simulate import prepare_batch
 
@@ -149,6 +151,9 @@ def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, no
 
     def finished(key: str, res: Any) -> None:
         name, a, b = spans[key]
+        if engines is not None and res.engine:
+            seen = engines.get(name)
+            engines[name] = res.engine if seen in (None, res.engine) else f"{seen}; {res.engine}"
         rows = []
         for i in range(b - a):
             st = res.status[i]
@@ -284,8 +289,9 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
             job.record_inputs(["scenario.toml", "vehicle.toml"])
         assert loaded is not None and study is not None
         plan, base = study_plan(study, loaded, runs, seed, gains, study_source or "study")
+        engines: dict[str, str] = {}
         rows = run_plan(loaded, controllers, plan, base.pack(), chunk, threads, progress, job,
-                        executor)
+                        executor, engines)
         summary = summarise(rows, controllers, study.failure.max_rmse_pos, seed=seed,
                             confidence=study.statistics.confidence, progress=progress)
         phase(progress, 1, 1, "analysis: intervals done")
@@ -309,8 +315,8 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
                        f"{study.failure.max_rmse_pos} m",
             "nominal": "nominal.toml: the scenario's vehicle with the study's rotor limits (the "
                        "controller keeps this nominal model)",
-            "gains": {c: g.model_dump() for c, g in (gains or {}).items()}}}),
-            encoding="utf-8")
+            "gains": {c: g.model_dump() for c, g in (gains or {}).items()},
+            "engine": engine_table(controllers, engines)}}), encoding="utf-8")
         from quadrobust.report.montecarlo_report import write_montecarlo_report
 
         phase(progress, 0, 1, "report: figures, report.html and report.md")
@@ -319,6 +325,12 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
         job.finish()
     return rows, summary
 
+
+
+def engine_table(controllers: list[str], engines: dict[str, str]) -> dict[str, str]:
+    """run.toml's [run.engine]: the batch kernel that flew each controller's runs here (the
+    same bits either way; engine/lanes.py), or that its runs were read back from the job."""
+    return {c: engines.get(c, "read back from the interrupted job") for c in controllers}
 
 
 def run_metrics_names() -> list[str]:

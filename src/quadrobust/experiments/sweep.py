@@ -19,6 +19,7 @@ from quadrobust.experiments.montecarlo import (
     BatchPlan,
     _unique_controllers,
     _write_nominal,
+    engine_table,
     run_metrics_names,
     run_plan,
 )
@@ -175,8 +176,9 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
             save_scenario(job.partial, loaded)
             job.record_inputs(["scenario.toml", "vehicle.toml"])
         assert loaded is not None
+        engines: dict[str, str] = {}
         rows = run_plan(loaded, controllers, plan, loaded.vehicle.pack(), CHUNK, threads,
-                        progress, job, executor)
+                        progress, job, executor, engines)
         tmp = job.result_folder()
         write_rows(tmp / "points.csv", rows)
         from quadrobust.io.runs_dataset import write_runs_dataset
@@ -190,7 +192,8 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
             **versions(), "command": command, "controllers": controllers,
             "axes": [f"{n}={v[0]}:{v[-1]}:{v.size}" for n, v in axes], "metric": metric,
             "nominal": "nominal.toml: the scenario's vehicle (every grid point's controller "
-                       "keeps this nominal model)"}}), encoding="utf-8")
+                       "keeps this nominal model)",
+            "engine": engine_table(controllers, engines)}}), encoding="utf-8")
         phase(progress, 0, 1, "report: figures, report.html and report.md")
         write_sweep_report(tmp, loaded, controllers, rows, [n for n, _ in axes], metric)
         phase(progress, 1, 1, "report: written")

@@ -22,7 +22,8 @@ from numba import njit
 
 from quadrobust.model import layout as L
 from quadrobust.model.actuator_config import Actuators
-from quadrobust.model.mixer import mix, residual_speed, unmix
+from quadrobust.model.elementary.bits import select, sqrt
+from quadrobust.model.mixer import mix, mixed, residual_speed, unmix
 from quadrobust.model.parts import ACTUATE_SIGNATURE, HELD
 
 P = L.P
@@ -61,7 +62,7 @@ def apply_actuators(p: np.ndarray, act: Actuators | None) -> np.ndarray:
 def signed_sqrt(x):
     """sign(x) sqrt(|x|), branch-free (copysign is an instruction, not a libm call): a branch
     on the sign of a chattering command is mispredicted at every other sample."""
-    return math.copysign(math.sqrt(abs(x)), x)
+    return math.copysign(sqrt(abs(x)), x)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -90,23 +91,18 @@ def actuate_rotors_inline(u_cmd, p, rotors, held, wsq_cmd):
     u_applied = held[H.u : H.u + 4]
     unmix(u_cmd, p, wsq_cmd)
     limited = p[P.limits_on] != 0.0
+    lagged = p[P.lag_on] != 0.0
     lo = p[P.omega_min]
     hi = p[P.omega_max]
-    for i in range(4):
-        if limited:
-            w = math.sqrt(wsq_cmd[i]) if wsq_cmd[i] > 0.0 else 0.0
-            w = min(max(w, lo), hi)
-        else:
-            w = signed_sqrt(wsq_cmd[i])
+    for i in range(4):  # selects, no branch: the lane batch vectorises this (engine/lanes.py)
+        clipped = min(max(sqrt(max(wsq_cmd[i], 0.0)), lo), hi)
+        w = select(limited, clipped, signed_sqrt(wsq_cmd[i]))
         w_cmd[i] = w
-    if p[P.lag_on] == 0.0:
-        for i in range(4):
-            rotors[i] = w_cmd[i]
-    if p[P.lag_on] == 0.0 and not limited:
-        for i in range(4):  # exactly the commanded inputs (the forward mix up to rounding)
-            u_applied[i] = u_cmd[i]
-    else:
-        mix(signed_squares(rotors), p, u_applied)  # the forward mix of the applied (signed) squared speeds
+        rotors[i] = select(lagged, rotors[i], w)
+    fw = mixed(signed_squares(rotors), p)  # the forward mix of the applied squared speeds
+    exact = not (lagged | limited)  # then exactly the commanded inputs
+    for i in range(4):
+        u_applied[i] = select(exact, u_cmd[i], fw[i])
     return residual_speed(rotors)
 
 

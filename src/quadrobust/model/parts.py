@@ -77,6 +77,9 @@ class Plant:
     state starts with its Euler view, which `observe` copies (the engine then reads the slice);
     all_attitudes: the plant flies every attitude (a quaternion), so the engine does not stop
     a run at |roll| or |pitch| = pi/2, the singularity of an Euler-angle plant.
+    advance_lanes: `advance` on every lane of a lane block (model/lane_block.py:
+    LANE_ADVANCE_SIGNATURE), the same bits per lane, for the runs `lanes_cover(packed plants,
+    tableau)` accepts; None: the plant flies in the per-vehicle batch.
     """
 
     name: str
@@ -89,6 +92,8 @@ class Plant:
     log_fields: tuple[str, ...] = ()
     view_is_state: bool = False
     all_attitudes: bool = False
+    advance_lanes: Any = None
+    lanes_cover: Callable[[np.ndarray, np.ndarray], str | None] | None = None
 
     @property
     def log_names(self) -> tuple[str, ...]:

@@ -1,0 +1,205 @@
+"""The sampled-data loop of engine/kernel.py on blocks of W vehicles (quadrobust/lanes.py).
+
+Per sample k, every stage is one loop over the lanes of a block, with no call and no branch
+inside (the compiler vectorises it), or one call of a part's lane form that loops over the
+lanes itself:
+
+    measure (perfect sensing: the Euler view) and the sample's reference and disturbance
+    -> the controller's step_lanes -> the check of its outputs
+    -> actuate (kernel.py's in-place actuators) and the metric accumulators
+    -> the plant's advance_lanes -> the divergence check.
+
+Each lane performs the arithmetic of simulate_one in the same order, so it gives the same bits
+as a single run (tests/test_lane_engine.py). A lane that stops (a non-finite control, a
+divergence) has its status, cause, time and accumulators recorded at that sample, as
+simulate_one's `break` leaves them; its registers keep computing until the block ends (a vector
+instruction has no way to skip one lane), and what they compute is never read. A block ends
+when its last lane stops.
+"""
+
+from __future__ import annotations
+
+from numba import float64, int64, njit, prange, void
+
+from quadrobust.engine import layout as E
+from quadrobust.engine.kernel import _accumulate
+from quadrobust.lanes import W, lane
+from quadrobust.layouts import Layout
+from quadrobust.model import layout as L
+from quadrobust.model.actuators import actuate_rotors_inline
+from quadrobust.model.elementary import select
+from quadrobust.model.lane_block import BLOCK, LANE_ADVANCE_TYPE, LANE_STEP_TYPE, B
+from quadrobust.model.parts import HELD
+
+# the engine's rows, after the parts' (model/lane_block.py)
+ENGINE = Layout("LaneEngine", [
+    ("u_prev", 4), ("acc", E.N_ACCUMULATORS), ("acc_final", E.N_ACCUMULATORS),
+    "active", "stop_code", "code", "k_stop",
+])
+R = ENGINE.at
+ROWS = BLOCK.size + ENGINE.size  # rows of a block
+_E = BLOCK.size  # where the engine's rows start
+H = HELD.at
+V = L.V
+_as_tuple = L.PARAMS.tuple_reader()
+ROTORS = 12  # the chapter plant's rotor speeds follow its Euler view (plants/chapter.py)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _measure(blk, l, r, d):
+    """The controller's inputs of lane l: the Euler view (perfect sensing), the sample's
+    reference r and disturbance d (tuples shared by the lanes) times the lane's scale."""
+    state = lane(blk, B.state, l)
+    measured = lane(blk, B.measured, l)
+    for i in range(L.N_STATE):
+        measured[i] = state[i]
+    # the tuples by constant indices: a loop over a tuple's entries compiles to a switch per
+    # entry, and a switch keeps the loop over the lanes scalar
+    ref = lane(blk, B.ref, l)
+    ref[0], ref[1], ref[2], ref[3], ref[4], ref[5] = r[0], r[1], r[2], r[3], r[4], r[5]
+    ref[6], ref[7], ref[8], ref[9], ref[10], ref[11] = r[6], r[7], r[8], r[9], r[10], r[11]
+    s = lane(blk, B.held + H.dist_scale, l)
+    dist = lane(blk, B.dist, l)
+    dist[0], dist[1], dist[2] = d[0] * s[0], d[1] * s[1], d[2] * s[2]
+    dist[3], dist[4], dist[5] = d[3] * s[3], d[4] * s[4], d[5] * s[5]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _control_check(blk, l):
+    """STATUS_CONTROL_NONFINITE where an active lane's controller output is not finite."""
+    u = lane(blk, B.u, l)
+    ok = (abs(u[0]) < 1e400) & (abs(u[1]) < 1e400) & (abs(u[2]) < 1e400) & (abs(u[3]) < 1e400)
+    eng = lane(blk, _E, l)
+    eng[R.stop_code] = select(ok | (eng[R.active] == 0.0), 0.0,
+                              float(E.STATUS_CONTROL_NONFINITE))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _actuate_accumulate(blk, l, k, t):
+    """kernel.simulate_one from actuate to the accumulators, for lane l."""
+    held = lane(blk, B.held, l)
+    state = lane(blk, B.state, l)
+    plant_t = _as_tuple(lane(blk, B.plant, l))
+    eng = lane(blk, _E, l)
+    omega_r_new = actuate_rotors_inline(lane(blk, B.u, l), plant_t, state[ROTORS:], held,
+                                        lane(blk, B.wsq, l))
+    u_applied = held[H.u:]
+    u_prev = eng[R.u_prev:]
+    _accumulate(eng[R.acc:], k, t, state, lane(blk, B.ref, l), u_applied, u_prev,
+                lane(blk, B.wsq, l), state[ROTORS:], plant_t)
+    for i in range(4):
+        u_prev[i] = u_applied[i]
+    held[H.varpi] = omega_r_new
+    lane(blk, B.omega_r, l)[0] = omega_r_new
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _divergence(blk, l, max_position, max_speed, tilt_limit):
+    """kernel._check without branches: the status code of lane l's Euler view."""
+    view = lane(blk, B.state, l)
+    phi = view[V.q + L.PHI]
+    theta = view[V.q + L.THETA]
+    finite = True
+    for i in range(L.N_STATE):
+        finite = finite & (abs(view[i]) < 1e400)  # false for inf and NaN
+    tilt = (abs(phi) >= tilt_limit) | (abs(theta) >= tilt_limit)
+    position = (abs(view[V.q]) > max_position) | (abs(view[V.q + 1]) > max_position) \
+        | (abs(view[V.q + 2]) > max_position)
+    ok = (abs(view[V.q + L.PSI]) < 1e400) & (abs(phi) < tilt_limit) & (abs(theta) < tilt_limit)
+    for i in range(3):
+        ok = ok & (abs(view[V.q + i]) <= max_position)
+    for i in range(L.N_CHANNELS):
+        ok = ok & (abs(view[V.dq + i]) <= max_speed)
+    code = select(position, float(E.STATUS_POSITION), float(E.STATUS_SPEED))
+    code = select(tilt, float(E.STATUS_TILT), code)
+    code = select(finite, code, float(E.STATUS_NONFINITE))
+    eng = lane(blk, _E, l)
+    eng[R.stop_code] = select(ok | (eng[R.active] == 0.0), 0.0, code)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _any_stop(blk, lanes):
+    """Whether a lane's stop code is set: its own loop (a reduction in the loop of the check
+    would keep that loop scalar: a sum of floats is not reassociated without fast-math)."""
+    stop = False
+    for l in range(lanes):
+        stop = stop | (lane(blk, _E, l)[R.stop_code] != 0.0)
+    return stop
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _record_stops(blk, lanes, k_stop):
+    """Lanes whose stop_code is set stop here: status and accumulators as simulate_one's
+    break leaves them. Returns how many lanes are still active (a scalar loop: rare work)."""
+    active = 0
+    for l in range(lanes):
+        eng = lane(blk, _E, l)
+        if eng[R.stop_code] != 0.0:
+            eng[R.code] = eng[R.stop_code]
+            eng[R.k_stop] = float(k_stop)
+            eng[R.active] = 0.0
+            eng[R.stop_code] = 0.0
+            for i in range(E.N_ACCUMULATORS):
+                eng[R.acc_final + i] = eng[R.acc + i]
+        active += eng[R.active] != 0.0
+    return active
+
+
+BLOCK_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[::1], float64[:, ::1],
+                       float64[:, :, ::1], float64[:, ::1], float64, int64, float64[:, ::1],
+                       float64, float64, float64, int64)
+
+
+@njit(BLOCK_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, dt, substeps, tableau,
+              max_position, max_speed, tilt_limit, lanes):
+    """All samples of one block; the per-lane results are left in the engine's rows."""
+    n = ref.shape[0] - 1
+    h = dt / substeps
+    for l in range(lanes):
+        eng = lane(blk, _E, l)
+        eng[R.active] = 1.0
+        eng[R.code] = float(E.STATUS_OK)
+        eng[R.k_stop] = float(n)
+    for k in range(n + 1):
+        t = k * dt
+        rk = ref[k]
+        r = (rk[0], rk[1], rk[2], rk[3], rk[4], rk[5], rk[6], rk[7], rk[8], rk[9], rk[10],
+             rk[11])
+        dk = dsamples[k]
+        d = (dk[0], dk[1], dk[2], dk[3], dk[4], dk[5])
+        for l in range(lanes):
+            _measure(blk, l, r, d)
+        step_lanes(t, dt, blk, lanes)
+        for l in range(lanes):
+            _control_check(blk, l)
+        if _any_stop(blk, lanes) and _record_stops(blk, lanes, k) == 0:
+            break
+        if k == n:
+            break
+        for l in range(lanes):
+            _actuate_accumulate(blk, l, k, t)
+        advance_lanes(blk, dstages, k, substeps, h, tableau, lanes)
+        for l in range(lanes):
+            _divergence(blk, l, max_position, max_speed, tilt_limit)
+        if _any_stop(blk, lanes) and _record_stops(blk, lanes, k + 1) == 0:
+            break
+    for l in range(lanes):  # completed lanes: their accumulators as they stand
+        eng = lane(blk, _E, l)
+        if eng[R.active] != 0.0:
+            for i in range(E.N_ACCUMULATORS):
+                eng[R.acc_final + i] = eng[R.acc + i]
+
+
+BATCH_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[:, ::1], float64[:, ::1],
+                       float64[:, :, ::1], float64[:, ::1], float64, int64, float64[:, ::1],
+                       float64, float64, float64)
+
+
+@njit(BATCH_SIGNATURE, cache=True, error_model="numpy", parallel=True)
+def simulate_blocks(step_lanes, advance_lanes, blocks, ref, dstages, dsamples, dt, substeps,
+                    tableau, max_position, max_speed, tilt_limit):
+    """Every block in parallel (Numba threads over blocks; a block is W runs)."""
+    for b in prange(blocks.shape[0]):
+        run_block(step_lanes, advance_lanes, blocks[b], ref, dstages, dsamples, dt, substeps,
+                  tableau, max_position, max_speed, tilt_limit, W)

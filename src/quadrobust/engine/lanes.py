@@ -1,0 +1,103 @@
+"""The lane batch from Python: which batches it flies, the packing of runs into blocks of W
+lanes (quadrobust/lanes.py), the kernel call (engine/lane_kernel.py) and the results.
+
+`lane_refusal(setup, runs)` says why a batch cannot fly in lanes (None when it can): a
+controller or plant without a lane form (a plugin's, say), parts the lane kernel does not have
+yet (a measurement model, wind, motor dynamics, another integrator), logs, or sizes beyond the
+block's rows. engine/simulate.py: run_prepared then flies the per-vehicle batch and the result
+says which engine flew it and why (BatchResult.engine).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from quadrobust.engine import lane_kernel as K
+from quadrobust.engine import layout as E
+from quadrobust.engine.prepared import BatchSetup, RunArrays
+from quadrobust.lanes import W
+from quadrobust.model import layout as L
+from quadrobust.model.lane_block import MAX_GAINS, MAX_MEMORY, MAX_STATE, MAX_WORK, B
+from quadrobust.model.parts import HELD
+
+H = HELD.at
+LANE_ENGINE = f"lanes (W = {W})"
+
+
+def lane_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> str | None:
+    """Why this batch cannot fly in the lane kernel, or None when it can."""
+    ctrl, plant, comp = setup.controller, setup.plant, setup.comp
+    if ctrl.step_lanes is None:
+        return f"controller '{ctrl.name}' has no lane form"
+    if plant.advance_lanes is None or plant.lanes_cover is None:
+        return f"plant '{plant.name}' has no lane form"
+    why = plant.lanes_cover(runs.plants, tableau)
+    if why is not None:
+        return f"plant '{plant.name}': {why}"
+    if setup.sensing.name != "perfect":
+        return "a measurement model (sensor noise, bias or latency) has no lane form yet"
+    if comp.weather.wind_on:
+        return "wind has no lane form yet"
+    if setup.log_every > 0:
+        return "logs are written by the per-vehicle batch"
+    if runs.gains.shape[1] > MAX_GAINS or runs.memory.shape[1] > MAX_MEMORY:
+        return f"controller '{ctrl.name}': gains or memory beyond a lane block's rows"
+    if runs.x0.shape[1] > MAX_STATE or plant.work_size(comp.tableau.b.size) > MAX_WORK:
+        return f"plant '{plant.name}': state or scratch beyond a lane block's rows"
+    if not plant.view_is_state:
+        return f"plant '{plant.name}': its Euler view is not its state"
+    return None
+
+
+def pack_blocks(runs: RunArrays) -> np.ndarray:
+    """The runs as blocks (n_blocks, ROWS * W); the last block padded with copies of the last
+    run (their results are dropped)."""
+    n = runs.n
+    n_blocks = -(-n // W)
+    pad = n_blocks * W - n
+
+    def lanes_of(a: np.ndarray) -> np.ndarray:  # (n, m) -> (n_blocks, m, W)
+        a = np.concatenate([a, np.repeat(a[-1:], pad, axis=0)]) if pad else a
+        return a.reshape(n_blocks, W, a.shape[1]).transpose(0, 2, 1)
+
+    blocks = np.zeros((n_blocks, K.ROWS, W))
+    blocks[:, B.state : B.state + runs.x0.shape[1]] = lanes_of(runs.x0)
+    blocks[:, B.plant : B.plant + L.N_PARAMS] = lanes_of(runs.plants)
+    blocks[:, B.nominal : B.nominal + L.N_PARAMS] = lanes_of(runs.nominals)
+    blocks[:, B.gains : B.gains + runs.gains.shape[1]] = lanes_of(runs.gains)
+    blocks[:, B.memory : B.memory + runs.memory.shape[1]] = lanes_of(runs.memory)
+    blocks[:, B.held + H.dist_scale : B.held + H.dist_scale + 6] = lanes_of(runs.dist_scale)
+    return np.ascontiguousarray(blocks.reshape(n_blocks, K.ROWS * W))
+
+
+def unpack_results(blocks: np.ndarray, n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """status (n, N_STATUS) and accumulators (n, N_ACCUMULATORS) of the first n lanes."""
+    b = blocks.reshape(blocks.shape[0], K.ROWS, W).transpose(0, 2, 1).reshape(-1, K.ROWS)[:n]
+    eng = b[:, K._E :]
+    status = np.zeros((n, E.N_STATUS))
+    status[:, 0] = eng[:, K.R.code]
+    status[:, 1] = eng[:, K.R.k_stop]
+    status[:, 2] = eng[:, K.R.k_stop] * dt
+    acc = np.ascontiguousarray(eng[:, K.R.acc_final : K.R.acc_final + E.N_ACCUMULATORS])
+    return status, acc
+
+
+def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray,
+              threads: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Fly a batch that lane_refusal accepts: (status, accumulators) as the per-vehicle
+    batch returns them, bit for bit."""
+    comp = setup.comp
+    blocks = pack_blocks(runs)
+    tilt_limit = np.inf if setup.plant.all_attitudes else 0.5 * np.pi
+    old = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(threads)
+    try:
+        K.simulate_blocks(setup.controller.step_lanes, setup.plant.advance_lanes, blocks,
+                          comp.reference, comp.disturbance_stages, comp.disturbance_samples,
+                          comp.control_period, comp.substeps, tableau, comp.max_position,
+                          comp.max_speed, tilt_limit)
+    finally:
+        numba.set_num_threads(old)
+    return unpack_results(blocks, runs.n, comp.control_period)

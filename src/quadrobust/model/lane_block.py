@@ -1,0 +1,42 @@
+"""The rows of a lane block (quadrobust/lanes.py) that the parts share, declared once.
+
+A block holds W vehicles, quantity-major: the rows below, then the engine's own
+(engine/lanes.py: ENGINE_ROWS). A part's lane form reads and writes its rows through lane views
+at these constant offsets, so the compiler sees constant distances between every pair of
+accesses and vectorises the loop over the lanes. The sizes are the largest a part may use; a
+plant, controller or tableau that needs more has no lane form and flies in the per-vehicle batch.
+"""
+
+from __future__ import annotations
+
+from numba import float64, int64, types, void
+
+from quadrobust.layouts import Layout
+from quadrobust.model import layout as L
+from quadrobust.model.parts import HELD
+
+MAX_DIAG = 64  # diagnostics a controller may write (control/contract.py reads it from here)
+MAX_STATE = 24  # a plant state with a lane form
+MAX_WORK = 96  # its scratch
+MAX_GAINS = 64  # packed gains of a controller with a lane form
+MAX_MEMORY = 128  # its memory
+
+BLOCK = Layout("LaneBlock", [
+    ("state", MAX_STATE),  # the plant's state
+    ("measured", L.N_STATE),  # what the controller sees (the Euler view with perfect sensing)
+    ("ref", L.N_REF), ("dist", 6), "omega_r",  # the sample's reference, disturbance, varpi_{k-1}
+    ("u", 4), ("cmd", 2), ("diag", MAX_DIAG),  # the controller's outputs
+    ("nominal", L.N_PARAMS), ("gains", MAX_GAINS), ("memory", MAX_MEMORY),
+    ("plant", L.N_PARAMS), ("held", HELD.size), ("wsq", 4),  # the actuators' outputs
+    ("work", MAX_WORK), "in_range",  # the plant's scratch; 0 where a lane needs the exact redo
+])
+B = BLOCK.at
+
+_v = float64[::1]
+# step_lanes(t, dt, block, lanes): the controller's step on every lane of one block
+LANE_STEP_SIGNATURE = void(float64, float64, _v, int64)
+# advance_lanes(block, dstages, k, substeps, h, tableau, lanes): the plant over one period
+LANE_ADVANCE_SIGNATURE = void(_v, float64[:, :, ::1], int64, int64, float64, float64[:, ::1],
+                              int64)
+LANE_STEP_TYPE = types.FunctionType(LANE_STEP_SIGNATURE)
+LANE_ADVANCE_TYPE = types.FunctionType(LANE_ADVANCE_SIGNATURE)

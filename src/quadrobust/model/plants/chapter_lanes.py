@@ -1,0 +1,134 @@
+"""The chapter plant's advance on every lane of a lane block (model/lane_block.py), for runs
+without motor dynamics under the classic RK4 tableau: `advance_inline` of plants/chapter.py
+reordered so that each RK stage is one loop over the lanes (the loop the compiler vectorises),
+the rare exact redo of a sub-step whose angles left the range of the call-free trigonometry is
+done lane by lane after the stages, and the update is one more loop. Each lane performs the
+arithmetic of `advance_inline` in the same order, so it gives the same bits (tests/test_lanes.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from quadrobust.lanes import lane
+from quadrobust.model import layout as L
+from quadrobust.model.lane_block import LANE_ADVANCE_SIGNATURE, MAX_WORK, B
+from quadrobust.model.parts import HELD
+from quadrobust.model.plant import rotor_drag_rate
+from quadrobust.model.plants.chapter_stages import _k, _stage_derivative, _stages_exact
+
+H = HELD.at
+_as_tuple = L.PARAMS.tuple_reader()
+TRIG = _k(4) + 6  # work rows after the stage disturbance: the sub-step's stage-1 trigonometry
+assert TRIG + 6 <= MAX_WORK
+N_BODY = L.N_STATE
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _stage(blk, l, s, h, d0, d1, d2, d3, d4, d5):
+    """RK4 stage s (a constant at each call site) of lane l: rk4_stages' body for one s."""
+    state = lane(blk, B.state, l)
+    held = lane(blk, B.held, l)
+    work = lane(blk, B.work, l)
+    plant_t = _as_tuple(lane(blk, B.plant, l))
+    dist_scale = held[H.dist_scale:]
+    stage_state = work[0:]
+    d_stage = work[_k(4):]
+    trig = work[TRIG:]
+    if s == 0:
+        src = state
+    else:
+        a = 1.0 if s == 3 else 0.5
+        for i in range(L.V.q + L.PHI, N_BODY):  # positions do not enter the derivative
+            stage_state[i] = state[i] + h * a * work[_k(s - 1) + i]
+        src = stage_state
+    d_stage[0] = d0 * dist_scale[0]
+    d_stage[1] = d1 * dist_scale[1]
+    d_stage[2] = d2 * dist_scale[2]
+    d_stage[3] = d3 * dist_scale[3]
+    d_stage[4] = d4 * dist_scale[4]
+    d_stage[5] = d5 * dist_scale[5]
+    trig0 = (trig[0], trig[1], trig[2], trig[3], trig[4], trig[5])
+    drag_rate = rotor_drag_rate(state[N_BODY:], plant_t)  # rotors held: no lag
+    wind = (held[H.wind], held[H.wind + 1], held[H.wind + 2])
+    trig0, ok = _stage_derivative(s, src, state, trig0, held[H.u:], d_stage, held[H.varpi],
+                                  plant_t, work[_k(s):], False, drag_rate, wind)
+    # by constant indices: a loop over a tuple compiles to a switch, which keeps a lane loop scalar
+    trig[0], trig[1], trig[2], trig[3], trig[4], trig[5] = trig0
+    in_range = lane(blk, B.in_range, l)
+    in_range[0] = in_range[0] * (1.0 if ok else 0.0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _stage_lanes(blk, lanes, s, h, dstages, k, base):
+    ds = dstages[k, base + s]
+    d0, d1, d2, d3, d4, d5 = ds[0], ds[1], ds[2], ds[3], ds[4], ds[5]  # shared by the lanes
+    for l in range(lanes):
+        _stage(blk, l, s, h, d0, d1, d2, d3, d4, d5)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _four_stages(blk, lanes, h, dstages, k, base):
+    """The four RK4 stages in one loop over the lanes: the compiler keeps a stage's slopes and
+    trigonometry in registers for the next stage (fewer loads than a loop per stage)."""
+    d = dstages[k]
+    a0, a1, a2, a3, a4, a5 = d[base, 0], d[base, 1], d[base, 2], d[base, 3], d[base, 4], d[base, 5]
+    b0, b1, b2, b3, b4, b5 = (d[base + 1, 0], d[base + 1, 1], d[base + 1, 2], d[base + 1, 3],
+                              d[base + 1, 4], d[base + 1, 5])
+    c0, c1, c2, c3, c4, c5 = (d[base + 2, 0], d[base + 2, 1], d[base + 2, 2], d[base + 2, 3],
+                              d[base + 2, 4], d[base + 2, 5])
+    e0, e1, e2, e3, e4, e5 = (d[base + 3, 0], d[base + 3, 1], d[base + 3, 2], d[base + 3, 3],
+                              d[base + 3, 4], d[base + 3, 5])
+    for l in range(lanes):
+        _stage(blk, l, 0, h, a0, a1, a2, a3, a4, a5)
+        _stage(blk, l, 1, h, b0, b1, b2, b3, b4, b5)
+        _stage(blk, l, 2, h, c0, c1, c2, c3, c4, c5)
+        _stage(blk, l, 3, h, e0, e1, e2, e3, e4, e5)
+
+
+@njit(cache=True, error_model="numpy")
+def _redo(blk, l, dstages, k, sub, h, tab_a):
+    """The exact redo of lane l's sub-step (advance_inline's `if not ok`), called, not inlined."""
+    state = lane(blk, B.state, l)
+    held = lane(blk, B.held, l)
+    work = lane(blk, B.work, l)
+    plant_t = _as_tuple(lane(blk, B.plant, l))
+    _stages_exact(state, work[0:], work, dstages, k, sub, held[H.dist_scale:], work[_k(4):],
+                  held[H.u:], held[H.varpi], plant_t, h, tab_a,
+                  rotor_drag_rate(state[N_BODY:], plant_t),
+                  (held[H.wind], held[H.wind + 1], held[H.wind + 2]))
+
+
+@njit(LANE_ADVANCE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def advance_lanes(blk, dstages, k, substeps, h, tableau, lanes):
+    """advance_inline on every lane (no motor dynamics, classic RK4: see lanes_cover)."""
+    tab_a = tableau[:4]
+    b0, b1, b2, b3 = tableau[4, 0], tableau[4, 1], tableau[4, 2], tableau[4, 3]
+    for sub in range(substeps):
+        base = 4 * sub
+        for l in range(lanes):
+            lane(blk, B.in_range, l)[0] = 1.0
+        _four_stages(blk, lanes, h, dstages, k, base)
+        for l in range(lanes):  # rare: an angle out of range, the exact forms (libm)
+            if lane(blk, B.in_range, l)[0] == 0.0:
+                _redo(blk, l, dstages, k, sub, h, tab_a)
+        for l in range(lanes):  # y + h * sum_s b_s k_s, as advance_inline
+            state = lane(blk, B.state, l)
+            work = lane(blk, B.work, l)
+            for i in range(N_BODY):
+                state[i] += h * (b0 * work[_k(0) + i] + b1 * work[_k(1) + i]
+                                 + b2 * work[_k(2) + i] + b3 * work[_k(3) + i])
+
+
+_RK4_A = np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1.0, 0]])
+
+
+def lanes_cover(plants: np.ndarray, tableau: np.ndarray) -> str | None:
+    """None when the lane form flies these runs, else why not (the per-vehicle batch does)."""
+    if np.any(plants[..., L.P.lag_on] != 0.0):
+        return "motor dynamics (the chapter plant's lane form holds the rotors over a period)"
+    if tableau.shape != (6, 4) or not np.array_equal(tableau[:4], _RK4_A) \
+            or not np.array_equal(tableau[5], [0.0, 0.5, 0.5, 1.0]):
+        return "an integrator other than the classic RK4"
+    return None

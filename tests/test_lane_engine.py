@@ -1,0 +1,143 @@
+"""The lane batch (engine/lanes.py, engine/lane_kernel.py) against the per-vehicle batch and
+single runs: the same bits for every controller and plant with a lane form, whatever the lane,
+block, batch size or thread count; lanes that diverge stop on their own; batches the lanes do not
+cover fly per vehicle, and the result says so."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+import numpy as np
+import pytest
+
+from quadrobust.control.contract import controller_names, get_controller
+from quadrobust.engine import layout as E
+from quadrobust.engine.lanes import LANE_ENGINE
+from quadrobust.engine.prepared import RunArrays
+from quadrobust.engine.simulate import prepare_batch, run_prepared, simulate, simulate_batch
+from quadrobust.lanes import W
+from quadrobust.model import layout as L
+from quadrobust.model.parts import get_plant, plant_names
+from quadrobust.model.vehicle import derive
+from quadrobust.scenario.compile import compile_scenario
+from quadrobust.scenario.config import LoadedScenario, load_scenario
+
+LANE_CONTROLLERS = [n for n in controller_names() if get_controller(n).step_lanes is not None]
+LANE_PLANTS = [n for n in plant_names() if get_plant(n).advance_lanes is not None]
+
+
+def _varied(loaded, n: int, seed: int = 0) -> dict:
+    """Per-run plants, initial views and disturbance scales that differ from run to run."""
+    rng = np.random.default_rng(seed)
+    p = np.tile(loaded.vehicle.pack(), (n, 1))
+    p[:, L.P.mass] *= rng.uniform(0.8, 1.2, n)
+    p[:, L.P.inertia] *= rng.uniform(0.8, 1.2, n)
+    x0 = np.tile(compile_scenario(loaded).x0, (n, 1))
+    x0[:, :3] += rng.normal(0.0, 0.2, (n, 3))
+    ds = rng.uniform(0.5, 1.5, (n, 6))
+    return {"plants": derive(p), "dist_scale": ds, "x0": x0}
+
+
+def _both(scenario: str, controller: str, duration: float, n: int, **kw):
+    loaded = load_scenario(scenario, duration=duration)
+    args = _varied(loaded, n)
+    args.update(kw)
+    lanes = simulate_batch(loaded, controller, **args)
+    single = simulate_batch(loaded, controller, lanes=False, **args)
+    return lanes, single
+
+
+@pytest.mark.parametrize("plant", LANE_PLANTS)
+@pytest.mark.parametrize("controller", LANE_CONTROLLERS)
+@pytest.mark.parametrize("scenario", ["scenario1", "scenario2"])
+def test_lane_batch_equals_the_per_vehicle_batch_bit_for_bit(scenario, controller, plant):
+    lanes, single = _both(scenario, controller, 3.0, 2 * W + 3, plant_model=plant)
+    assert lanes.engine == LANE_ENGINE
+    assert single.engine == "per-vehicle (asked for)"
+    assert np.array_equal(lanes.status, single.status)
+    assert np.array_equal(lanes.accumulators, single.accumulators)
+
+
+def test_a_lane_equals_the_single_run():
+    loaded = load_scenario("scenario1", duration=2.0)
+    batch = simulate_batch(loaded, "pidsmc", n_runs=3)
+    one = simulate(loaded, "pidsmc", log_every=1)
+    assert batch.engine == LANE_ENGINE
+    for i in range(3):
+        assert batch.metrics(i) == one.metrics
+
+
+def test_results_do_not_depend_on_lane_block_batch_size_or_threads():
+    """Run i's bits are the same wherever it sits: alone, in another lane of another block, in
+    a partial last block, with one thread or two."""
+    loaded = load_scenario("scenario1", duration=2.0)
+    setup, runs = prepare_batch(loaded, "smc", **_varied(loaded, 3 * W + 5, 4))
+    whole = run_prepared(setup, runs, threads=2)
+    one_thread = run_prepared(setup, runs, threads=1)
+    assert np.array_equal(whole.accumulators, one_thread.accumulators)
+    for a, b in [(0, 1), (5, 6), (W - 1, W + 2), (2 * W, 3 * W + 5), (7, 7 + 2 * W)]:
+        part = run_prepared(setup, runs.rows(a, b))
+        assert np.array_equal(part.accumulators, whole.accumulators[a:b])
+        assert np.array_equal(part.status, whole.status[a:b])
+    shuffled = np.random.default_rng(1).permutation(runs.n)
+    perm = RunArrays(*(np.ascontiguousarray(getattr(runs, f.name)[shuffled])
+                       for f in fields(runs)))
+    moved = run_prepared(setup, perm)
+    assert np.array_equal(moved.accumulators, whole.accumulators[shuffled])
+
+
+def test_a_diverging_lane_stops_alone_with_the_status_time_and_metrics_of_its_single_run():
+    """Some lanes of each block diverge (a disturbance scaled far past what the law rejects):
+    each stops with the code, the sample and the accumulators its single run has, and the
+    lanes beside it fly on to the end with their own bits."""
+    loaded = load_scenario("scenario2", duration=6.0)
+    n = 2 * W
+    ds = np.ones((n, 6))
+    wild = np.arange(n) % 3 == 1
+    ds[wild] = 400.0
+    lanes = simulate_batch(loaded, "bsc", dist_scale=ds)
+    single = simulate_batch(loaded, "bsc", dist_scale=ds, lanes=False)
+    assert lanes.engine == LANE_ENGINE
+    assert np.all(lanes.status[wild, 0] != E.STATUS_OK), "the wild runs must diverge"
+    assert np.all(lanes.status[~wild, 0] == E.STATUS_OK)
+    assert len(set(lanes.status[wild, 1])) >= 1 and np.all(lanes.status[wild, 1] < 6000)
+    assert np.array_equal(lanes.status, single.status)
+    assert np.array_equal(lanes.accumulators, single.accumulators)
+    calm = simulate_batch(loaded, "bsc", dist_scale=ds[~wild])
+    assert np.array_equal(calm.accumulators, lanes.accumulators[~wild])
+
+
+def test_a_nonfinite_control_stops_its_lane_before_actuation():
+    loaded = load_scenario("scenario1", duration=1.0)
+    setup, runs = prepare_batch(loaded, "smc", n_runs=W)
+    runs.gains[3, 7] = np.nan  # one run's gain: its control is NaN from the first sample
+    lanes = run_prepared(setup, runs)
+    single = run_prepared(setup, runs, lanes=False)
+    assert lanes.status[3, 0] == E.STATUS_CONTROL_NONFINITE and lanes.status[3, 1] == 0
+    assert np.array_equal(lanes.status, single.status)
+    assert np.array_equal(lanes.accumulators, single.accumulators, equal_nan=True)
+
+
+@pytest.mark.parametrize("case, expected", [
+    ({"controller": "lqr"}, "controller 'lqr' has no lane form"),
+    ({"log_every": 10}, "logs are written by the per-vehicle batch"),
+    ({"plant_model": "rigid_body"}, "plant 'rigid_body' has no lane form"),
+])
+def test_batches_the_lanes_do_not_cover_fly_per_vehicle_and_say_why(case, expected):
+    loaded = load_scenario("scenario1", duration=0.5)
+    kw = dict(case)
+    res = simulate_batch(loaded, kw.pop("controller", "bsc"), n_runs=3, **kw)
+    assert res.engine == f"per-vehicle ({expected})"
+
+
+def test_wind_sensors_and_motor_dynamics_fly_per_vehicle():
+    wind = simulate_batch(load_scenario("helix_turbulence", duration=0.5), "bsc", n_runs=2)
+    assert wind.engine == "per-vehicle (wind has no lane form yet)"
+    real = simulate_batch(load_scenario("scenario1_realistic", duration=0.5), "bsc", n_runs=2)
+    assert real.engine == "per-vehicle (plant 'rigid_body' has no lane form)"
+    loaded = load_scenario("scenario1", duration=0.5)
+    act = loaded.config.actuators.model_copy(update={"motor_time_constant": 0.02})
+    lagged = LoadedScenario(loaded.config.model_copy(update={"actuators": act}), loaded.vehicle,
+                            loaded.source)
+    res = simulate_batch(lagged, "bsc", n_runs=2)
+    assert res.engine.startswith("per-vehicle (plant 'chapter': motor dynamics")
