@@ -1,6 +1,8 @@
 """Engine throughput: one warm 80 s run of scenario 1 at 1 kHz, and batches with both cores.
 
 Run:  python benchmarks/engine_throughput.py [--runs 1000] [--plant chapter|rigid_body]
+      python benchmarks/engine_throughput.py --lanes [--runs 1000] [--rounds 3] [--repeats 1]
+      python benchmarks/engine_throughput.py --ten-thousand
       python benchmarks/engine_throughput.py --compare-with ../v020 [--rounds 3] [--runs 200]
 Prints steps per second (single run, best of 20) and vehicle-steps per second (batch, best of
 --repeats) and the batch's peak resident memory, for each of the three chapter controllers.
@@ -25,13 +27,15 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from quadrobust.control.contract import get_controller
+from quadrobust.control.contract import controller_names, get_controller
 from quadrobust.engine import kernel
 from quadrobust.engine import layout as E
 from quadrobust.engine.simulate import simulate_batch, single_run_arguments
+from quadrobust.lanes import W
+from quadrobust.model import layout as L
 from quadrobust.model.actuators import apply_actuators
 from quadrobust.model.parts import get_plant
-from quadrobust.model.vehicle import load_vehicle
+from quadrobust.model.vehicle import derive, load_vehicle
 from quadrobust.scenario.compile import compile_scenario
 from quadrobust.scenario.config import load_scenario
 
@@ -57,23 +61,73 @@ def single(name: str, plant: str = "chapter", repeats: int = 20, duration: float
     return c.n_steps / best
 
 
-def batch(name: str, runs: int, repeats: int = 3, plant: str = "chapter") -> tuple[float, float]:
+def batch(name: str, runs: int, repeats: int = 3, plant: str = "chapter",
+          lanes: bool = True) -> tuple[float, float]:
     """Best-of-`repeats` vehicle-steps per second of a batch of `runs` flights of scenario 1
     (sampled masses, metrics only, all threads); the minimum time, as for the single run, since
-    this shared VM's noise only ever adds time."""
+    this shared VM's noise only ever adds time. lanes=False: the per-vehicle batch."""
     loaded = load_scenario("scenario1")
     rng = np.random.default_rng(0)
     plants = [load_vehicle("A", {"mass": float(m)}) for m in rng.uniform(0.44, 0.53, runs)]
     simulate_batch(loaded, name, plants=plants[:2], nominals=[loaded.vehicle] * 2,
-                   plant_model=plant)  # warm
+                   plant_model=plant, lanes=lanes)  # warm
     best = np.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
         res = simulate_batch(loaded, name, plants=plants, nominals=[loaded.vehicle] * runs,
-                             plant_model=plant)
+                             plant_model=plant, lanes=lanes)
         best = min(best, time.perf_counter() - t0)
         assert np.all(res.status[:, 0] == 0)
     return runs * 80_000 / best, best
+
+
+def lanes_side_by_side(runs: int, repeats: int, rounds: int = 3) -> None:
+    """The lane batch against the per-vehicle batch, alternated in this process for `rounds`
+    rounds (this VM is shared and noisy: the ratio of the medians, both sides the same
+    minutes), each controller with a lane form; and the batches' results compared bit for
+    bit."""
+    loaded = load_scenario("scenario1")
+    rng = np.random.default_rng(0)
+    plants = [load_vehicle("A", {"mass": float(m)}) for m in rng.uniform(0.44, 0.53, runs)]
+    print(f"lane batch (W = {W}) against the per-vehicle batch: {runs} x 80 s scenario-1 runs, "
+          f"metrics only, {numba.get_num_threads()} threads; best of {repeats} per round, "
+          f"{rounds} rounds")
+    for name in [n for n in controller_names() if get_controller(n).step_lanes is not None]:
+        got: dict[bool, list[float]] = {True: [], False: []}
+        for _ in range(rounds):
+            for lanes in (True, False):
+                got[lanes].append(batch(name, runs, repeats, lanes=lanes)[0])
+        a = simulate_batch(loaded, name, plants=plants[:64], nominals=[loaded.vehicle] * 64)
+        b = simulate_batch(loaded, name, plants=plants[:64], nominals=[loaded.vehicle] * 64,
+                           lanes=False)
+        same = np.array_equal(a.accumulators, b.accumulators) and np.array_equal(a.status,
+                                                                                 b.status)
+        med = {k: statistics.median(v) for k, v in got.items()}
+        print(f"{name:7s} lanes {med[True] / 1e6:6.2f} M vehicle-steps/s, per-vehicle "
+              f"{med[False] / 1e6:6.2f} M, ratio {med[True] / med[False]:5.2f} (rounds: "
+              + ", ".join(f"{x / y:.2f}" for x, y in zip(got[True], got[False], strict=True))
+              + f"); engine '{a.engine}'; bit-identical on 64 runs: {same}", flush=True)
+
+
+def ten_thousand(name: str = "bsc", runs: int = 10_000) -> None:
+    """10,000 runs of scenario 1 (80 s each), one controller, metrics only: wall time from the
+    packed inputs to the metrics, and this process's peak resident memory."""
+    loaded = load_scenario("scenario1")
+    rng = np.random.default_rng(0)
+    p = np.tile(loaded.vehicle.pack(), (runs, 1))
+    p[:, L.P.mass] = rng.uniform(0.44, 0.53, runs)
+    p = derive(p)
+    simulate_batch(loaded, name, plants=p[:8])  # warm
+    t0 = time.perf_counter()
+    res = simulate_batch(loaded, name, plants=p)
+    wall = time.perf_counter() - t0
+    metrics = [res.metrics(i) for i in range(runs)]
+    total = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"{runs} runs of scenario 1, {name}, metrics only: {wall:.1f} s in the kernel, "
+          f"{total:.1f} s with the metrics of every run; engine '{res.engine}'; "
+          f"{sum(m['rmse_pos'] > 0 for m in metrics)} runs with metrics; peak resident memory "
+          f"{peak:.0f} MiB")
 
 
 def measure(runs: int, repeats: int, plant: str) -> None:
@@ -128,8 +182,16 @@ def main() -> None:
     ap.add_argument("--compare-with", type=Path, default=None,
                     help="a source tree (worktree) of another version to measure side by side")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--lanes", action="store_true",
+                    help="the lane batch against the per-vehicle batch, side by side")
+    ap.add_argument("--ten-thousand", action="store_true",
+                    help="10,000 runs of scenario 1, one controller, metrics only")
     args = ap.parse_args()
-    if args.compare_with is not None:
+    if args.lanes:
+        lanes_side_by_side(args.runs, args.repeats, args.rounds)
+    elif args.ten_thousand:
+        ten_thousand()
+    elif args.compare_with is not None:
         compare(args.compare_with.resolve(), args.rounds, args.runs, args.repeats)
     else:
         measure(args.runs, args.repeats, args.plant)
