@@ -58,6 +58,38 @@ def test_lane_batch_equals_the_per_vehicle_batch_bit_for_bit(scenario, controlle
     assert np.array_equal(lanes.accumulators, single.accumulators)
 
 
+def test_mean_wind_and_gusts_fly_in_lanes_with_the_bits_of_the_per_vehicle_batch():
+    """scenario1_gusts: 1-cosine gusts at the steps, each run its own gust scale."""
+    loaded = load_scenario("scenario1_gusts", duration=8.0)
+    from quadrobust.model.weather import WX
+    setup, runs = prepare_batch(loaded, "pidsmc", **_varied(loaded, W + 3, 9))
+    runs.weather[:, WX.gust_scale] = np.linspace(0.0, 3.0, runs.n)
+    lanes = run_prepared(setup, runs)
+    single = run_prepared(setup, runs, lanes=False)
+    assert lanes.engine == LANE_ENGINE
+    assert np.array_equal(lanes.accumulators, single.accumulators)
+    assert np.array_equal(lanes.status, single.status)
+    still = RunArrays(*(getattr(runs, f.name).copy() for f in fields(runs)))
+    still.weather[:, WX.gust_scale] = 0.0  # the same runs without gusts: run 0 had none anyway
+    calm = run_prepared(setup, still)
+    assert np.array_equal(calm.accumulators[0], lanes.accumulators[0])
+    assert not np.any(np.all(calm.accumulators[1:] == lanes.accumulators[1:], axis=1))
+
+
+@pytest.mark.parametrize("lanes", [True, False])
+def test_flying_prepared_runs_leaves_them_as_they_were(lanes):
+    """The kernels update the controller's memory and the sensing state in place: on copies,
+    so that a prepared batch flown twice gives the same bits (it did not, per vehicle, before)."""
+    loaded = load_scenario("scenario1", duration=1.0)
+    setup, runs = prepare_batch(loaded, "pidsmc", n_runs=3)
+    before = RunArrays(*(getattr(runs, f.name).copy() for f in fields(runs)))
+    first = run_prepared(setup, runs, lanes=lanes)
+    for f in fields(runs):
+        assert np.array_equal(getattr(runs, f.name), getattr(before, f.name)), f.name
+    again = run_prepared(setup, runs, lanes=lanes)
+    assert np.array_equal(first.accumulators, again.accumulators)
+
+
 def test_a_lane_equals_the_single_run():
     loaded = load_scenario("scenario1", duration=2.0)
     batch = simulate_batch(loaded, "pidsmc", n_runs=3)
@@ -132,7 +164,7 @@ def test_batches_the_lanes_do_not_cover_fly_per_vehicle_and_say_why(case, expect
 
 def test_wind_sensors_and_motor_dynamics_fly_per_vehicle():
     wind = simulate_batch(load_scenario("helix_turbulence", duration=0.5), "bsc", n_runs=2)
-    assert wind.engine == "per-vehicle (wind has no lane form yet)"
+    assert wind.engine == "per-vehicle (turbulence has no lane form yet)"
     real = simulate_batch(load_scenario("scenario1_realistic", duration=0.5), "bsc", n_runs=2)
     assert real.engine == "per-vehicle (plant 'rigid_body' has no lane form)"
     loaded = load_scenario("scenario1", duration=0.5)

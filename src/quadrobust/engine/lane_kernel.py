@@ -4,7 +4,8 @@ Per sample k, every stage is one loop over the lanes of a block, with no call an
 inside (the compiler vectorises it), or one call of a part's lane form that loops over the
 lanes itself:
 
-    measure (perfect sensing: the Euler view) and the sample's reference and disturbance
+    the air velocity (mean wind and gusts) -> measure (perfect sensing: the Euler view) and
+    the sample's reference and disturbance
     -> the controller's step_lanes -> the check of its outputs
     -> actuate (kernel.py's in-place actuators) and the metric accumulators
     -> the plant's advance_lanes -> the divergence check.
@@ -34,7 +35,7 @@ from quadrobust.model.parts import HELD
 # the engine's rows, after the parts' (model/lane_block.py)
 ENGINE = Layout("LaneEngine", [
     ("u_prev", 4), ("acc", E.N_ACCUMULATORS), ("acc_final", E.N_ACCUMULATORS),
-    "active", "stop_code", "code", "k_stop",
+    "active", "stop_code", "code", "k_stop", "gust_scale",
 ])
 R = ENGINE.at
 ROWS = BLOCK.size + ENGINE.size  # rows of a block
@@ -145,15 +146,28 @@ def _record_stops(blk, lanes, k_stop):
     return active
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _wind(blk, l, w):
+    """The air velocity of the sample, held over the period (kernel.simulate_one without
+    turbulence): the mean wind plus the lane's gust scale times the gusts, plus 0.0 for the
+    turbulence the lane batch does not fly (the same bits)."""
+    held = lane(blk, B.held, l)
+    g = lane(blk, _E, l)[R.gust_scale]
+    held[H.wind] = w[0] + g * w[3] + 0.0
+    held[H.wind + 1] = w[1] + g * w[4] + 0.0
+    held[H.wind + 2] = w[2] + g * w[5] + 0.0
+
+
 BLOCK_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[::1], float64[:, ::1],
-                       float64[:, :, ::1], float64[:, ::1], float64, int64, float64[:, ::1],
-                       float64, float64, float64, int64)
+                       float64[:, :, ::1], float64[:, ::1], float64[:, ::1], int64, float64,
+                       int64, float64[:, ::1], float64, float64, float64, int64)
 
 
 @njit(BLOCK_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, dt, substeps, tableau,
-              max_position, max_speed, tilt_limit, lanes):
-    """All samples of one block; the per-lane results are left in the engine's rows."""
+def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind_on, dt,
+              substeps, tableau, max_position, max_speed, tilt_limit, lanes):
+    """All samples of one block; the per-lane results are left in the engine's rows. `wind`
+    (N+1, 6): the mean wind and the gusts at the samples, used where wind_on is 1."""
     n = ref.shape[0] - 1
     h = dt / substeps
     for l in range(lanes):
@@ -168,6 +182,11 @@ def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, dt, subste
              rk[11])
         dk = dsamples[k]
         d = (dk[0], dk[1], dk[2], dk[3], dk[4], dk[5])
+        if wind_on != 0:
+            wk = wind[k]
+            w = (wk[0], wk[1], wk[2], wk[3], wk[4], wk[5])
+            for l in range(lanes):
+                _wind(blk, l, w)
         for l in range(lanes):
             _measure(blk, l, r, d)
         step_lanes(t, dt, blk, lanes)
@@ -192,14 +211,14 @@ def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, dt, subste
 
 
 BATCH_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[:, ::1], float64[:, ::1],
-                       float64[:, :, ::1], float64[:, ::1], float64, int64, float64[:, ::1],
-                       float64, float64, float64)
+                       float64[:, :, ::1], float64[:, ::1], float64[:, ::1], int64, float64,
+                       int64, float64[:, ::1], float64, float64, float64)
 
 
 @njit(BATCH_SIGNATURE, cache=True, error_model="numpy", parallel=True)
-def simulate_blocks(step_lanes, advance_lanes, blocks, ref, dstages, dsamples, dt, substeps,
-                    tableau, max_position, max_speed, tilt_limit):
+def simulate_blocks(step_lanes, advance_lanes, blocks, ref, dstages, dsamples, wind, wind_on,
+                    dt, substeps, tableau, max_position, max_speed, tilt_limit):
     """Every block in parallel (Numba threads over blocks; a block is W runs)."""
     for b in prange(blocks.shape[0]):
-        run_block(step_lanes, advance_lanes, blocks[b], ref, dstages, dsamples, dt, substeps,
-                  tableau, max_position, max_speed, tilt_limit, W)
+        run_block(step_lanes, advance_lanes, blocks[b], ref, dstages, dsamples, wind, wind_on,
+                  dt, substeps, tableau, max_position, max_speed, tilt_limit, W)

@@ -3,7 +3,7 @@ lanes (quadrobust/lanes.py), the kernel call (engine/lane_kernel.py) and the res
 
 `lane_refusal(setup, runs)` says why a batch cannot fly in lanes (None when it can): a
 controller or plant without a lane form (a plugin's, say), parts the lane kernel does not have
-yet (a measurement model, wind, motor dynamics, another integrator), logs, or sizes beyond the
+yet (a measurement model, turbulence, motor dynamics, another integrator), logs, or sizes beyond the
 block's rows. engine/simulate.py: run_prepared then flies the per-vehicle batch and the result
 says which engine flew it and why (BatchResult.engine).
 """
@@ -20,6 +20,7 @@ from quadrobust.lanes import W
 from quadrobust.model import layout as L
 from quadrobust.model.lane_block import MAX_GAINS, MAX_MEMORY, MAX_STATE, MAX_WORK, B
 from quadrobust.model.parts import HELD
+from quadrobust.model.weather import WX
 
 H = HELD.at
 LANE_ENGINE = f"lanes (W = {W})"
@@ -37,8 +38,8 @@ def lane_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> str
         return f"plant '{plant.name}': {why}"
     if setup.sensing.name != "perfect":
         return "a measurement model (sensor noise, bias or latency) has no lane form yet"
-    if comp.weather.wind_on:
-        return "wind has no lane form yet"
+    if comp.weather.wind_on and np.any(runs.weather[:, WX.turbulence_on] != 0.0):
+        return "turbulence has no lane form yet"
     if setup.log_every > 0:
         return "logs are written by the per-vehicle batch"
     if runs.gains.shape[1] > MAX_GAINS or runs.memory.shape[1] > MAX_MEMORY:
@@ -68,6 +69,7 @@ def pack_blocks(runs: RunArrays) -> np.ndarray:
     blocks[:, B.gains : B.gains + runs.gains.shape[1]] = lanes_of(runs.gains)
     blocks[:, B.memory : B.memory + runs.memory.shape[1]] = lanes_of(runs.memory)
     blocks[:, B.held + H.dist_scale : B.held + H.dist_scale + 6] = lanes_of(runs.dist_scale)
+    blocks[:, K._E + K.R.gust_scale] = lanes_of(runs.weather[:, WX.gust_scale : WX.gust_scale + 1])[:, 0]
     return np.ascontiguousarray(blocks.reshape(n_blocks, K.ROWS * W))
 
 
@@ -96,8 +98,8 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray,
     try:
         K.simulate_blocks(setup.controller.step_lanes, setup.plant.advance_lanes, blocks,
                           comp.reference, comp.disturbance_stages, comp.disturbance_samples,
-                          comp.control_period, comp.substeps, tableau, comp.max_position,
-                          comp.max_speed, tilt_limit)
+                          comp.weather.wind, int(comp.weather.wind_on), comp.control_period,
+                          comp.substeps, tableau, comp.max_position, comp.max_speed, tilt_limit)
     finally:
         numba.set_num_threads(old)
     return unpack_results(blocks, runs.n, comp.control_period)

@@ -329,7 +329,8 @@ def run_prepared(setup: BatchSetup, runs: RunArrays, threads: int | None = None,
     try:
         kernel.simulate_batch(
             setup.controller.step, *_parts(part, setup.sensing), runs.x0, runs.plants,
-            runs.nominals, runs.gains, runs.memory, runs.sensors, runs.sensing_state,
+            runs.nominals, runs.gains, runs.memory.copy(), runs.sensors,
+            runs.sensing_state.copy(),  # copies: the kernel updates both in place
             comp.reference, comp.disturbance_stages, comp.disturbance_samples, runs.dist_scale,
             cw.wind, runs.weather, comp.control_period, comp.substeps, tableau,
             comp.max_position, comp.max_speed, part.state.at.rotors, part.log_index,
