@@ -46,8 +46,9 @@ def lane_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> str
         return f"controller '{ctrl.name}': gains or memory beyond a lane block's rows"
     if runs.x0.shape[1] > MAX_STATE or plant.work_size(comp.tableau.b.size) > MAX_WORK:
         return f"plant '{plant.name}': state or scratch beyond a lane block's rows"
-    if not plant.view_is_state:
-        return f"plant '{plant.name}': its Euler view is not its state"
+    if not plant.view_is_state or plant.state.at.rotors != K.ROTORS:
+        return (f"plant '{plant.name}': the lane kernel reads the Euler view and the rotor speeds "
+                f"at rows 0 and {K.ROTORS} of the state")
     return None
 
 
