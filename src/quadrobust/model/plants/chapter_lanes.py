@@ -16,7 +16,12 @@ from quadrobust.model import layout as L
 from quadrobust.model.lane_block import LANE_ADVANCE_SIGNATURE, MAX_WORK, B
 from quadrobust.model.parts import HELD
 from quadrobust.model.plant import rotor_drag_rate
-from quadrobust.model.plants.chapter_stages import _k, _stage_derivative, _stages_exact
+from quadrobust.model.plants.chapter_stages import (
+    _is_classic_rk4,
+    _k,
+    _stage_derivative,
+    _stages_exact,
+)
 
 H = HELD.at
 _as_tuple = L.PARAMS.tuple_reader()
@@ -58,14 +63,6 @@ def _stage(blk, l, s, h, d0, d1, d2, d3, d4, d5):
     trig[0], trig[1], trig[2], trig[3], trig[4], trig[5] = trig0
     in_range = lane(blk, B.in_range, l)
     in_range[0] = in_range[0] * (1.0 if ok else 0.0)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _stage_lanes(blk, lanes, s, h, dstages, k, base):
-    ds = dstages[k, base + s]
-    d0, d1, d2, d3, d4, d5 = ds[0], ds[1], ds[2], ds[3], ds[4], ds[5]  # shared by the lanes
-    for l in range(lanes):
-        _stage(blk, l, s, h, d0, d1, d2, d3, d4, d5)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -121,14 +118,12 @@ def advance_lanes(blk, dstages, k, substeps, h, tableau, lanes):
                                  + b2 * work[_k(2) + i] + b3 * work[_k(3) + i])
 
 
-_RK4_A = np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1.0, 0]])
-
-
 def lanes_cover(plants: np.ndarray, tableau: np.ndarray) -> str | None:
-    """None when the lane form flies these runs, else why not (the per-vehicle batch does)."""
+    """None when the lane form flies these runs, else why not (the per-vehicle batch does).
+    The tableau test is the single run's own (chapter_stages._is_classic_rk4)."""
     if np.any(plants[..., L.P.lag_on] != 0.0):
         return "motor dynamics (the chapter plant's lane form holds the rotors over a period)"
-    if tableau.shape != (6, 4) or not np.array_equal(tableau[:4], _RK4_A) \
-            or not np.array_equal(tableau[5], [0.0, 0.5, 0.5, 1.0]):
+    n = tableau.shape[1]
+    if tableau.shape[0] != n + 2 or not _is_classic_rk4(tableau[:n], tableau[n], tableau[n + 1]):
         return "an integrator other than the classic RK4"
     return None
