@@ -58,6 +58,42 @@ def test_lane_batch_equals_the_per_vehicle_batch_bit_for_bit(scenario, controlle
     assert np.array_equal(lanes.accumulators, single.accumulators)
 
 
+SWITCHED = [n for n in LANE_CONTROLLERS  # the laws whose gains choose a switching function
+            if hasattr(getattr(get_controller(n).default_gains, "options", None), "switching")]
+
+
+def _with_switching(controller: str, kinds: list[str]) -> list:
+    g = get_controller(controller).default_gains
+    return [g.model_copy(update={"options": g.options.model_copy(update={"switching": k})})
+            for k in kinds]
+
+
+@pytest.mark.parametrize("controller", SWITCHED)
+def test_every_switching_kind_and_a_mix_of_kinds_fly_in_lanes_with_the_per_vehicle_bits(controller):
+    """A block whose lanes share a kind runs that kind's own loop, a mixed block the loop that
+    evaluates all three (control/chapter.py: cascade_lanes_switched): the same bits either way."""
+    kinds = ["sign", "sat", "tanh"]
+    uniform = [k for k in kinds for _ in range(W)]  # three blocks, one kind each
+    mixed = [kinds[i % 3] for i in range(W + 3)]  # a mixed block and a mixed partial one
+    for order in (uniform, mixed):
+        n = len(order)
+        loaded = load_scenario("scenario2", duration=2.0)
+        args = _varied(loaded, n, seed=3)
+        gains = _with_switching(controller, order)
+        lanes = simulate_batch(loaded, controller, gains=gains, **args)
+        single = simulate_batch(loaded, controller, gains=gains, lanes=False, **args)
+        assert lanes.engine == LANE_ENGINE
+        assert np.array_equal(lanes.status, single.status)
+        assert np.array_equal(lanes.accumulators, single.accumulators)
+    by_kind = [simulate_batch(loaded, controller, gains=_with_switching(controller, [k] * n),
+                              **args).accumulators for k in kinds]
+    assert not np.array_equal(by_kind[0], by_kind[2])  # the kinds do fly differently
+
+
+def test_the_laws_with_a_switching_kind_are_tested_by_kind():
+    assert {"smc", "pidsmc"} <= set(SWITCHED)
+
+
 def test_mean_wind_and_gusts_fly_in_lanes_with_the_bits_of_the_per_vehicle_batch():
     """scenario1_gusts: 1-cosine gusts at the steps, each run its own gust scale."""
     loaded = load_scenario("scenario1_gusts", duration=8.0)
@@ -151,7 +187,7 @@ def test_a_nonfinite_control_stops_its_lane_before_actuation():
 
 
 @pytest.mark.parametrize("case, expected", [
-    ({"controller": "lqr"}, "controller 'lqr' has no lane form"),
+    ({"controller": "pid"}, "controller 'pid' has no lane form"),
     ({"log_every": 10}, "logs are written by the per-vehicle batch"),
     ({"plant_model": "rigid_body"}, "plant 'rigid_body' has no lane form"),
 ])

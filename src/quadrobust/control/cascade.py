@@ -58,17 +58,27 @@ def switching_branching(kind, s, inv_width):
     return tanh_branching(x)
 
 
-def switching_for(like, kind, s, inv_width):  # noqa: ANN001, ANN201
-    """The switching function for a law's step: switching() where `like` (the law's gains) is
-    a lane view (engine/lanes.py), switching_branching() on a single run's arrays."""
+def is_lane_view(x):  # noqa: ANN001, ANN201
+    """True where x is a lane view (quadrobust.lanes), a constant the compiler folds."""
     raise NotImplementedError("compiled only")
 
 
-@overload(switching_for, jit_options={"error_model": "numpy"})
-def _switching_for(like, kind, s, inv_width):  # noqa: ANN001, ANN202
-    if isinstance(like, LaneViewType):
-        return lambda like, kind, s, inv_width: switching(kind, s, inv_width)
-    return lambda like, kind, s, inv_width: switching_branching(kind, s, inv_width)
+@overload(is_lane_view, jit_options={"error_model": "numpy"})
+def _is_lane_view(x):  # noqa: ANN001, ANN202
+    if isinstance(x, LaneViewType):
+        return lambda x: True
+    return lambda x: False
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def switching_for(like, kind, s, inv_width):
+    """The switching function for a law's step: switching() where `like` (the law's gains) is
+    a lane view (engine/lanes.py), switching_branching() on a single run's arrays. Inlined
+    where it is called, so a constant kind (control/chapter.py: cascade_lanes_switched) leaves
+    only its own form in the compiled loop."""
+    if is_lane_view(like):
+        return switching(kind, s, inv_width)
+    return switching_branching(kind, s, inv_width)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -22,6 +22,9 @@ from typing import Any
 from numba import njit
 
 from quadrobust.control.cascade import (
+    SWITCH_SAT,
+    SWITCH_SIGN,
+    SWITCH_TANH,
     attitude_from_virtual,
     filter_accel,
     nominal_saturated,
@@ -75,16 +78,16 @@ N_DIAG = len(DIAGNOSTICS)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def channel_input(feedback, j, state, dist, mem, law_memory, gains, diag):
+def channel_input(feedback, switch, j, state, dist, mem, law_memory, gains, diag):
     """mu_j = g_j^-1 (-f_j + ddr_j + w_j) for channel j (spec §3.2-§3.4); logs s_j and V_j.
-    mem[M.g + j] holds g_j^-1."""
+    mem[M.g + j] holds g_j^-1; switch is the switching kind (cascade.SWITCH_*)."""
     e = state[L.V.q + j] - mem[M.r + j]
     if j == L.PSI:
         e = wrap_angle(e)  # spec §3.5: yaw error in (-pi, pi]
     de = state[L.V.dq + j] - mem[M.dr + j]
     mem[M.e + j] = e
     off = G.size + GAINS_PER_CHANNEL * j
-    w, s, v = feedback(gains, off, int(gains[G.switch]), e, de, law_memory, j)
+    w, s, v = feedback(gains, off, switch, e, de, law_memory, j)
     # oracle ablation only (gains[G.feedforward] = 1): the chapter's "- d" of Eqs. (44)-(45);
     # written without a branch, which is ~15x faster here than `if ...: w -= d`
     w -= gains[G.feedforward] * dist[j]
@@ -98,6 +101,16 @@ def cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev,
                  nominal, u, cmd, diag):
     """The cascade for one law; `feedback` and `update_memory` are compile-time arguments, so
     each law's compiled step contains only its own law (a runtime switch costs ~5x per step)."""
+    return cascade_step_switched(feedback, update_memory, int(gains[G.switch]), t, dt, state,
+                                 ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def cascade_step_switched(feedback, update_memory, switch, t, dt, state, ref, dist,
+                          omega_r_prev, mem, gains, nominal, u, cmd, diag):
+    """cascade_step with the switching kind given: a constant where the lane engine knows
+    that every lane of a block has the same kind (cascade_lanes_switched), so the compiler
+    drops the forms the block does not use."""
     flags = 0
     law_memory = mem[N_MEMORY:]  # the law's own memory, after the cascade's (one view per step)
     drift(state, omega_r_prev, nominal, mem[M.f : M.f + 6])  # nominal model, varpi_{k-1} (§1.3)
@@ -109,9 +122,9 @@ def cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev,
     mem[M.r + L.PSI] = ref[L.R.r + 3]  # psi
     mem[M.dr + L.PSI] = ref[L.R.dr + 3]
     mem[M.ddr + L.PSI] = ref[L.R.ddr + 3]
-    vx = channel_input(feedback, 0, state, dist, mem, law_memory, gains, diag)  # outer loop
-    vy = channel_input(feedback, 1, state, dist, mem, law_memory, gains, diag)
-    vz = channel_input(feedback, 2, state, dist, mem, law_memory, gains, diag)
+    vx = channel_input(feedback, switch, 0, state, dist, mem, law_memory, gains, diag)  # outer loop
+    vy = channel_input(feedback, switch, 1, state, dist, mem, law_memory, gains, diag)
+    vz = channel_input(feedback, switch, 2, state, dist, mem, law_memory, gains, diag)
     u_m, phi_d, theta_d, clamped = attitude_from_virtual(vx, vy, vz, state[L.V.q + L.PSI],
                                                          nominal)
     flags |= select(clamped, FLAG_CLAMPED, 0)
@@ -141,9 +154,9 @@ def cascade_step(feedback, update_memory, t, dt, state, ref, dist, omega_r_prev,
     u[0] = u_m
     # inner loop: torques (written out: a loop whose body holds a law's switching function is
     # not unrolled by the compiler, and a loop inside the lane loop keeps it scalar)
-    u[1] = channel_input(feedback, 3, state, dist, mem, law_memory, gains, diag)
-    u[2] = channel_input(feedback, 4, state, dist, mem, law_memory, gains, diag)
-    u[3] = channel_input(feedback, 5, state, dist, mem, law_memory, gains, diag)
+    u[1] = channel_input(feedback, switch, 3, state, dist, mem, law_memory, gains, diag)
+    u[2] = channel_input(feedback, switch, 4, state, dist, mem, law_memory, gains, diag)
+    u[3] = channel_input(feedback, switch, 5, state, dist, mem, law_memory, gains, diag)
     saturated = nominal_saturated(u, nominal, mem[M.wsq : M.wsq + 4])  # its own rotor limits
     flags |= select(saturated, FLAG_SATURATED, 0)
     update_memory(law_memory, mem[M.e : M.e + 6], dt,
@@ -171,14 +184,50 @@ def cascade_lanes_with(prepare, feedback, update_memory, t, dt, blk, lanes):
     prepare(memory, ref, dt) (a law's own work before the cascade, ADRC's): the same code on
     lane views, so each lane gives the bits of a single run; the loop over the lanes is
     vectorised."""
+    _lanes_of_kind(prepare, feedback, update_memory, ANY_KIND, t, dt, blk, lanes)
+
+
+ANY_KIND = -1  # the lanes of a block differ in switching kind: each lane reads its own
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _lanes_of_kind(prepare, feedback, update_memory, kind, t, dt, blk, lanes):
     for l in range(lanes):
         mem = lane(blk, B.memory, l)
         ref = lane(blk, B.ref, l)
+        gains = lane(blk, B.gains, l)
         prepare(mem, ref, dt)
-        cascade_step(feedback, update_memory, t, dt, lane(blk, B.measured, l), ref,
-                     lane(blk, B.dist, l), lane(blk, B.omega_r, l)[0], mem,
-                     lane(blk, B.gains, l), lane(blk, B.nominal, l), lane(blk, B.u, l),
-                     lane(blk, B.cmd, l), lane(blk, B.diag, l))
+        switch = select(kind == ANY_KIND, int(gains[G.switch]), kind)  # folded for a constant
+        cascade_step_switched(feedback, update_memory, switch, t, dt, lane(blk, B.measured, l),
+                              ref, lane(blk, B.dist, l), lane(blk, B.omega_r, l)[0], mem,
+                              gains, lane(blk, B.nominal, l), lane(blk, B.u, l),
+                              lane(blk, B.cmd, l), lane(blk, B.diag, l))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def block_switch(blk, lanes):
+    """The switching kind every lane of the block has, or ANY_KIND where they differ."""
+    kind = int(lane(blk, B.gains, 0)[G.switch])
+    for l in range(1, lanes):
+        kind = select(int(lane(blk, B.gains, l)[G.switch]) == kind, kind, ANY_KIND)
+    return kind
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def cascade_lanes_switched(feedback, update_memory, t, dt, blk, lanes):
+    """cascade_lanes for a law with a switching function (smc.py, pidsmc.py): a lane loop
+    compiled for each kind, chosen per block, so a block of sign laws computes no tanh (the
+    selects of cascade.switching evaluate all three forms); a block of mixed kinds takes the
+    loop that evaluates all three. The same bits either way."""
+    kind = block_switch(blk, lanes)
+    if kind == SWITCH_SIGN:
+        _lanes_of_kind(_nothing_first, feedback, update_memory, SWITCH_SIGN, t, dt, blk, lanes)
+    elif kind == SWITCH_SAT:
+        _lanes_of_kind(_nothing_first, feedback, update_memory, SWITCH_SAT, t, dt, blk, lanes)
+    elif kind == SWITCH_TANH:
+        _lanes_of_kind(_nothing_first, feedback, update_memory, SWITCH_TANH, t, dt, blk, lanes)
+    else:
+        _lanes_of_kind(_nothing_first, feedback, update_memory, ANY_KIND, t, dt, blk, lanes)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
