@@ -8,7 +8,8 @@
   [sqrt(2)/2, sqrt(2)) from the bits, s = f/(2 + f), a degree-14 polynomial in s, its two forms
   chosen by a select; subnormals scaled by 2^54 first; 0, negatives, inf and NaN by selects.
 - `tanh`: Cephes' form (S. L. Moshier; also Go's math.Tanh): a (2, 3) rational in x^2 below
-  |x| = 0.625, 1 - 2/(exp(2|x|) + 1) above, both evaluated and one selected.
+  |x| = 0.625, 1 - 2/(exp(2|x|) + 1) above, with exp's Pade division folded into that one; both
+  forms evaluated as a + n/d, their parts selected, one division (three in the plain forms).
 
 Measured maximum errors (tests/test_elementary.py checks them against libm on dense grids and at
 the edges; docs/elementary.md gives the method): exp 1 ulp, log 1 ulp, tanh 2 ulp.
@@ -108,26 +109,39 @@ _TANH_ONE = 44.0  # beyond, tanh x = 1 to double precision
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _tanh_small(ax):
-    """tanh |x| for |x| < 0.625: the (2, 3) rational in x^2."""
+    """tanh |x| = a + n/d for |x| < 0.625: the (2, 3) rational in x^2, |x| + |x| P/Q."""
     s = ax * ax
     p = ((_TANH_P0 * s + _TANH_P1) * s + _TANH_P2) * s
     q = ((s + _TANH_Q0) * s + _TANH_Q1) * s + _TANH_Q2
-    return ax + ax * (p / q)
+    return ax, ax * p, q
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _tanh_large(ax):
-    """tanh |x| for |x| >= 0.625: 1 - 2/(exp(2|x|) + 1), |x| capped where tanh is 1."""
-    return 1.0 - 2.0 / (exp(2.0 * min(ax, _TANH_ONE)) + 1.0)
+    """tanh |x| = a + n/d for 0.625 <= |x| <= _TANH_ONE: 1 - 2/(e^(2|x|) + 1) with exp's own
+    steps (n, r, the Pade form) and its division folded into this one: e^(2|x|) =
+    2^n (Q + rP)/(Q - rP), so tanh |x| = 1 - 2 (Q - rP) / (2^n (Q + rP) + (Q - rP))."""
+    y = 2.0 * select(ax <= _TANH_ONE, ax, _TANH_ONE)  # NaN too: fn stays an integer
+    fn = math.floor(_LOG2E * y + 0.5)
+    r = (y - fn * _C1) - fn * _C2
+    rr = r * r
+    px = r * ((_EP0 * rr + _EP1) * rr + _EP2)
+    qx = ((_EQ0 * rr + _EQ1) * rr + _EQ2) * rr + _EQ3
+    below = qx - px
+    return 1.0, -2.0 * below, pow2(int(fn)) * (qx + px) + below  # 2^n normal: n <= 127
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def tanh(x):
     """tanh x: odd (the sign of zero included), +-1 at +-inf, NaN for NaN. Both forms are
-    evaluated and one selected (no branch: for loops over lanes)."""
+    evaluated and their parts selected, then one division (no branch: for loops over lanes)."""
     ax = abs(x)
-    z = select(ax < 0.625, _tanh_small(ax), select(ax > _TANH_ONE, 1.0, _tanh_large(ax)))
-    return math.copysign(z, x)
+    small = ax < 0.625
+    a_s, n_s, d_s = _tanh_small(ax)
+    a_l, n_l, d_l = _tanh_large(ax)
+    z = select(small, a_s, a_l) + select(small, n_s, n_l) / select(small, d_s, d_l)
+    z = select(ax > _TANH_ONE, 1.0, z)
+    return select(x == x, math.copysign(z, x), x)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -135,10 +149,12 @@ def tanh_branching(x):
     """tanh with a branch between the two forms: the same bits as `tanh` (the same arithmetic
     on the chosen form), about half the work in scalar code, where the branch is cheap."""
     ax = abs(x)
+    if x != x:
+        return x
+    if ax > _TANH_ONE:
+        return math.copysign(1.0, x)
     if ax < 0.625:
-        z = _tanh_small(ax)
-    elif ax > _TANH_ONE:
-        z = 1.0
+        a, n, d = _tanh_small(ax)
     else:
-        z = _tanh_large(ax)
-    return math.copysign(z, x)
+        a, n, d = _tanh_large(ax)
+    return math.copysign(a + n / d, x)
