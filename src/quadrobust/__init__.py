@@ -12,11 +12,13 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from quadrobust import vector_width
 from quadrobust.kernel_cache import invalidate_stale_kernels
 
 __version__ = "0.9.0.dev1"
 
 invalidate_stale_kernels()  # before any kernel module is imported (kernel_cache.py says why)
+vector_width.prefer_full_width()  # before Numba builds its code generator (vector_width.py)
 
 _EXPORTS = {
     "Controller": "quadrobust.control.contract",
