@@ -242,7 +242,8 @@ def _register() -> None:
     load = gains_loader("lqr", LqrGains)
     register_controller(Controller(
         name="lqr", title="LQR about hover (python-control, quadrobust's linearisation)",
-        step=lqr.step, gains_model=LqrGains, default_gains=load(None),
+        step=lqr.step, step_lanes=lqr.step_lanes, gains_model=LqrGains,
+        default_gains=load(None),
         pack=_pack_lqr, design=_design_lqr,
         init_memory=zeros(1), memory_from_packed=zeros(1), diagnostics=lqr.DIAGNOSTICS,
         load_gains=load,

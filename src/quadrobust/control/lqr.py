@@ -21,7 +21,6 @@ with a = (ddx_r, ddy_r) the reference acceleration (the flat-output feedforward)
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 
 import numpy as np
@@ -29,20 +28,25 @@ from numba import njit
 
 from quadrobust.control.cascade import wrap_angle
 from quadrobust.control.contract import STEP_SIGNATURE
+from quadrobust.lanes import lane
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
+from quadrobust.model.elementary import sincos_reduced
+from quadrobust.model.lane_block import LANE_STEP_SIGNATURE, B
 
 GAINS = Layout("LqrGains", [("K", 4 * L.N_STATE)])  # K row by row, columns in view order
 G = GAINS.at
 DIAGNOSTICS = tuple("delta_" + n for n in L.STATE_NAMES)
 
 
-@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+@njit(cache=True, error_model="numpy", inline="always")
+def lqr_law(state, ref, nominal, gains, u, cmd, diag):
+    """u = u_hover - K delta (B14, module docstring) on a single run's arrays or a lane's views
+    (quadrobust/lanes.py): one body for both, so a lane has the single run's bits."""
     g = nominal[L.P.gravity]
     m = nominal[L.P.mass]
     psi = state[L.V.q + L.PSI]
-    sp, cp = math.sin(psi), math.cos(psi)
+    sp, cp = sincos_reduced(psi)  # the polynomial forms (model/elementary): no libm call
     ax = ref[L.R.ddr]
     ay = ref[L.R.ddr + 1]
     phi_ff = (ax * sp - ay * cp) / g
@@ -63,16 +67,32 @@ def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, dia
     diag[L.V.dq + L.PHI] = state[L.V.dq + L.PHI]
     diag[L.V.dq + L.THETA] = state[L.V.dq + L.THETA]
     diag[L.V.dq + L.PSI] = state[L.V.dq + L.PSI] - ref[L.R.dr + 3]
-    for i in range(4):
+    for i in range(4):  # a fixed 4 x 12 product: unrolled by the compiler, per lane
         acc = 0.0
         for j in range(L.N_STATE):
             acc += gains[G.K + L.N_STATE * i + j] * diag[j]
         u[i] = -acc
-    tilt = math.cos(state[L.V.q + L.PHI]) * math.cos(state[L.V.q + L.THETA])
+    _, c_phi = sincos_reduced(state[L.V.q + L.PHI])
+    _, c_theta = sincos_reduced(state[L.V.q + L.THETA])
+    tilt = c_phi * c_theta
     u[0] = (m * (g + ref[L.R.ddr + 2]) + u[0]) / max(tilt, 0.1)
     cmd[0] = phi_ff
     cmd[1] = theta_ff
     return 0
+
+
+@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+    return lqr_law(state, ref, nominal, gains, u, cmd, diag)
+
+
+@njit(LANE_STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step_lanes(t, dt, blk, lanes):
+    """step on every lane of a lane block (engine/lanes.py): the same bits per lane."""
+    for l in range(lanes):
+        lqr_law(lane(blk, B.measured, l), lane(blk, B.ref, l), lane(blk, B.nominal, l),
+                lane(blk, B.gains, l), lane(blk, B.u, l), lane(blk, B.cmd, l),
+                lane(blk, B.diag, l))
 
 
 def weights(b: np.ndarray, omega: np.ndarray, gravity: float) -> tuple[np.ndarray, np.ndarray]:
