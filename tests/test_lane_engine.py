@@ -175,6 +175,32 @@ def test_a_diverging_lane_stops_alone_with_the_status_time_and_metrics_of_its_si
     assert np.array_equal(calm.accumulators, lanes.accumulators[~wild])
 
 
+@pytest.mark.parametrize("controller, scenario, log_every", [
+    ("bsc", "scenario2", 1), ("smc", "scenario1_gusts", 7), ("lqr", "scenario1", 10),
+])
+def test_logs_from_the_lanes_are_the_per_vehicle_logs_bit_for_bit(controller, scenario,
+                                                                    log_every):
+    """Every column of every row (the wind's too, under gusts), the rows each run logged, and
+    nothing after a lane's stop: some lanes diverge mid-run, a partial block is padded."""
+    loaded = load_scenario(scenario, duration=3.0)
+    n = W + 5
+    args = _varied(loaded, n, seed=11)
+    wild = np.arange(n) % 4 == 2
+    args["dist_scale"][wild] = 400.0
+    lanes = simulate_batch(loaded, controller, log_every=log_every, **args)
+    single = simulate_batch(loaded, controller, log_every=log_every, lanes=False, **args)
+    assert lanes.engine == LANE_ENGINE
+    assert lanes.columns == single.columns
+    assert np.array_equal(lanes.status, single.status)
+    assert np.array_equal(lanes.accumulators, single.accumulators)
+    assert lanes.logs.shape == single.logs.shape
+    assert np.array_equal(lanes.logs, single.logs)
+    rows = lanes.status[:, 3].astype(int)
+    assert np.all(rows[~wild] == 3000 // log_every + 1)
+    if controller == "bsc":  # 400 times the disturbance: the wild lanes stop early
+        assert np.all(lanes.status[wild, 0] != E.STATUS_OK) and np.all(rows[wild] < rows[0])
+
+
 def test_a_nonfinite_control_stops_its_lane_before_actuation():
     loaded = load_scenario("scenario1", duration=1.0)
     setup, runs = prepare_batch(loaded, "smc", n_runs=W)
@@ -188,7 +214,6 @@ def test_a_nonfinite_control_stops_its_lane_before_actuation():
 
 @pytest.mark.parametrize("case, expected", [
     ({"controller": "pid"}, "controller 'pid' has no lane form"),
-    ({"log_every": 10}, "logs are written by the per-vehicle batch"),
     ({"plant_model": "rigid_body"}, "plant 'rigid_body' has no lane form"),
 ])
 def test_batches_the_lanes_do_not_cover_fly_per_vehicle_and_say_why(case, expected):

@@ -7,7 +7,8 @@ lanes itself:
     the air velocity (mean wind and gusts) -> measure (perfect sensing: the Euler view) and
     the sample's reference and disturbance
     -> the controller's step_lanes -> the check of its outputs
-    -> actuate (kernel.py's in-place actuators) and the metric accumulators
+    -> actuate (kernel.py's in-place actuators), the log row (every log_every samples; a
+       scalar loop: each lane's row goes to its own run) and the metric accumulators
     -> the plant's advance_lanes -> the divergence check.
 
 Each lane performs the arithmetic of simulate_one in the same order, so it gives the same bits
@@ -27,7 +28,7 @@ from quadrobust.engine.kernel import _accumulate
 from quadrobust.lanes import W, lane
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
-from quadrobust.model.actuators import actuate_rotors_inline
+from quadrobust.model.actuators import actuate_rotors_inline, signed_sqrt
 from quadrobust.model.elementary import select
 from quadrobust.model.lane_block import BLOCK, LANE_ADVANCE_TYPE, LANE_STEP_TYPE, B
 from quadrobust.model.parts import HELD
@@ -35,12 +36,13 @@ from quadrobust.model.parts import HELD
 # the engine's rows, after the parts' (model/lane_block.py)
 ENGINE = Layout("LaneEngine", [
     ("u_prev", 4), ("acc", E.N_ACCUMULATORS), ("acc_final", E.N_ACCUMULATORS),
-    "active", "stop_code", "code", "k_stop", "gust_scale",
+    "active", "stop_code", "code", "k_stop", "gust_scale", "omega_new", "rows",
 ])
 R = ENGINE.at
 ROWS = BLOCK.size + ENGINE.size  # rows of a block
 _E = BLOCK.size  # where the engine's rows start
 H = HELD.at
+C = E.C  # the log's columns
 V = L.V
 _as_tuple = L.PARAMS.tuple_reader()
 ROTORS = 12  # the chapter plant's rotor speeds follow its Euler view (plants/chapter.py)
@@ -76,22 +78,84 @@ def _control_check(blk, l):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _actuate_accumulate(blk, l, k, t):
-    """kernel.simulate_one from actuate to the accumulators, for lane l."""
+def _actuate(blk, l):
+    """kernel.simulate_one's actuate for lane l: the rotor speeds and the applied inputs."""
+    held = lane(blk, B.held, l)
+    state = lane(blk, B.state, l)
+    lane(blk, _E, l)[R.omega_new] = actuate_rotors_inline(
+        lane(blk, B.u, l), _as_tuple(lane(blk, B.plant, l)), state[ROTORS:], held,
+        lane(blk, B.wsq, l))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _accumulate_lane(blk, l, k, t):
+    """kernel.simulate_one after the log row: the metric accumulators of lane l."""
     held = lane(blk, B.held, l)
     state = lane(blk, B.state, l)
     plant_t = _as_tuple(lane(blk, B.plant, l))
     eng = lane(blk, _E, l)
-    omega_r_new = actuate_rotors_inline(lane(blk, B.u, l), plant_t, state[ROTORS:], held,
-                                        lane(blk, B.wsq, l))
     u_applied = held[H.u:]
     u_prev = eng[R.u_prev:]
     _accumulate(eng[R.acc:], k, t, state, lane(blk, B.ref, l), u_applied, u_prev,
                 lane(blk, B.wsq, l), state[ROTORS:], plant_t)
     for i in range(4):
         u_prev[i] = u_applied[i]
+    omega_r_new = eng[R.omega_new]
     held[H.varpi] = omega_r_new
     lane(blk, B.omega_r, l)[0] = omega_r_new
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _actuate_accumulate(blk, l, k, t):
+    """kernel.simulate_one from actuate to the accumulators, for lane l (one loop)."""
+    _actuate(blk, l)
+    _accumulate_lane(blk, l, k, t)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _write_logs(blk, lanes, logs, first_run, t, log_index, wind_on):
+    """kernel.simulate_one's log row of sample k for every active lane (a loop over the lanes
+    that runs every log_every samples; scalar: rows go to separate runs). Run first_run + l's
+    row is its rows-th; the columns as kernel.simulate_one writes them (perfect sensing: no
+    measured view)."""
+    n_wind = 3 if wind_on != 0 else 0
+    n_diag = logs.shape[2] - E.N_LOG_BASE - log_index.size - n_wind
+    for l in range(lanes):
+        eng = lane(blk, _E, l)
+        if eng[R.active] == 0.0:
+            continue
+        rows = int(eng[R.rows])
+        row = logs[first_run + l, rows]
+        state = lane(blk, B.state, l)
+        ref = lane(blk, B.ref, l)
+        held = lane(blk, B.held, l)
+        wsq = lane(blk, B.wsq, l)
+        cmd = lane(blk, B.cmd, l)
+        dist = lane(blk, B.dist, l)
+        diag = lane(blk, B.diag, l)
+        row[C.t] = t
+        for i in range(L.N_STATE):
+            row[C.state + i] = state[i]
+        for i in range(4):
+            row[C.ref + i] = ref[L.R.r + i]
+            row[C.u + i] = held[H.u + i]
+            row[C.rotor + i] = state[ROTORS + i]
+            row[C.rotor_cmd + i] = signed_sqrt(wsq[i])  # as commanded, before limits
+        row[C.att_ref] = cmd[0]
+        row[C.att_ref + 1] = cmd[1]
+        row[C.omega_r] = eng[R.omega_new]
+        for j in range(6):
+            row[C.dist + j] = dist[j]
+        col = E.N_LOG_BASE
+        for i in range(log_index.size):
+            row[col + i] = state[log_index[i]]
+        col += log_index.size
+        for i in range(n_wind):
+            row[col + i] = held[H.wind + i]
+        col += n_wind
+        for i in range(n_diag):
+            row[col + i] = diag[i]
+        eng[R.rows] = rows + 1
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -160,14 +224,18 @@ def _wind(blk, l, w):
 
 BLOCK_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[::1], float64[:, ::1],
                        float64[:, :, ::1], float64[:, ::1], float64[:, ::1], int64, float64,
-                       int64, float64[:, ::1], float64, float64, float64, int64)
+                       int64, float64[:, ::1], float64, float64, float64, int64,
+                       float64[:, :, ::1], int64, int64, int64[::1])
 
 
 @njit(BLOCK_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
 def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind_on, dt,
-              substeps, tableau, max_position, max_speed, tilt_limit, lanes):
+              substeps, tableau, max_position, max_speed, tilt_limit, lanes, logs, first_run,
+              log_every, log_index):
     """All samples of one block; the per-lane results are left in the engine's rows. `wind`
-    (N+1, 6): the mean wind and the gusts at the samples, used where wind_on is 1."""
+    (N+1, 6): the mean wind and the gusts at the samples, used where wind_on is 1. Lane l's
+    log rows, every log_every samples (none where logs has no rows), go to
+    logs[first_run + l]."""
     n = ref.shape[0] - 1
     h = dt / substeps
     for l in range(lanes):
@@ -175,6 +243,8 @@ def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind
         eng[R.active] = 1.0
         eng[R.code] = float(E.STATUS_OK)
         eng[R.k_stop] = float(n)
+        eng[R.rows] = 0.0
+    logging = logs.shape[1] > 0
     for k in range(n + 1):
         t = k * dt
         rk = ref[k]
@@ -194,10 +264,19 @@ def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind
             _control_check(blk, l)
         if _any_stop(blk, lanes) and _record_stops(blk, lanes, k) == 0:
             break
-        if k == n:
-            break
-        for l in range(lanes):
-            _actuate_accumulate(blk, l, k, t)
+        if logging and k % log_every == 0:  # actuate, log, then the accumulators
+            for l in range(lanes):
+                _actuate(blk, l)
+            _write_logs(blk, lanes, logs, first_run, t, log_index, wind_on)
+            if k == n:
+                break
+            for l in range(lanes):
+                _accumulate_lane(blk, l, k, t)
+        else:
+            if k == n:
+                break
+            for l in range(lanes):
+                _actuate_accumulate(blk, l, k, t)
         advance_lanes(blk, dstages, k, substeps, h, tableau, lanes)
         for l in range(lanes):
             _divergence(blk, l, max_position, max_speed, tilt_limit)
@@ -212,13 +291,17 @@ def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind
 
 BATCH_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[:, ::1], float64[:, ::1],
                        float64[:, :, ::1], float64[:, ::1], float64[:, ::1], int64, float64,
-                       int64, float64[:, ::1], float64, float64, float64)
+                       int64, float64[:, ::1], float64, float64, float64, float64[:, :, ::1],
+                       int64, int64[::1])
 
 
 @njit(BATCH_SIGNATURE, cache=True, error_model="numpy", parallel=True)
 def simulate_blocks(step_lanes, advance_lanes, blocks, ref, dstages, dsamples, wind, wind_on,
-                    dt, substeps, tableau, max_position, max_speed, tilt_limit):
-    """Every block in parallel (Numba threads over blocks; a block is W runs)."""
+                    dt, substeps, tableau, max_position, max_speed, tilt_limit, logs,
+                    log_every, log_index):
+    """Every block in parallel (Numba threads over blocks; a block is W runs, block b's logs
+    logs[b W : (b + 1) W], padding lanes included)."""
     for b in prange(blocks.shape[0]):
         run_block(step_lanes, advance_lanes, blocks[b], ref, dstages, dsamples, wind, wind_on,
-                  dt, substeps, tableau, max_position, max_speed, tilt_limit, W)
+                  dt, substeps, tableau, max_position, max_speed, tilt_limit, W, logs, b * W,
+                  log_every, log_index)

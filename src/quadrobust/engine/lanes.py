@@ -3,9 +3,10 @@ lanes (quadrobust/lanes.py), the kernel call (engine/lane_kernel.py) and the res
 
 `lane_refusal(setup, runs)` says why a batch cannot fly in lanes (None when it can): a
 controller or plant without a lane form (a plugin's, say), parts the lane kernel does not have
-yet (a measurement model, turbulence, motor dynamics, another integrator), logs, or sizes beyond the
-block's rows. engine/simulate.py: run_prepared then flies the per-vehicle batch and the result
-says which engine flew it and why (BatchResult.engine).
+yet (a measurement model, turbulence, motor dynamics, another integrator), or sizes beyond the
+block's rows. Logs are written by the lane kernel too (every log_every samples, lane by lane).
+engine/simulate.py: run_prepared then flies the per-vehicle batch and the result says which
+engine flew it and why (BatchResult.engine).
 """
 
 from __future__ import annotations
@@ -40,8 +41,6 @@ def lane_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> str
         return "a measurement model (sensor noise, bias or latency) has no lane form yet"
     if comp.weather.wind_on and np.any(runs.weather[:, WX.turbulence_on] != 0.0):
         return "turbulence has no lane form yet"
-    if setup.log_every > 0:
-        return "logs are written by the per-vehicle batch"
     if runs.gains.shape[1] > MAX_GAINS or runs.memory.shape[1] > MAX_MEMORY:
         return f"controller '{ctrl.name}': gains or memory beyond a lane block's rows"
     if runs.x0.shape[1] > MAX_STATE or plant.work_size(comp.tableau.b.size) > MAX_WORK:
@@ -82,16 +81,19 @@ def unpack_results(blocks: np.ndarray, n: int, dt: float) -> tuple[np.ndarray, n
     status[:, 0] = eng[:, K.R.code]
     status[:, 1] = eng[:, K.R.k_stop]
     status[:, 2] = eng[:, K.R.k_stop] * dt
+    status[:, 3] = eng[:, K.R.rows]
     acc = np.ascontiguousarray(eng[:, K.R.acc_final : K.R.acc_final + E.N_ACCUMULATORS])
     return status, acc
 
 
-def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray,
-              threads: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Fly a batch that lane_refusal accepts: (status, accumulators) as the per-vehicle
-    batch returns them, bit for bit."""
+def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int,
+              threads: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fly a batch that lane_refusal accepts: (status, accumulators, logs of `rows` rows) as
+    the per-vehicle batch returns them, bit for bit."""
     comp = setup.comp
     blocks = pack_blocks(runs)
+    # the padding lanes' rows too (their logs are dropped with their results)
+    logs = np.zeros((blocks.shape[0] * W, rows, len(setup.columns) if rows else 0))
     tilt_limit = np.inf if setup.plant.all_attitudes else 0.5 * np.pi
     old = numba.get_num_threads()
     if threads is not None:
@@ -100,7 +102,9 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray,
         K.simulate_blocks(setup.controller.step_lanes, setup.plant.advance_lanes, blocks,
                           comp.reference, comp.disturbance_stages, comp.disturbance_samples,
                           comp.weather.wind, int(comp.weather.wind_on), comp.control_period,
-                          comp.substeps, tableau, comp.max_position, comp.max_speed, tilt_limit)
+                          comp.substeps, tableau, comp.max_position, comp.max_speed, tilt_limit,
+                          logs, max(setup.log_every, 1), setup.plant.log_index)
     finally:
         numba.set_num_threads(old)
-    return unpack_results(blocks, runs.n, comp.control_period)
+    status, acc = unpack_results(blocks, runs.n, comp.control_period)
+    return status, acc, logs[: runs.n]

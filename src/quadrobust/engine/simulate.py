@@ -314,11 +314,11 @@ def run_prepared(setup: BatchSetup, runs: RunArrays, threads: int | None = None,
     comp, part, cw, n = setup.comp, setup.plant, setup.comp.weather, runs.n
     tableau = tableau_array(comp)
     refusal = lane_refusal(setup, runs, tableau) if lanes else "asked for"
-    if refusal is None:  # the lane batch: the same bits, several vehicles per instruction
-        status, acc = fly_lanes(setup, runs, tableau, threads)
-        return setup.result(status, acc, None, LANE_ENGINE)
     rows = _n_rows(comp.n_steps, setup.log_every)
     check_log_size(n, rows, len(setup.columns))
+    if refusal is None:  # the lane batch: the same bits, several vehicles per instruction
+        status, acc, logs = fly_lanes(setup, runs, tableau, rows, threads)
+        return setup.result(status, acc, logs if rows else None, LANE_ENGINE)
     logs = np.zeros((n, rows, len(setup.columns)))
     acc = np.zeros((n, E.N_ACCUMULATORS))
     status = np.zeros((n, E.N_STATUS))
