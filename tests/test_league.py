@@ -11,6 +11,7 @@ import pytest
 from typer.testing import CliRunner
 
 from quadrobust.cli import app
+from quadrobust.engine.lanes import LANE_ENGINE
 from quadrobust.league.run import cvar
 from quadrobust.league.score import aggregate, metric_ranks, sensitivity
 from quadrobust.league.suite import METRICS, load_entries, load_suite
@@ -121,6 +122,9 @@ def test_the_league_is_deterministic_and_writes_its_outputs(tmp_path):
     assert a["suite"] == {"name": "tiny", "version": 3, "source": "suite.toml", "seed": 5}
     assert sorted(r["controller"] for r in a["ranking"]) == ["bsc", "lqr", "pid"]
     assert [r["place"] for r in a["ranking"]] == [1, 2, 3]
+    # the league scores from logs: those fly in lanes where the parts have lane forms
+    assert a["engine"] == {"bsc": LANE_ENGINE, "lqr": LANE_ENGINE,
+                           "pid": "per-vehicle (controller 'pid' has no lane form)"}
     rows = (outs[0] / "league.csv").read_text().splitlines()
     assert len(rows) == 1 + 2 * 3 + 3  # header, entries x controllers, overall
     # --runs replaces the Monte Carlo entry's run count, not the single run's

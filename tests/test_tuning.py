@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -11,6 +12,7 @@ from typer.testing import CliRunner
 from quadrobust.analysis.study_config import Study
 from quadrobust.analysis.tuning import Objective, cmaes, gains_at
 from quadrobust.cli import app
+from quadrobust.engine.lanes import LANE_ENGINE
 from quadrobust.experiments.tune import Evaluator
 from quadrobust.scenario.config import load_scenario
 
@@ -78,6 +80,9 @@ def test_tune_cli_writes_a_gains_file_that_loads_and_runs(tmp_path):
         assert (out / name).is_file(), name
     text = (out / "tuned_gains.toml").read_text()
     assert "seed 5, budget 24" in text
+    breakdown = json.loads((out / "breakdown.json").read_text())
+    assert breakdown["engine"] == LANE_ENGINE  # PIDSMC on the chapter plant: the lane batch
+    assert f'engine = "{LANE_ENGINE}"' in (out / "run.toml").read_text()
     res2 = runner.invoke(app, args[:-1] + [str(tmp_path / "t2")])
     assert (tmp_path / "t2" / "tuned_gains.toml").read_text() == text  # deterministic
     run = runner.invoke(app, ["run", "scenario2", "-c", "pidsmc", "--gains",

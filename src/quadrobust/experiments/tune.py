@@ -56,6 +56,7 @@ class Evaluator:
             for j, c in enumerate(L.CHANNELS):
                 bound[c] = max(bound[c], float(dmax[j]))
         self.disturbance_bound = bound
+        self.engines: list[str] = []  # the batch kernels that flew this process's batches
         self.space: Space = make_space(controller, self.default, bound)
         self.refs = [self._mean_terms(self._run(case, [self.default])[0]) for case in self.cases]
 
@@ -70,6 +71,8 @@ class Evaluator:
                                     dist_scale=np.tile(scales, (len(models), 1)),
                                     gains=np.repeat(packed, m, axis=0), comp=comp)
         res = self.executor.fly(setup, runs)  # one batch, split across a cluster's workers
+        if res.engine and res.engine not in self.engines:
+            self.engines.append(res.engine)
         dur = loaded.config.simulation.duration
         out = []
         for c in range(len(models)):
@@ -211,7 +214,8 @@ def _tune(job: ResumableJob, controller: str, scenarios: list[LoadedScenario],
                "budget": budget, "evaluations": result.evaluations, "seed": seed,
                "plants": plants, "objective_default": j0, "objective_tuned": j1,
                "breakdown_default": parts0, "breakdown_tuned": parts1,
-               "constraints": space.notes, "command": command}
+               "constraints": space.notes, "command": command,
+               "engine": "; ".join(ev.engines)}
     tmp = job.result_folder()
     header = (f"# tuned by: {command or 'quadrobust tune'}\n# quadrobust {__version__}, seed "
               f"{seed}, budget {budget} ({result.evaluations} evaluations), scenarios "
@@ -225,7 +229,8 @@ def _tune(job: ResumableJob, controller: str, scenarios: list[LoadedScenario],
     (tmp / "run.toml").write_text(tomlw.dumps({"run": {
         **versions(), "command": command, "seed": seed,
         "budget": budget, "controller": controller, "plants": plants,
-        "scenarios": [s.name for s in scenarios]}}), encoding="utf-8")
+        "scenarios": [s.name for s in scenarios], "engine": "; ".join(ev.engines)}}),
+        encoding="utf-8")
     for k, s in enumerate(scenarios):
         save_scenario(tmp, s, f"case{k}_")
     from quadrobust.report.tune_report import write_tune_report

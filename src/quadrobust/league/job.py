@@ -101,6 +101,8 @@ def run_league(out_dir: Path, controllers: list[str], tuned: bool = False,
         pairs = {f"{s}/{c}": (e, loaded, c) for s, (e, loaded) in enumerate(entries)
                  for c in controllers}
         arrived: dict[str, Flight] = {}
+        engines: dict[str, list[str]] = {c: [] for c in controllers}  # per controller, the
+        # batch kernels that flew its flights (engine/lanes.py), each once
 
         def flights_to_fly():
             for key, (e, loaded, c) in pairs.items():
@@ -111,6 +113,8 @@ def run_league(out_dir: Path, controllers: list[str], tuned: bool = False,
             nonlocal done
             e, loaded, c = pairs[key]
             arrived[key] = reduce_flight(e, loaded, c, suite.scoring, res)
+            if res.engine and res.engine not in engines[c]:
+                engines[c].append(res.engine)
             done += 1
             if progress is not None:
                 progress(done, total, f"{e.name}: {c}")
@@ -127,6 +131,7 @@ def run_league(out_dir: Path, controllers: list[str], tuned: bool = False,
                            suite.suite.seed)
         summary = _summary(suite, source, controllers, names, values, agg, sens, tuned,
                            tuned_info, command)
+        summary["engine"] = {c: "; ".join(engines[c]) for c in controllers}
         write_rows(tmp / "league.csv", _rows(names, controllers, values, agg, flights))
         write_json(tmp / "league.json", summary)
         (tmp / "suite.toml").write_bytes(Path(source).read_bytes())
