@@ -118,11 +118,11 @@ def kernels_compiled() -> bool:
 
 
 def compile_notice() -> None:
-    """Say so before the first run compiles the kernels: a minute or two of silence otherwise,
-    piped output included."""
+    """Say so before the first run compiles the kernels: minutes of silence otherwise, piped
+    output included."""
     if not kernels_compiled():
         err.print("quadrobust: compiling the simulation kernels (once after an install or an "
-                  "upgrade; about 1-2 minutes on 2 cores) ...", highlight=False)
+                  "upgrade; about 4 minutes on 2 cores) ...", highlight=False)
 
 
 PHASES = ("runs", "analysis", "tables", "figures", "report", "frames", "flights", "tuning")
