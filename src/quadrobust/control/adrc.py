@@ -39,7 +39,6 @@ from quadrobust.control.contract import STEP_SIGNATURE
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
 from quadrobust.model.elementary import select
-from quadrobust.model.lane_block import LANE_STEP_SIGNATURE
 
 GAIN_NAMES = ("omega_c", "omega_o")
 DERIVED_NAMES = ()
@@ -134,7 +133,7 @@ def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, dia
                         gains, nominal, u, cmd, diag)
 
 
-@njit(LANE_STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False)  # for LANE_STEP_SIGNATURE, at first use
 def step_lanes(t, dt, blk, lanes):
     """step on every lane of a lane block (engine/lanes.py): the same bits per lane."""
     cascade_lanes_with(_prepare, feedback, update_memory, t, dt, blk, lanes)

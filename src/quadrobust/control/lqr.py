@@ -32,7 +32,7 @@ from quadrobust.lanes import lane
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
 from quadrobust.model.elementary import sincos_reduced
-from quadrobust.model.lane_block import LANE_STEP_SIGNATURE, B
+from quadrobust.model.lane_block import B
 
 GAINS = Layout("LqrGains", [("K", 4 * L.N_STATE)])  # K row by row, columns in view order
 G = GAINS.at
@@ -86,7 +86,7 @@ def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, dia
     return lqr_law(state, ref, nominal, gains, u, cmd, diag)
 
 
-@njit(LANE_STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False)  # for LANE_STEP_SIGNATURE, at first use
 def step_lanes(t, dt, blk, lanes):
     """step on every lane of a lane block (engine/lanes.py): the same bits per lane."""
     for l in range(lanes):

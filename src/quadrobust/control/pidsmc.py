@@ -17,7 +17,6 @@ from quadrobust.control.contract import STEP_SIGNATURE
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
 from quadrobust.model.elementary import select
-from quadrobust.model.lane_block import LANE_STEP_SIGNATURE
 
 GAIN_NAMES = ("K_P", "K_I", "K_D", "eta", "zeta")
 DERIVED_NAMES = ("1/K_D", "1/zeta")  # filled by the packer after GAIN_NAMES (no division per step)
@@ -55,7 +54,7 @@ def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, dia
                         gains, nominal, u, cmd, diag)
 
 
-@njit(LANE_STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False)  # for LANE_STEP_SIGNATURE, at first use
 def step_lanes(t, dt, blk, lanes):
     """step on every lane of a lane block (engine/lanes.py): the same bits per lane."""
     cascade_lanes_switched(feedback, update_memory, t, dt, blk, lanes)

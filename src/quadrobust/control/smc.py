@@ -14,7 +14,6 @@ from quadrobust.control.cascade import switching_for
 from quadrobust.control.chapter import cascade_lanes_switched, cascade_step, law_gains, no_memory
 from quadrobust.control.contract import STEP_SIGNATURE
 from quadrobust.layouts import Layout
-from quadrobust.model.lane_block import LANE_STEP_SIGNATURE
 
 GAIN_NAMES = ("lam", "K", "k", "phi")
 MEMORY = Layout("NoMemory", [])  # no memory of its own
@@ -40,7 +39,7 @@ def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, dia
                         nominal, u, cmd, diag)
 
 
-@njit(LANE_STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False)  # for LANE_STEP_SIGNATURE, at first use
 def step_lanes(t, dt, blk, lanes):
     """step on every lane of a lane block (engine/lanes.py): the same bits per lane."""
     cascade_lanes_switched(feedback, no_memory, t, dt, blk, lanes)

@@ -19,7 +19,15 @@ from quadrobust.engine import layout as E
 from quadrobust.engine.prepared import BatchSetup, RunArrays
 from quadrobust.lanes import W
 from quadrobust.model import layout as L
-from quadrobust.model.lane_block import MAX_GAINS, MAX_MEMORY, MAX_STATE, MAX_WORK, B
+from quadrobust.model.lane_block import (
+    LANE_ADVANCE_SIGNATURE,
+    LANE_STEP_SIGNATURE,
+    MAX_GAINS,
+    MAX_MEMORY,
+    MAX_STATE,
+    MAX_WORK,
+    B,
+)
 from quadrobust.model.parts import HELD
 from quadrobust.model.weather import WX
 
@@ -95,11 +103,16 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
     # the padding lanes' rows too (their logs are dropped with their results)
     logs = np.zeros((blocks.shape[0] * W, rows, len(setup.columns) if rows else 0))
     tilt_limit = np.inf if setup.plant.all_attitudes else 0.5 * np.pi
+    step, advance = setup.controller.step_lanes, setup.plant.advance_lanes
+    # compiled here, not at import (a session that flies no lane batch compiles no lane form;
+    # from the cache after the first time); a plugin's given its signature is compiled already
+    step.compile(LANE_STEP_SIGNATURE)
+    advance.compile(LANE_ADVANCE_SIGNATURE)
     old = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(threads)
     try:
-        K.simulate_blocks(setup.controller.step_lanes, setup.plant.advance_lanes, blocks,
+        K.simulate_blocks(step, advance, blocks,
                           comp.reference, comp.disturbance_stages, comp.disturbance_samples,
                           comp.weather.wind, int(comp.weather.wind_on), comp.control_period,
                           comp.substeps, tableau, comp.max_position, comp.max_speed, tilt_limit,

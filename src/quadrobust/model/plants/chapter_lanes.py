@@ -13,7 +13,7 @@ from numba import njit
 
 from quadrobust.lanes import lane
 from quadrobust.model import layout as L
-from quadrobust.model.lane_block import LANE_ADVANCE_SIGNATURE, MAX_WORK, B
+from quadrobust.model.lane_block import MAX_WORK, B
 from quadrobust.model.parts import HELD
 from quadrobust.model.plant import rotor_drag_rate
 from quadrobust.model.plants.chapter_stages import (
@@ -97,7 +97,7 @@ def _redo(blk, l, dstages, k, sub, h, tab_a):
                   (held[H.wind], held[H.wind + 1], held[H.wind + 2]))
 
 
-@njit(LANE_ADVANCE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False)  # for LANE_ADVANCE_SIGNATURE, at first use
 def advance_lanes(blk, dstages, k, substeps, h, tableau, lanes):
     """advance_inline on every lane (no motor dynamics, classic RK4: see lanes_cover)."""
     tab_a = tableau[:4]
