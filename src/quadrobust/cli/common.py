@@ -122,7 +122,7 @@ def compile_notice() -> None:
     output included."""
     if not kernels_compiled():
         err.print("quadrobust: compiling the simulation kernels (once after an install or an "
-                  "upgrade; about 4 minutes on 2 cores) ...", highlight=False)
+                  "upgrade; about 1-2 minutes on 2 cores) ...", highlight=False)
 
 
 PHASES = ("runs", "analysis", "tables", "figures", "report", "frames", "flights", "tuning")
