@@ -1,7 +1,11 @@
 """The elementary functions of every kernel: polynomial and rational forms written as plain
-arithmetic, so that Numba inlines them and a loop over vehicles vectorises (no call into libm,
-no data-dependent branch: selects instead). One module for the whole engine; the scalar runs and
-the lane batch (engine/lanes.py) call the same forms, so they give the same bits.
+arithmetic, so that a loop over vehicles vectorises (no call into libm, no data-dependent
+branch: selects instead). Each is compiled once and inlined by LLVM (`forceinline`, the
+alwaysinline attribute), not copied into every caller's Numba IR (`inline="always"`): that
+copy and its type inference at every call site took half the engine's compile time
+(design-notes 57); the runs are as fast and give the same bits. One module for the whole
+engine; the scalar runs and the lane batch (engine/lanes.py) call the same forms, so they give
+the same bits.
 
 - trig.py: sincos (Cody-Waite reduction, fdlibm kernels), the RK-stage series sincos_near
 - inverse.py: atan, atan2, asin (Cephes)

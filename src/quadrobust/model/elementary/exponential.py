@@ -37,7 +37,7 @@ EXP_MAX = 7.09782712893383996843e2  # above: inf
 EXP_MIN = -7.451332191019412076235e2  # below: 0 (the smallest subnormal is 2^-1074)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def exp(x):
     """e^x over every double: inf above EXP_MAX, 0 below EXP_MIN, NaN for NaN."""
     inside = (x >= EXP_MIN) & (x <= EXP_MAX)  # false for NaN
@@ -68,7 +68,7 @@ _TWO54 = 1.80143985094819840000e16
 _LOW = 0xFFFFFFFF
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def log(x):
     """ln x over every double: -inf at +-0, NaN below 0 and for NaN, inf at inf."""
     sub = x < 2.2250738585072014e-308  # subnormal (or zero, or negative): scale first
@@ -107,7 +107,7 @@ _TANH_Q2 = 4.84406305325125486048e3
 _TANH_ONE = 44.0  # beyond, tanh x = 1 to double precision
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _tanh_small(ax):
     """tanh |x| = a + n/d for |x| < 0.625: the (2, 3) rational in x^2, |x| + |x| P/Q."""
     s = ax * ax
@@ -116,7 +116,7 @@ def _tanh_small(ax):
     return ax, ax * p, q
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _tanh_large(ax):
     """tanh |x| = a + n/d for 0.625 <= |x| <= _TANH_ONE: 1 - 2/(e^(2|x|) + 1) with exp's own
     steps (n, r, the Pade form) and its division folded into this one: e^(2|x|) =
@@ -131,7 +131,7 @@ def _tanh_large(ax):
     return 1.0, -2.0 * below, pow2(int(fn)) * (qx + px) + below  # 2^n normal: n <= 127
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def tanh(x):
     """tanh x: odd (the sign of zero included), +-1 at +-inf, NaN for NaN. Both forms are
     evaluated and their parts selected, then one division (no branch: for loops over lanes)."""
@@ -144,7 +144,7 @@ def tanh(x):
     return select(x == x, math.copysign(z, x), x)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def tanh_branching(x):
     """tanh with a branch between the two forms: the same bits as `tanh` (the same arithmetic
     on the chosen form), about half the work in scalar code, where the branch is cheap."""

@@ -33,7 +33,7 @@ _PIO4 = 7.85398163397448309616e-01
 _PI = 3.14159265358979323846
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def atan(t):
     """arctan t (Cephes atan.c): |t| > tan(3 pi/8) reduces by -1/|t| about pi/2, |t| > 0.66 by
     (|t| - 1)/(|t| + 1) about pi/4, then a (4, 5) rational in the square; odd by copysign."""
@@ -53,7 +53,7 @@ def atan(t):
     return math.copysign(r, t)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def atan2(y, x):
     """The angle of (x, y) in [-pi, pi] (C99 atan2, special cases included): atan(y/x), plus
     copysign(pi, y) where x < 0 or x is -0; both zero or both infinite by selects."""
@@ -67,7 +67,7 @@ def atan2(y, x):
     return a
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def asin(a):
     """arcsin a = atan2(a, sqrt((1 - a)(1 + a))): accurate up to |a| = 1 (the product keeps the
     cancellation exact), NaN beyond, odd."""

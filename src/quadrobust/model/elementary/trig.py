@@ -4,7 +4,7 @@ The plant needs sin and cos of phi, theta and psi at every RK stage: twelve libm
 per control step were about a quarter of its instructions, and each call spills every live
 floating-point register. Here:
 
-- `sincos` is plain arithmetic that Numba inlines: Cody-Waite reduction by pi/2 (two 33-bit
+- `sincos` is plain arithmetic that the compiler inlines: Cody-Waite reduction by pi/2 (two 33-bit
   parts and a tail, as fdlibm's e_rem_pio2.c), then the fdlibm/FreeBSD polynomial kernels
   k_sin.c and k_cos.c on [-pi/4, pi/4]; |x| > 1e5 falls back to libm. Within 0.75 ulp of the
   exact value over the sampled ranges (checked against 120-bit mpmath while writing it;
@@ -28,13 +28,12 @@ import math
 
 from numba import njit
 
-from quadrobust.model.elementary.bits import select
+from quadrobust.model.elementary.bits import rint, select
 
 _INV_PIO2 = 6.36619772367581382433e-01
 _PIO2_1 = 1.57079632673412561417e00  # first 33 bits of pi/2
 _PIO2_2 = 6.07710050630396597660e-11  # next 33 bits
 _PIO2_2T = 2.02226624879595063154e-21  # pi/2 - PIO2_1 - PIO2_2
-_ROUND = 6755399441055744.0  # 1.5 * 2^52: x + _ROUND - _ROUND rounds to nearest integer
 _S1 = -1.66666666666666324348e-01
 _S2 = 8.33333333332248946124e-03
 _S3 = -1.98412698298579493134e-04
@@ -50,7 +49,7 @@ _C6 = -1.13596475577881948265e-11
 REDUCE_MAX = 1.0e5  # |x| up to which sincos uses its own reduction
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _kernel_sin(x, y):
     """sin(x + y) for |x + y| <= pi/4, y the tail of the reduced argument (k_sin.c)."""
     z = x * x
@@ -60,7 +59,7 @@ def _kernel_sin(x, y):
     return x - ((z * (0.5 * y - v * r) - y) - v * _S1)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _kernel_cos(x, y):
     """cos(x + y) for |x + y| <= pi/4 (k_cos.c)."""
     z = x * x
@@ -71,11 +70,11 @@ def _kernel_cos(x, y):
     return w + (((1.0 - w) - hz) + (z * r - x * y))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def sincos_reduced(x):
     """(sin x, cos x) for |x| <= 1e5 (REDUCE_MAX), without the range check: plain arithmetic
     and no call, for the engine's hot loop, which checks the range itself (engine/kernel.py)."""
-    fn = (x * _INV_PIO2 + _ROUND) - _ROUND
+    fn = rint(x * _INV_PIO2)  # as fdlibm's (x + 1.5 2^52) - 1.5 2^52, the same bits
     t = x - fn * _PIO2_1  # exact: PIO2_1 has 33 bits and |fn| < 2^17
     w = fn * _PIO2_2
     hi = t - w
@@ -87,7 +86,7 @@ def sincos_reduced(x):
     return quadrant(fn, s, c)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def quadrant(fn, s, c):
     """(sin, cos) of r + fn pi/2 from s = sin r, c = cos r, by selects (no branch): quadrant
     q = fn mod 4 as a float (floor is an instruction); odd q swaps, q >= 2 negates. NaN fn
@@ -100,7 +99,7 @@ def quadrant(fn, s, c):
     return select(neg, -s1, s1), select(neg, -c1, c1)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def sincos(x):
     """(sin x, cos x)."""
     if abs(x) > REDUCE_MAX:
@@ -111,7 +110,7 @@ def sincos(x):
 NEAR_MAX = 0.02  # |y - x| up to which sincos_near uses the series (truncation < 1e-19)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def sincos_near_series(y, x, sx, cx):
     """sincos_near without the range check (valid for |y - x| <= NEAR_MAX)."""
     d = y - x
@@ -121,7 +120,7 @@ def sincos_near_series(y, x, sx, cx):
     return sx - sx * e + cx * sd, cx - cx * e - sx * sd
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def sincos_near(y, x, sx, cx):
     """(sin y, cos y) from sx = sin x, cx = cos x of a nearby x, by the angle-addition formula
     with the Taylor series of sin and 1 - cos of d = y - x: the RK stages of one step move the
