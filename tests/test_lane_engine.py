@@ -212,15 +212,32 @@ def test_a_nonfinite_control_stops_its_lane_before_actuation():
     assert np.array_equal(lanes.accumulators, single.accumulators, equal_nan=True)
 
 
-@pytest.mark.parametrize("case, expected", [
-    ({"controller": "pid"}, "controller 'pid' has no lane form"),
-    ({"plant_model": "rigid_body"}, "plant 'rigid_body' has no lane form"),
-])
-def test_batches_the_lanes_do_not_cover_fly_per_vehicle_and_say_why(case, expected):
+@pytest.fixture
+def plugin_without_lanes():
+    """A plugin's controller with no lane form (BsC's step alone), registered for one test."""
+    import dataclasses
+
+    from quadrobust.control import contract
+
+    plugin = dataclasses.replace(get_controller("bsc"), name="plugin_bsc", step_lanes=None)
+    contract.register_controller(plugin)
+    try:
+        yield plugin.name
+    finally:
+        contract._REGISTRY.pop(plugin.name)
+
+
+def test_a_controller_without_a_lane_form_flies_per_vehicle_and_says_why(plugin_without_lanes):
     loaded = load_scenario("scenario1", duration=0.5)
-    kw = dict(case)
-    res = simulate_batch(loaded, kw.pop("controller", "bsc"), n_runs=3, **kw)
-    assert res.engine == f"per-vehicle ({expected})"
+    res = simulate_batch(loaded, plugin_without_lanes, n_runs=3)
+    assert res.engine == "per-vehicle (controller 'plugin_bsc' has no lane form)"
+    assert np.array_equal(res.accumulators, simulate_batch(loaded, "bsc", n_runs=3).accumulators)
+
+
+def test_a_plant_without_a_lane_form_flies_per_vehicle_and_says_why():
+    res = simulate_batch(load_scenario("scenario1", duration=0.5), "bsc", n_runs=3,
+                         plant_model="rigid_body")
+    assert res.engine == "per-vehicle (plant 'rigid_body' has no lane form)"
 
 
 def test_wind_sensors_and_motor_dynamics_fly_per_vehicle():

@@ -224,7 +224,8 @@ def _register() -> None:
     load = gains_loader("se3", Se3Gains)
     register_controller(Controller(
         name="se3", title="Geometric tracking on SE(3) (Lee, Leok, McClamroch 2010)",
-        step=se3.step, gains_model=Se3Gains, default_gains=load(None), pack=_pack_se3,
+        step=se3.step, step_lanes=se3.step_lanes, gains_model=Se3Gains,
+        default_gains=load(None), pack=_pack_se3,
         init_memory=zeros(se3.MEMORY.size), memory_from_packed=zeros(se3.MEMORY.size),
         diagnostics=se3.DIAGNOSTICS, load_gains=load,
         tunable=(_triple_tunables("gains", ("k_x", "k_v"), XY_Z)
@@ -232,7 +233,8 @@ def _register() -> None:
     load = gains_loader("pid", PidGains)
     register_controller(Controller(
         name="pid", title="Cascaded PID as PX4 flies it (position P, velocity PID, attitude P, "
-        "rate PID)", step=pid.step, gains_model=PidGains, default_gains=load(None),
+        "rate PID)", step=pid.step, step_lanes=pid.step_lanes, gains_model=PidGains,
+        default_gains=load(None),
         pack=_pack_pid, init_memory=zeros(pid.MEMORY.size),
         memory_from_packed=zeros(pid.MEMORY.size), diagnostics=pid.DIAGNOSTICS, load_gains=load,
         tunable=(_triple_tunables("position", ("p",), XY_Z)

@@ -19,8 +19,6 @@ defaults), and the velocity D is 0 by default (PX4: 0.2 horizontal, 0 vertical).
 
 from __future__ import annotations
 
-import math
-
 from numba import njit
 
 from quadrobust.control.cascade import nominal_saturated
@@ -31,8 +29,11 @@ from quadrobust.control.rotations import (
     quaternion_error,
     rotation_from_euler,
 )
+from quadrobust.lanes import lane
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
+from quadrobust.model.elementary import asin, atan2, select, sincos_reduced, sqrt
+from quadrobust.model.lane_block import B
 
 GAINS = Layout("PidGains", [
     ("pos_p", 3), ("vel_p", 3), ("vel_i", 3), ("vel_d", 3),  # x, y, z
@@ -53,72 +54,104 @@ def _clamp(x, limit):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _integrate(mem, at, err, dt, ki, i_max, integrate):
+    """The clamped integral |I int| <= i_max (PX4's anti-windup), where integrate and ki > 0;
+    held otherwise (a select: no branch)."""
+    grown = _clamp(mem[at] + err * dt, i_max / ki)
+    mem[at] = select(integrate & (ki > 0.0), grown, mem[at])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _velocity_pid(i, state, ref, gains, mem, dt, integrate, diag):
     """Axis i: position P, then velocity PID (PX4 PositionControl); returns a_sp_i."""
-    v_sp = ref[L.R.dr + i] + gains[G.pos_p + i] * (ref[L.R.r + i] - state[L.V.q + i])
+    v_sp = ref[L.R.dr + i] + gains[G.pos_p + i] * (ref[L.R.r + i] - state[L.V.q + i])  # B1
     err = v_sp - state[L.V.dq + i]
     ki = gains[G.vel_i + i]
-    if integrate and ki > 0.0:
-        lim = gains[G.vel_i_max] / ki
-        mem[M.vel_int + i] = _clamp(mem[M.vel_int + i] + err * dt, lim)
+    _integrate(mem, M.vel_int + i, err, dt, ki, gains[G.vel_i_max], integrate)
     dv = (state[L.V.dq + i] - mem[M.v_prev + i]) / dt
     mem[M.v_prev + i] = state[L.V.dq + i]
     a_sp = (ref[L.R.ddr + i] + gains[G.vel_p + i] * err + ki * mem[M.vel_int + i]
-            - gains[G.vel_d + i] * dv)
+            - gains[G.vel_d + i] * dv)  # B1, PX4 PositionControl
     diag[i] = v_sp
     diag[3 + i] = a_sp
     diag[9 + i] = mem[M.vel_int + i]
     return a_sp
 
 
-@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+@njit(cache=True, error_model="numpy", inline="always")
+def _rate_pid(i, q_i, r2_i, w_i, inertia_i, ref, gains, mem, dt, integrate, u, diag):
+    """Body axis i: attitude P on the quaternion error, yaw-rate feed-forward R^T e3 dpsi_r,
+    then the body-rate PID (PX4 mc_att_control, mc_rate_control)."""
+    w_sp = 2.0 * gains[G.att_p + i] * q_i + r2_i * ref[L.R.dr + 3]  # B3, Brescianini Eq. 18
+    err = w_sp - w_i
+    ki = gains[G.rate_i + i]
+    _integrate(mem, M.rate_int + i, err, dt, ki, gains[G.rate_i_max], integrate)
+    dw = (w_i - mem[M.w_prev + i]) / dt
+    mem[M.w_prev + i] = w_i
+    u[1 + i] = inertia_i * (gains[G.rate_p + i] * err + ki * mem[M.rate_int + i]
+                            - gains[G.rate_d + i] * dw)  # B4, PX4 RateControl
+    diag[6 + i] = w_sp
+    diag[12 + i] = mem[M.rate_int + i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def pid_law(state, ref, mem, gains, nominal, dt, u, cmd, diag):
+    """The law (module docstring) on a single run's arrays or a lane's views
+    (quadrobust/lanes.py): one body for both, branch-free (selects), so a lane has the single
+    run's bits. The axes are written out: a loop indexing tuples compiles to a switch, which
+    keeps the loop over the lanes scalar."""
     m = nominal[L.P.mass]
     g = nominal[L.P.gravity]
     phi, theta, psi = state[L.V.q + L.PHI], state[L.V.q + L.THETA], state[L.V.q + L.PSI]
-    w = body_rates(phi, theta, state[L.V.dq + L.PHI], state[L.V.dq + L.THETA],
-                   state[L.V.dq + L.PSI])
-    if mem[M.started] == 0.0:
-        for i in range(3):
-            mem[M.v_prev + i] = state[L.V.dq + i]
-            mem[M.w_prev + i] = w[i]
-        mem[M.started] = 1.0
-    integrate = not (mem[M.saturated] != 0.0 and gains[G.antiwindup] != 0.0)
+    w0, w1, w2 = body_rates(phi, theta, state[L.V.dq + L.PHI], state[L.V.dq + L.THETA],
+                            state[L.V.dq + L.PSI])
+    first = mem[M.started] == 0.0  # the derivatives' first samples: no kick
+    for i in range(3):
+        mem[M.v_prev + i] = select(first, state[L.V.dq + i], mem[M.v_prev + i])
+    mem[M.w_prev] = select(first, w0, mem[M.w_prev])
+    mem[M.w_prev + 1] = select(first, w1, mem[M.w_prev + 1])
+    mem[M.w_prev + 2] = select(first, w2, mem[M.w_prev + 2])
+    mem[M.started] = 1.0
+    integrate = not ((mem[M.saturated] != 0.0) & (gains[G.antiwindup] != 0.0))
     ax = _velocity_pid(0, state, ref, gains, mem, dt, integrate, diag)
     ay = _velocity_pid(1, state, ref, gains, mem, dt, integrate, diag)
     az = _velocity_pid(2, state, ref, gains, mem, dt, integrate, diag)
-    f0, f1, f2 = m * ax, m * ay, m * (az + g)
+    f0, f1, f2 = m * ax, m * ay, m * (az + g)  # B2
     # tilt limit (PX4 limitTilt): keep F's vertical part, shrink the horizontal one
-    horiz = math.sqrt(f0 * f0 + f1 * f1)
-    max_h = max(f2, 0.0) * math.tan(gains[G.tilt_max])
-    if horiz > max_h:
-        scale = max_h / horiz if horiz > 0.0 else 0.0
-        f0 *= scale
-        f1 *= scale
-    if f2 <= 0.0 and horiz == 0.0:
-        f2 = 1e-9  # free fall asked for: keep the vehicle level
+    horiz = sqrt(f0 * f0 + f1 * f1)
+    s_tilt, c_tilt = sincos_reduced(gains[G.tilt_max])
+    max_h = max(f2, 0.0) * (s_tilt / c_tilt)
+    scale = select(horiz > max_h, select(horiz > 0.0, max_h / horiz, 0.0), 1.0)
+    f0 = select(horiz > max_h, f0 * scale, f0)
+    f1 = select(horiz > max_h, f1 * scale, f1)
+    f2 = select((f2 <= 0.0) & (horiz == 0.0), 1e-9, f2)  # free fall asked for: stay level
     r = rotation_from_euler(phi, theta, psi)
     # the collective thrust is |F| (PX4 ControlMath::thrustToAttitude), none for F downward
-    u[0] = math.sqrt(f0 * f0 + f1 * f1 + max(f2, 0.0) ** 2)
+    up = max(f2, 0.0)
+    u[0] = sqrt(f0 * f0 + f1 * f1 + up * up)
     rd = desired_rotation_zyx(f0, f1, max(f2, 1e-9), ref[L.R.r + 3])
-    qw, qx, qy, qz = quaternion_error(r, rd)
-    qe = (qx, qy, qz)
-    inertia = (nominal[L.P.inertia], nominal[L.P.inertia + 1], nominal[L.P.inertia + 2])
-    for i in range(3):  # attitude P (quaternion error), body-rate PID
-        w_sp = 2.0 * gains[G.att_p + i] * qe[i] + r[2][i] * ref[L.R.dr + 3]  # R^T e3 dpsi_r
-        err = w_sp - w[i]
-        ki = gains[G.rate_i + i]
-        if integrate and ki > 0.0:
-            lim = gains[G.rate_i_max] / ki
-            mem[M.rate_int + i] = _clamp(mem[M.rate_int + i] + err * dt, lim)
-        dw = (w[i] - mem[M.w_prev + i]) / dt
-        mem[M.w_prev + i] = w[i]
-        u[1 + i] = inertia[i] * (gains[G.rate_p + i] * err + ki * mem[M.rate_int + i]
-                                 - gains[G.rate_d + i] * dw)
-        diag[6 + i] = w_sp
-        diag[12 + i] = mem[M.rate_int + i]
-    cmd[0] = math.atan2(rd[2][1], rd[2][2])
-    cmd[1] = -math.asin(max(-1.0, min(1.0, rd[2][0])))
+    _, qx, qy, qz = quaternion_error(r, rd)  # B3: q_e = q^-1 (x) q_sp, w >= 0
+    _rate_pid(0, qx, r[2][0], w0, nominal[L.P.inertia], ref, gains, mem, dt, integrate, u, diag)
+    _rate_pid(1, qy, r[2][1], w1, nominal[L.P.inertia + 1], ref, gains, mem, dt, integrate, u,
+              diag)
+    _rate_pid(2, qz, r[2][2], w2, nominal[L.P.inertia + 2], ref, gains, mem, dt, integrate, u,
+              diag)
+    cmd[0] = atan2(rd[2][1], rd[2][2])
+    cmd[1] = -asin(max(-1.0, min(1.0, rd[2][0])))
     saturated = nominal_saturated(u, nominal, mem[M.wsq : M.wsq + 4])
-    mem[M.saturated] = 1.0 if saturated else 0.0
-    return FLAG_SATURATED if saturated else 0
+    mem[M.saturated] = select(saturated, 1.0, 0.0)
+    return select(saturated, FLAG_SATURATED, 0)
+
+
+@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+    return pid_law(state, ref, mem, gains, nominal, dt, u, cmd, diag)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)  # for LANE_STEP_SIGNATURE, at first use
+def step_lanes(t, dt, blk, lanes):
+    """step on every lane of a lane block (engine/lanes.py): the same bits per lane."""
+    for l in range(lanes):
+        pid_law(lane(blk, B.measured, l), lane(blk, B.ref, l), lane(blk, B.memory, l),
+                lane(blk, B.gains, l), lane(blk, B.nominal, l), dt, lane(blk, B.u, l),
+                lane(blk, B.cmd, l), lane(blk, B.diag, l))

@@ -3,21 +3,25 @@ body rates from Euler rates, the attitude errors, all as tuples in registers (no
 
 Conventions as the rigid-body plant (model/plants/rigid_body.py): ZYX Euler angles, R body to
 world, z up. A 3x3 matrix is a tuple of its three rows.
+
+Branch-free, with no libm call (the polynomial forms of model/elementary, selects for the
+cases): the laws that use them run unchanged on a single run's arrays and on the lane views of
+the lane batch, with the same bits.
 """
 
 from __future__ import annotations
 
-import math
-
 from numba import njit
+
+from quadrobust.model.elementary import select, sincos_reduced, sqrt
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def rotation_from_euler(phi, theta, psi):
     """R = R_z(psi) R_y(theta) R_x(phi), rows; the columns are the body axes in the world."""
-    sf, cf = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
-    sp, cp = math.sin(psi), math.cos(psi)
+    sf, cf = sincos_reduced(phi)
+    st, ct = sincos_reduced(theta)
+    sp, cp = sincos_reduced(psi)
     return ((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf),
             (sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf),
             (-st, ct * sf, ct * cf))
@@ -27,8 +31,8 @@ def rotation_from_euler(phi, theta, psi):
 def body_rates(phi, theta, dphi, dtheta, dpsi):
     """omega = W(phi, theta) (dphi, dtheta, dpsi): the body rates of the Euler rates (the
     inverse of the kinematics in the rigid-body plant's observe)."""
-    sf, cf = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
+    sf, cf = sincos_reduced(phi)
+    st, ct = sincos_reduced(theta)
     return (dphi - st * dpsi, cf * dtheta + sf * ct * dpsi, -sf * dtheta + cf * ct * dpsi)
 
 
@@ -39,7 +43,7 @@ def cross(a0, a1, a2, b0, b1, b2):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def normalised(a0, a1, a2):
-    n = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    n = sqrt(a0 * a0 + a1 * a1 + a2 * a2)
     return a0 / n, a1 / n, a2 / n
 
 
@@ -49,7 +53,8 @@ def desired_rotation(f0, f1, f2, psi_d):
     b2d = b3d x b1c / |b3d x b1c|, b1d = b2d x b3d with b1c = (cos psi_d, sin psi_d, 0)).
     Returns the rows of R_d = [b1d b2d b3d]."""
     b30, b31, b32 = normalised(f0, f1, f2)
-    c0, c1, c2 = cross(b30, b31, b32, math.cos(psi_d), math.sin(psi_d), 0.0)
+    s_psi, c_psi = sincos_reduced(psi_d)
+    c0, c1, c2 = cross(b30, b31, b32, c_psi, s_psi, 0.0)
     b20, b21, b22 = normalised(c0, c1, c2)
     b10, b11, b12 = cross(b20, b21, b22, b30, b31, b32)
     return ((b10, b20, b30), (b11, b21, b31), (b12, b22, b32))
@@ -61,7 +66,8 @@ def desired_rotation_zyx(f0, f1, f2, psi_d):
     (ControlMath::bodyzToAttitude): z = F/|F|, y_C = (-sin psi_d, cos psi_d, 0),
     x = y_C x z / |y_C x z|, y = z x x. Rows of R_d = [x y z]."""
     z0, z1, z2 = normalised(f0, f1, f2)
-    c0, c1, c2 = cross(-math.sin(psi_d), math.cos(psi_d), 0.0, z0, z1, z2)
+    s_psi, c_psi = sincos_reduced(psi_d)
+    c0, c1, c2 = cross(-s_psi, c_psi, 0.0, z0, z1, z2)
     x0, x1, x2 = normalised(c0, c1, c2)
     y0, y1, y2 = cross(z0, z1, z2, x0, x1, x2)
     return ((x0, y0, z0), (x1, y1, z1), (x2, y2, z2))
@@ -84,19 +90,29 @@ def attitude_error(r, rd):
 @njit(cache=True, error_model="numpy", inline="always")
 def quaternion_of(r):
     """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method: the largest of
-    the four candidates is the divisor, so it is exact to rounding for every rotation)."""
-    tr = r[0][0] + r[1][1] + r[2][2]
-    if tr > max(r[0][0], r[1][1], r[2][2]):
-        s = 2.0 * math.sqrt(1.0 + tr)
-        return 0.25 * s, (r[2][1] - r[1][2]) / s, (r[0][2] - r[2][0]) / s, (r[1][0] - r[0][1]) / s
-    if r[0][0] >= r[1][1] and r[0][0] >= r[2][2]:
-        s = 2.0 * math.sqrt(1.0 + r[0][0] - r[1][1] - r[2][2])
-        return (r[2][1] - r[1][2]) / s, 0.25 * s, (r[0][1] + r[1][0]) / s, (r[0][2] + r[2][0]) / s
-    if r[1][1] >= r[2][2]:
-        s = 2.0 * math.sqrt(1.0 + r[1][1] - r[0][0] - r[2][2])
-        return (r[0][2] - r[2][0]) / s, (r[0][1] + r[1][0]) / s, 0.25 * s, (r[1][2] + r[2][1]) / s
-    s = 2.0 * math.sqrt(1.0 + r[2][2] - r[0][0] - r[1][1])
-    return (r[1][0] - r[0][1]) / s, (r[0][2] + r[2][0]) / s, (r[1][2] + r[2][1]) / s, 0.25 * s
+    the four candidates is the divisor, so it is exact to rounding for every rotation). The
+    case is chosen by selects: one square root and three divisions, as each case has."""
+    r00, r11, r22 = r[0][0], r[1][1], r[2][2]
+    tr = r00 + r11 + r22
+    c0 = tr > max(r00, r11, r22)  # w is the largest
+    c1 = (r00 >= r11) & (r00 >= r22)  # else x
+    c2 = r11 >= r22  # else y, else z
+    radicand = select(c0, 1.0 + tr, select(c1, 1.0 + r00 - r11 - r22,
+                                           select(c2, 1.0 + r11 - r00 - r22,
+                                                  1.0 + r22 - r00 - r11)))
+    s = 2.0 * sqrt(radicand)
+    quarter = 0.25 * s
+    d_x = r[2][1] - r[1][2]  # 4 w x, 4 w y, 4 w z
+    d_y = r[0][2] - r[2][0]
+    d_z = r[1][0] - r[0][1]
+    s_xy = r[0][1] + r[1][0]  # 4 x y, 4 x z, 4 y z
+    s_xz = r[0][2] + r[2][0]
+    s_yz = r[1][2] + r[2][1]
+    w = select(c0, quarter, select(c1, d_x, select(c2, d_y, d_z)) / s)
+    x = select(c0, d_x / s, select(c1, quarter, select(c2, s_xy, s_xz) / s))
+    y = select(c0, d_y / s, select(c1, s_xy / s, select(c2, quarter, s_yz / s)))
+    z = select(c0, d_z / s, select(c1, s_xz / s, select(c2, s_yz / s, quarter)))
+    return w, x, y, z
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -111,6 +127,5 @@ def quaternion_error(r, rd):
     x = aw * bx - ax * bw - ay * bz + az * by
     y = aw * by + ax * bz - ay * bw - az * bx
     z = aw * bz - ax * by + ay * bx - az * bw
-    if w < 0.0:
-        return -w, -x, -y, -z
-    return w, x, y, z
+    flip = w < 0.0
+    return select(flip, -w, w), select(flip, -x, x), select(flip, -y, y), select(flip, -z, z)

@@ -18,8 +18,6 @@ the thrust is set to 0, not negative: rotors do not reverse, and the torques sta
 
 from __future__ import annotations
 
-import math
-
 from numba import njit
 
 from quadrobust.control.cascade import nominal_saturated
@@ -30,8 +28,11 @@ from quadrobust.control.rotations import (
     desired_rotation,
     rotation_from_euler,
 )
+from quadrobust.lanes import lane
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
+from quadrobust.model.elementary import asin, atan2, select
+from quadrobust.model.lane_block import B
 
 GAINS = Layout("Se3Gains", [("k_x", ("k_x", "k_y", "k_z")), ("k_v", ("k_vx", "k_vy", "k_vz")),
                             ("k_R", ("k_Rx", "k_Ry", "k_Rz")),
@@ -50,8 +51,20 @@ def _force(i, state, ref, gains, m, g):
                 - gains[G.k_v + i] * (state[L.V.dq + i] - ref[L.R.dr + i]) + g + ref[L.R.ddr + i])
 
 
-@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+@njit(cache=True, error_model="numpy", inline="always")
+def _moment(i, w_i, r, c0, c1, c2, e_r_i, inertia_i, gyro_i, gains, u, diag):
+    """Body axis i of M = J (-k_R e_R - k_W e_W) + W x J W (Eq. 16, RotorPy's form), with
+    e_W = W - R^T R_d W_d (Eq. 11) and R^T R_d W_d = R^T (c0, c1, c2)."""
+    e_w = w_i - (r[0][i] * c0 + r[1][i] * c1 + r[2][i] * c2)
+    u[1 + i] = inertia_i * (-gains[G.k_R + i] * e_r_i - gains[G.k_W + i] * e_w) + gyro_i
+    diag[i] = e_r_i
+    diag[3 + i] = e_w
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def se3_law(state, ref, mem, gains, nominal, u, cmd, diag):
+    """The law (module docstring) on a single run's arrays or a lane's views
+    (quadrobust/lanes.py): one body for both, branch-free, so a lane has the single run's bits."""
     m = nominal[L.P.mass]
     g = nominal[L.P.gravity]
     f0 = _force(0, state, ref, gains, m, 0.0)
@@ -62,8 +75,8 @@ def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, dia
     # f = F . R e3 (Eq. 15), at least 0: rotors do not reverse, and with all four at their
     # minimum the vehicle could not turn (as PX4 and RotorPy bound the collective thrust)
     u[0] = max(f0 * r[0][2] + f1 * r[1][2] + f2 * r[2][2], 0.0)
-    if f0 * f0 + f1 * f1 + f2 * f2 == 0.0:
-        f2 = 1e-9  # no direction to aim at: keep the vehicle level
+    # no direction to aim at: keep the vehicle level
+    f2 = select(f0 * f0 + f1 * f1 + f2 * f2 == 0.0, 1e-9, f2)
     rd = desired_rotation(f0, f1, f2, ref[L.R.r + 3])
     e_r = attitude_error(r, rd)  # Eq. 10
     w = body_rates(phi, theta, state[L.V.dq + L.PHI], state[L.V.dq + L.THETA],
@@ -72,17 +85,26 @@ def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, dia
     wz_d = ref[L.R.dr + 3]
     c0, c1, c2 = rd[0][2] * wz_d, rd[1][2] * wz_d, rd[2][2] * wz_d
     ixx, iyy, izz = nominal[L.P.inertia], nominal[L.P.inertia + 1], nominal[L.P.inertia + 2]
-    inertia = (ixx, iyy, izz)
-    jw = (ixx * w[0], iyy * w[1], izz * w[2])
-    gyro = (w[1] * jw[2] - w[2] * jw[1], w[2] * jw[0] - w[0] * jw[2], w[0] * jw[1] - w[1] * jw[0])
-    for i in range(3):
-        e_w = w[i] - (r[0][i] * c0 + r[1][i] * c1 + r[2][i] * c2)
-        u[1 + i] = inertia[i] * (-gains[G.k_R + i] * e_r[i] - gains[G.k_W + i] * e_w) + gyro[i]
-        diag[i] = e_r[i]
-        diag[3 + i] = e_w  # Eq. 16 (RotorPy's form)
+    jw0, jw1, jw2 = ixx * w[0], iyy * w[1], izz * w[2]
+    # the axes written out: a loop indexing tuples compiles to a switch (a scalar lane loop)
+    _moment(0, w[0], r, c0, c1, c2, e_r[0], ixx, w[1] * jw2 - w[2] * jw1, gains, u, diag)
+    _moment(1, w[1], r, c0, c1, c2, e_r[1], iyy, w[2] * jw0 - w[0] * jw2, gains, u, diag)
+    _moment(2, w[2], r, c0, c1, c2, e_r[2], izz, w[0] * jw1 - w[1] * jw0, gains, u, diag)
     diag[6] = u[0]
-    cmd[0] = math.atan2(rd[2][1], rd[2][2])  # the Euler angles of R_d, for the logs
-    cmd[1] = -math.asin(max(-1.0, min(1.0, rd[2][0])))
-    if nominal_saturated(u, nominal, mem[M.wsq : M.wsq + 4]):
-        return FLAG_SATURATED
-    return 0
+    cmd[0] = atan2(rd[2][1], rd[2][2])  # the Euler angles of R_d, for the logs
+    cmd[1] = -asin(max(-1.0, min(1.0, rd[2][0])))
+    return select(nominal_saturated(u, nominal, mem[M.wsq : M.wsq + 4]), FLAG_SATURATED, 0)
+
+
+@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+    return se3_law(state, ref, mem, gains, nominal, u, cmd, diag)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)  # for LANE_STEP_SIGNATURE, at first use
+def step_lanes(t, dt, blk, lanes):
+    """step on every lane of a lane block (engine/lanes.py): the same bits per lane."""
+    for l in range(lanes):
+        se3_law(lane(blk, B.measured, l), lane(blk, B.ref, l), lane(blk, B.memory, l),
+                lane(blk, B.gains, l), lane(blk, B.nominal, l), lane(blk, B.u, l),
+                lane(blk, B.cmd, l), lane(blk, B.diag, l))
