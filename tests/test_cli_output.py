@@ -138,6 +138,35 @@ def test_the_kernels_are_found_in_the_cache_once_compiled():
     assert kernels_compiled()
 
 
+def test_the_lane_forms_are_found_in_the_cache_once_a_lane_batch_flew():
+    from quadrobust.cli.common import lane_forms_compiled
+    from quadrobust.engine.simulate import simulate_batch
+
+    res = simulate_batch("scenario1", "bsc", n_runs=2, duration=0.01)
+    assert res.engine.startswith("lanes")
+    assert lane_forms_compiled()
+
+
+@pytest.mark.parametrize("command, kernels, lanes, expected", [
+    ("run", False, False, ["compiling the simulation kernels"]),
+    ("montecarlo", False, False, ["compiling the simulation kernels", "lane forms"]),
+    ("league", True, False, ["lane forms"]),
+    ("sweep", True, True, []),
+    ("compare", True, False, []),  # single runs: no lane batch
+])
+def test_the_compile_notice_says_what_will_compile(monkeypatch, capsys, command, kernels,
+                                                   lanes, expected):
+    from quadrobust.cli import common
+
+    monkeypatch.setattr(common, "kernels_compiled", lambda: kernels)
+    monkeypatch.setattr(common, "lane_forms_compiled", lambda: lanes)
+    common.compile_notice(command)
+    text = " ".join(capsys.readouterr().err.split())  # unwrapped
+    assert text.count("quadrobust: ") == len(expected), text
+    for words in expected:
+        assert words in text
+
+
 def test_the_controller_list_fits_80_columns_when_piped():
     proc = subprocess.run([sys.executable, "-m", "quadrobust.cli", "controllers"],
                           capture_output=True, text=True, timeout=120)

@@ -24,7 +24,7 @@ def main() -> None:
     from quadrobust.cli.common import compile_notice
 
     if SIMULATING.intersection(sys.argv[1:2]) and "--help" not in sys.argv:
-        compile_notice()
+        compile_notice(sys.argv[1])
     _quiet_numba()
     app()
 

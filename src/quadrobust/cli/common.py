@@ -117,12 +117,29 @@ def kernels_compiled() -> bool:
                for place in cache_locations(PACKAGE_ROOT))
 
 
-def compile_notice() -> None:
+def lane_forms_compiled() -> bool:
+    """Whether Numba's cache holds the lane plant (engine/lanes.py compiles the lane forms at
+    the first lane batch, not at import; design-notes 55)."""
+    from quadrobust.kernel_cache import PACKAGE_ROOT, cache_locations
+
+    return any(any((place / "model" / "plants" / "__pycache__").glob(
+        "chapter_lanes.advance_lanes-*.nbi")) for place in cache_locations(PACKAGE_ROOT))
+
+
+BATCH_COMMANDS = {"montecarlo", "sweep", "tune", "league"}
+
+
+def compile_notice(command: str = "") -> None:
     """Say so before the first run compiles the kernels: minutes of silence otherwise, piped
-    output included."""
+    output included. A command that flies batches also says when its first lane batch will
+    compile the lane forms."""
     if not kernels_compiled():
         err.print("quadrobust: compiling the simulation kernels (once after an install or an "
-                  "upgrade; about 1-2 minutes on 2 cores) ...", highlight=False)
+                  "upgrade; about 1 minute on 2 cores) ...", highlight=False)
+    if command in BATCH_COMMANDS and not lane_forms_compiled():
+        err.print("quadrobust: the first lane batch compiles the lane forms (once after an "
+                  "install or an upgrade; about 1 minute, and half a minute for each further "
+                  "controller) ...", highlight=False)
 
 
 PHASES = ("runs", "analysis", "tables", "figures", "report", "frames", "flights", "tuning")
