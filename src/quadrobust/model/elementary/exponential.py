@@ -38,15 +38,24 @@ EXP_MIN = -7.451332191019412076235e2  # below: 0 (the smallest subnormal is 2^-1
 
 
 @njit(cache=True, error_model="numpy", forceinline=True)
+def _reduced_pade(x):
+    """exp's steps before its division, shared with tanh: fn = round(x log2 e) (a float), the
+    two-part Cody-Waite reduction r = x - fn ln 2, and the Pade parts px = r P(r^2) and
+    qx = Q(r^2), so that e^r = (qx + px) / (qx - px)."""
+    fn = math.floor(_LOG2E * x + 0.5)
+    r = (x - fn * _C1) - fn * _C2
+    rr = r * r
+    px = r * ((_EP0 * rr + _EP1) * rr + _EP2)
+    qx = ((_EQ0 * rr + _EQ1) * rr + _EQ2) * rr + _EQ3
+    return fn, px, qx
+
+
+@njit(cache=True, error_model="numpy", forceinline=True)
 def exp(x):
     """e^x over every double: inf above EXP_MAX, 0 below EXP_MIN, NaN for NaN."""
     inside = (x >= EXP_MIN) & (x <= EXP_MAX)  # false for NaN
     xc = select(inside, x, 0.0)
-    fn = math.floor(_LOG2E * xc + 0.5)
-    r = (xc - fn * _C1) - fn * _C2
-    rr = r * r
-    px = r * ((_EP0 * rr + _EP1) * rr + _EP2)
-    qx = ((_EQ0 * rr + _EQ1) * rr + _EQ2) * rr + _EQ3
+    fn, px, qx = _reduced_pade(xc)
     e = 1.0 + 2.0 * (px / (qx - px))
     n = int(fn)
     n1 = n >> 1  # two exact factors: 2^n itself may be out of the normal range
@@ -122,11 +131,7 @@ def _tanh_large(ax):
     steps (n, r, the Pade form) and its division folded into this one: e^(2|x|) =
     2^n (Q + rP)/(Q - rP), so tanh |x| = 1 - 2 (Q - rP) / (2^n (Q + rP) + (Q - rP))."""
     y = 2.0 * select(ax <= _TANH_ONE, ax, _TANH_ONE)  # NaN too: fn stays an integer
-    fn = math.floor(_LOG2E * y + 0.5)
-    r = (y - fn * _C1) - fn * _C2
-    rr = r * r
-    px = r * ((_EP0 * rr + _EP1) * rr + _EP2)
-    qx = ((_EQ0 * rr + _EQ1) * rr + _EQ2) * rr + _EQ3
+    fn, px, qx = _reduced_pade(y)
     below = qx - px
     return 1.0, -2.0 * below, pow2(int(fn)) * (qx + px) + below  # 2^n normal: n <= 127
 
