@@ -9,6 +9,7 @@ import pytest
 from numba import njit
 
 from quadrobust.model.elementary import sincos, sincos_near, tanh
+from quadrobust.model.elementary.bits import rint
 
 EPS = 2.0**-53  # unit roundoff
 
@@ -43,11 +44,30 @@ def test_sincos_matches_libm_within_an_ulp_or_two(half_width):
     assert np.all(np.abs(c - np.cos(x)) <= 2 * np.spacing(np.abs(np.cos(x))))
 
 
+@njit(cache=False, error_model="numpy")
+def _rounded(x, out):
+    for i in range(x.size):
+        out[i] = rint(x[i]) + 0.0
+
+
+def test_rint_is_the_round_to_even_sum_bit_for_bit():
+    """sincos's reduction rounds by rint(.) + 0.0: the bits of fdlibm's (x + 1.5 2^52) -
+    1.5 2^52 (ties to even, +0 for a zero), for |x| < 2^51, zeros and ties included."""
+    rng = np.random.default_rng(4)
+    x = np.concatenate([rng.uniform(-1e5, 1e5, 100_000), np.arange(-8.0, 8.0, 0.25),
+                        [0.0, -0.0, -0.3, 0.3, 2.0**50 - 0.5, -(2.0**50) + 0.5]])
+    magic = 6755399441055744.0
+    expected = (x + magic) - magic
+    got = np.empty_like(x)
+    _rounded(x, got)
+    assert np.array_equal(got.view(np.int64), expected.view(np.int64))
+
+
 def test_sincos_special_values():
     s, c = _run(_sincos_all, np.array([np.nan, np.inf, -np.inf, 1e300, -0.0]))
     assert np.all(np.isnan(s[:3])) and np.all(np.isnan(c[:3]))
     assert s[3] == math.sin(1e300) and c[3] == math.cos(1e300)  # libm fallback beyond 1e5
-    assert s[4] == 0.0 and c[4] == 1.0
+    assert s[4] == 0.0 and math.copysign(1.0, s[4]) == -1.0 and c[4] == 1.0  # sin(-0) = -0
 
 
 @pytest.mark.parametrize("offset", [1e-9, 1e-4, 0.02, 0.5])

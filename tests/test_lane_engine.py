@@ -23,6 +23,13 @@ from quadrobust.scenario.compile import compile_scenario
 from quadrobust.scenario.config import LoadedScenario, load_scenario
 
 LANE_CONTROLLERS = [n for n in controller_names() if get_controller(n).step_lanes is not None]
+
+
+def test_every_built_in_feedback_law_has_a_lane_form():
+    """The matrices below run over LANE_CONTROLLERS: pinned here, so that a law losing its lane
+    form fails instead of leaving the matrices quietly."""
+    assert set(LANE_CONTROLLERS) == {"adrc", "bsc", "lqr", "pid", "pidsmc", "se3", "smc",
+                                     "stsmc"}
 LANE_PLANTS = [n for n in plant_names() if get_plant(n).advance_lanes is not None]
 
 

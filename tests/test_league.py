@@ -122,7 +122,7 @@ def test_the_league_is_deterministic_and_writes_its_outputs(tmp_path):
     assert a["suite"] == {"name": "tiny", "version": 3, "source": "suite.toml", "seed": 5}
     assert sorted(r["controller"] for r in a["ranking"]) == ["bsc", "lqr", "pid"]
     assert [r["place"] for r in a["ranking"]] == [1, 2, 3]
-    # the league scores from logs: those fly in lanes (every built-in law has a lane form)
+    # the league scores from logs: those fly in lanes (every built-in feedback law has a lane form)
     assert a["engine"] == {"bsc": LANE_ENGINE, "lqr": LANE_ENGINE, "pid": LANE_ENGINE}
     rows = (outs[0] / "league.csv").read_text().splitlines()
     assert len(rows) == 1 + 2 * 3 + 3  # header, entries x controllers, overall

@@ -6,7 +6,9 @@ world, z up. A 3x3 matrix is a tuple of its three rows.
 
 Branch-free, with no libm call (the polynomial forms of model/elementary, selects for the
 cases): the laws that use them run unchanged on a single run's arrays and on the lane views of
-the lane batch, with the same bits.
+the lane batch, with the same bits. The sines and cosines are `sincos_reduced`'s, within
+0.75 ulp for angles within 1e5 rad (REDUCE_MAX), as in the cascade and LQR; a yaw beyond that
+(16,000 turns) loses accuracy instead of falling back to libm.
 """
 
 from __future__ import annotations

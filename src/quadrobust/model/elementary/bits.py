@@ -6,9 +6,9 @@
   can prove the argument non-negative; elsewhere the call stays and a lane loop with a call in it
   is not vectorised. The value is the same bits as libm's for every input.
 - `rint`: the nearest integer, ties to even, as the `llvm.rint` intrinsic (one rounding
-  instruction, vectorised). The same bits as the older (x + 1.5 2^52) - 1.5 2^52 for
-  |x| < 2^51, and unlike that sum it survives reassociation (the `--fast` kernels: fast-math
-  folds (x + c) - c to x).
+  instruction, vectorised). The same value as (x + 1.5 2^52) - 1.5 2^52 for |x| < 2^51 but
+  for the sign of a zero (rint(-0.3) = -0, the sum +0; rint(x) + 0.0 is the sum's bits), and
+  unlike that sum it survives reassociation (fast-math folds (x + c) - c to x).
 - `bits_of` and `float_of`: the 64 bits of a double and back (a bit cast, no instruction), for
   2^n and the exponent of a double in exp and log.
 """

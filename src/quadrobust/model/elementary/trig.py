@@ -74,7 +74,9 @@ def _kernel_cos(x, y):
 def sincos_reduced(x):
     """(sin x, cos x) for |x| <= 1e5 (REDUCE_MAX), without the range check: plain arithmetic
     and no call, for the engine's hot loop, which checks the range itself (engine/kernel.py)."""
-    fn = rint(x * _INV_PIO2)  # as fdlibm's (x + 1.5 2^52) - 1.5 2^52, the same bits
+    # fdlibm's (x c + 1.5 2^52) - 1.5 2^52, the same bits: rint keeps the sign of a zero, the
+    # sum gives +0 (and so does rint(.) + 0.0), which keeps sin(-0) = -0
+    fn = rint(x * _INV_PIO2) + 0.0
     t = x - fn * _PIO2_1  # exact: PIO2_1 has 33 bits and |fn| < 2^17
     w = fn * _PIO2_2
     hi = t - w
