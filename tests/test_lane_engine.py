@@ -247,6 +247,72 @@ def test_a_plant_without_a_lane_form_flies_per_vehicle_and_says_why():
     assert res.engine == "per-vehicle (plant 'rigid_body' has no lane form)"
 
 
+SENSORS = """
+[sensors]
+latency = {latency}
+sample_rate = 500.0
+position = {{ noise = 0.002, bias = [0.01, 0.0, -0.02] }}
+velocity = {{ noise = [0.05, 0.02, 0.01] }}
+attitude = {{ noise = 0.003 }}
+rate = {{ noise = 0.04, bias_walk = 0.05 }}
+"""
+
+
+def _sensed(make_scenario, latency: int, duration: float = 3.0) -> LoadedScenario:
+    path = make_scenario(name=f"sensed{latency}", duration=duration)
+    with open(path, "a", encoding="utf-8") as fh:
+        fh.write(SENSORS.format(latency=latency))
+    return load_scenario(str(path))
+
+
+@pytest.mark.parametrize("controller", ["bsc", "pid"])
+def test_sensor_noise_bias_walk_latency_and_hold_fly_in_lanes_with_the_single_runs_bits(
+        make_scenario, controller):
+    """The "sensors" model in the lane kernel (a scalar loop over the lanes): status,
+    accumulators and logs, the measured view's columns included, equal the per-vehicle batch
+    bit for bit: 19 runs (a padded block), each with its own sensor stream, latency (0-3
+    periods) and reading interval (1-3 samples), as a study's rows give them."""
+    from quadrobust.model.random_streams import key_entries, spawn_keys
+    from quadrobust.model.sensing import SENSORS
+
+    loaded = _sensed(make_scenario, 3)
+    sensors = prepare_batch(loaded, controller, n_runs=19)[1].sensors.copy()
+    for i in range(19):
+        sensors[i, SENSORS.span("key")] = key_entries(spawn_keys(7, i))
+        sensors[i, SENSORS.at.latency] = i % 4
+        sensors[i, SENSORS.at.every] = 1 + i % 3
+    setup, runs = prepare_batch(loaded, controller, n_runs=19, log_every=7, sensors=sensors)
+    assert setup.sensing.name == "sensors"
+    lanes = run_prepared(setup, runs)
+    single = run_prepared(setup, runs, lanes=False)
+    assert lanes.engine == LANE_ENGINE
+    assert np.array_equal(lanes.status, single.status)
+    assert np.array_equal(lanes.accumulators, single.accumulators)
+    assert np.array_equal(lanes.logs, single.logs)
+    meas = [setup.columns.index(n + "_meas") for n in L.STATE_NAMES]
+    true = [setup.columns.index(n) for n in L.STATE_NAMES]
+    err = lanes.logs[:, 1:, meas] - lanes.logs[:, 1:, true]
+    assert np.all(np.std(err, axis=1) > 0.0)  # noisy readings, not the true view
+    assert not np.array_equal(lanes.logs[0, :, meas], lanes.logs[1, :, meas])  # own streams
+
+
+def test_a_latency_beyond_the_lane_block_and_a_user_measurement_model_fly_per_vehicle(
+        make_scenario):
+    import dataclasses
+
+    from quadrobust.model.lane_block import MAX_LATENCY
+
+    setup, runs = prepare_batch(_sensed(make_scenario, MAX_LATENCY + 1, 0.2), "bsc", n_runs=3)
+    res = run_prepared(setup, runs)
+    assert res.engine == (f"per-vehicle (a sensor latency beyond the lane block's {MAX_LATENCY} "
+                          "control periods)")
+    setup, runs = prepare_batch(_sensed(make_scenario, 2, 0.2), "bsc", n_runs=3)
+    mine = dataclasses.replace(setup, sensing=dataclasses.replace(setup.sensing, name="mine"))
+    res = run_prepared(mine, runs)
+    assert res.engine == "per-vehicle (measurement model 'mine' has no lane form)"
+    assert np.array_equal(res.accumulators, run_prepared(setup, runs).accumulators)
+
+
 def test_wind_sensors_and_motor_dynamics_fly_per_vehicle():
     wind = simulate_batch(load_scenario("helix_turbulence", duration=0.5), "bsc", n_runs=2)
     assert wind.engine == "per-vehicle (turbulence has no lane form yet)"

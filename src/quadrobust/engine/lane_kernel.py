@@ -4,8 +4,8 @@ Per sample k, every stage is one loop over the lanes of a block, with no call an
 inside (the compiler vectorises it), or one call of a part's lane form that loops over the
 lanes itself:
 
-    the air velocity (mean wind and gusts) -> measure (perfect sensing: the Euler view) and
-    the sample's reference and disturbance
+    the air velocity (mean wind and gusts) -> measure (the Euler view; then the "sensors"
+    model lane by lane where the batch has it) and the sample's reference and disturbance
     -> the controller's step_lanes -> the check of its outputs
     -> actuate (kernel.py's in-place actuators), the log row (every log_every samples; a
        scalar loop: each lane's row goes to its own run) and the metric accumulators
@@ -32,6 +32,7 @@ from quadrobust.model.actuators import actuate_rotors_inline, signed_sqrt
 from quadrobust.model.elementary import select
 from quadrobust.model.lane_block import BLOCK, LANE_ADVANCE_TYPE, LANE_STEP_TYPE, B
 from quadrobust.model.parts import HELD
+from quadrobust.model.sensing import SENSOR_STATE, sensors_reading
 
 # the engine's rows, after the parts' (model/lane_block.py)
 ENGINE = Layout("LaneEngine", [
@@ -46,6 +47,7 @@ C = E.C  # the log's columns
 V = L.V
 _as_tuple = L.PARAMS.tuple_reader()
 ROTORS = 12  # the chapter plant's rotor speeds follow its Euler view (plants/chapter.py)
+_RING = SENSOR_STATE.size  # where the sensors model's reading ring starts in its state
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -65,6 +67,18 @@ def _measure(blk, l, r, d):
     dist = lane(blk, B.dist, l)
     dist[0], dist[1], dist[2] = d[0] * s[0], d[1] * s[1], d[2] * s[2]
     dist[3], dist[4], dist[5] = d[3] * s[3], d[4] * s[4], d[5] * s[5]
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _sense(blk, lanes, cap):
+    """The "sensors" model (model/sensing.py) for every lane: what the controller sees, from the
+    Euler view (the state's first rows). A scalar loop: the draws call libm's log and cos, and
+    the reading ring is indexed by each lane's own latency. Called, not inlined, so that the
+    calls stay out of the kernel's vectorised loops."""
+    for l in range(lanes):
+        mstate = lane(blk, B.sensing, l)
+        sensors_reading(lane(blk, B.state, l), lane(blk, B.sensors, l), mstate,
+                        mstate[_RING:], cap, lane(blk, B.measured, l))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -113,13 +127,14 @@ def _actuate_accumulate(blk, l, k, t):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _write_logs(blk, lanes, logs, first_run, t, log_index, wind_on):
+def _write_logs(blk, lanes, logs, first_run, t, log_index, wind_on, sensed):
     """kernel.simulate_one's log row of sample k for every active lane (a loop over the lanes
     that runs every log_every samples; scalar: rows go to separate runs). Run first_run + l's
-    row is its rows-th; the columns as kernel.simulate_one writes them (perfect sensing: no
-    measured view)."""
+    row is its rows-th; the columns as kernel.simulate_one writes them (the measured view where
+    a measurement model is sensed)."""
     n_wind = 3 if wind_on != 0 else 0
-    n_diag = logs.shape[2] - E.N_LOG_BASE - log_index.size - n_wind
+    n_meas = L.N_STATE if sensed != 0 else 0
+    n_diag = logs.shape[2] - E.N_LOG_BASE - log_index.size - n_wind - n_meas
     for l in range(lanes):
         eng = lane(blk, _E, l)
         if eng[R.active] == 0.0:
@@ -133,6 +148,7 @@ def _write_logs(blk, lanes, logs, first_run, t, log_index, wind_on):
         cmd = lane(blk, B.cmd, l)
         dist = lane(blk, B.dist, l)
         diag = lane(blk, B.diag, l)
+        measured = lane(blk, B.measured, l)
         row[C.t] = t
         for i in range(L.N_STATE):
             row[C.state + i] = state[i]
@@ -153,6 +169,9 @@ def _write_logs(blk, lanes, logs, first_run, t, log_index, wind_on):
         for i in range(n_wind):
             row[col + i] = held[H.wind + i]
         col += n_wind
+        for i in range(n_meas):
+            row[col + i] = measured[i]
+        col += n_meas
         for i in range(n_diag):
             row[col + i] = diag[i]
         eng[R.rows] = rows + 1
@@ -225,17 +244,18 @@ def _wind(blk, l, w):
 BLOCK_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[::1], float64[:, ::1],
                        float64[:, :, ::1], float64[:, ::1], float64[:, ::1], int64, float64,
                        int64, float64[:, ::1], float64, float64, float64, int64,
-                       float64[:, :, ::1], int64, int64, int64[::1])
+                       float64[:, :, ::1], int64, int64, int64[::1], int64, int64)
 
 
 @njit(BLOCK_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
 def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind_on, dt,
               substeps, tableau, max_position, max_speed, tilt_limit, lanes, logs, first_run,
-              log_every, log_index):
+              log_every, log_index, sensed, sense_cap):
     """All samples of one block; the per-lane results are left in the engine's rows. `wind`
     (N+1, 6): the mean wind and the gusts at the samples, used where wind_on is 1. Lane l's
     log rows, every log_every samples (none where logs has no rows), go to
-    logs[first_run + l]."""
+    logs[first_run + l]. sensed 1: the "sensors" measurement model, its reading ring
+    sense_cap readings long; 0: perfect sensing."""
     n = ref.shape[0] - 1
     h = dt / substeps
     for l in range(lanes):
@@ -259,6 +279,8 @@ def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind
                 _wind(blk, l, w)
         for l in range(lanes):
             _measure(blk, l, r, d)
+        if sensed != 0:
+            _sense(blk, lanes, sense_cap)
         step_lanes(t, dt, blk, lanes)
         for l in range(lanes):
             _control_check(blk, l)
@@ -267,7 +289,7 @@ def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind
         if logging and k % log_every == 0:  # actuate, log, then the accumulators
             for l in range(lanes):
                 _actuate(blk, l)
-            _write_logs(blk, lanes, logs, first_run, t, log_index, wind_on)
+            _write_logs(blk, lanes, logs, first_run, t, log_index, wind_on, sensed)
             if k == n:
                 break
             for l in range(lanes):
@@ -292,16 +314,16 @@ def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind
 BATCH_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[:, ::1], float64[:, ::1],
                        float64[:, :, ::1], float64[:, ::1], float64[:, ::1], int64, float64,
                        int64, float64[:, ::1], float64, float64, float64, float64[:, :, ::1],
-                       int64, int64[::1])
+                       int64, int64[::1], int64, int64)
 
 
 @njit(BATCH_SIGNATURE, cache=True, error_model="numpy", parallel=True)
 def simulate_blocks(step_lanes, advance_lanes, blocks, ref, dstages, dsamples, wind, wind_on,
                     dt, substeps, tableau, max_position, max_speed, tilt_limit, logs,
-                    log_every, log_index):
+                    log_every, log_index, sensed, sense_cap):
     """Every block in parallel (Numba threads over blocks; a block is W runs, block b's logs
     logs[b W : (b + 1) W], padding lanes included)."""
     for b in prange(blocks.shape[0]):
         run_block(step_lanes, advance_lanes, blocks[b], ref, dstages, dsamples, wind, wind_on,
                   dt, substeps, tableau, max_position, max_speed, tilt_limit, W, logs, b * W,
-                  log_every, log_index)
+                  log_every, log_index, sensed, sense_cap)

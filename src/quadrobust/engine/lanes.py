@@ -3,10 +3,11 @@ lanes (quadrobust/lanes.py), the kernel call (engine/lane_kernel.py) and the res
 
 `lane_refusal(setup, runs)` says why a batch cannot fly in lanes (None when it can): a
 controller or plant without a lane form (a plugin's, say), parts the lane kernel does not have
-yet (a measurement model, turbulence, motor dynamics, another integrator), or sizes beyond the
-block's rows. Logs are written by the lane kernel too (every log_every samples, lane by lane).
-engine/simulate.py: run_prepared then flies the per-vehicle batch and the result says which
-engine flew it and why (BatchResult.engine).
+yet (a user's measurement model, turbulence, motor dynamics, another integrator), or sizes
+beyond the block's rows (a sensor latency above MAX_LATENCY). Logs are written by the lane
+kernel too (every log_every samples, lane by lane). engine/simulate.py: run_prepared then
+flies the per-vehicle batch and the result says which engine flew it and why
+(BatchResult.engine).
 """
 
 from __future__ import annotations
@@ -23,12 +24,15 @@ from quadrobust.model.lane_block import (
     LANE_ADVANCE_SIGNATURE,
     LANE_STEP_SIGNATURE,
     MAX_GAINS,
+    MAX_LATENCY,
     MAX_MEMORY,
+    MAX_SENSING,
     MAX_STATE,
     MAX_WORK,
     B,
 )
 from quadrobust.model.parts import HELD
+from quadrobust.model.sensing import SENSOR_STATE
 from quadrobust.model.weather import WX
 
 H = HELD.at
@@ -45,8 +49,10 @@ def lane_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> str
     why = plant.lanes_cover(runs.plants, tableau)
     if why is not None:
         return f"plant '{plant.name}': {why}"
-    if setup.sensing.name != "perfect":
-        return "a measurement model (sensor noise, bias or latency) has no lane form yet"
+    if setup.sensing.name not in ("perfect", "sensors"):
+        return f"measurement model '{setup.sensing.name}' has no lane form"
+    if setup.sensing.name == "sensors" and runs.sensing_state.shape[1] > MAX_SENSING:
+        return (f"a sensor latency beyond the lane block's {MAX_LATENCY} control periods")
     if comp.weather.wind_on and np.any(runs.weather[:, WX.turbulence_on] != 0.0):
         return "turbulence has no lane form yet"
     if runs.gains.shape[1] > MAX_GAINS or runs.memory.shape[1] > MAX_MEMORY:
@@ -78,6 +84,9 @@ def pack_blocks(runs: RunArrays) -> np.ndarray:
     blocks[:, B.memory : B.memory + runs.memory.shape[1]] = lanes_of(runs.memory)
     blocks[:, B.held + H.dist_scale : B.held + H.dist_scale + 6] = lanes_of(runs.dist_scale)
     blocks[:, K._E + K.R.gust_scale] = lanes_of(runs.weather[:, WX.gust_scale : WX.gust_scale + 1])[:, 0]
+    # the "sensors" model's parameters and state (no state for perfect sensing)
+    blocks[:, B.sensors : B.sensors + runs.sensors.shape[1]] = lanes_of(runs.sensors)
+    blocks[:, B.sensing : B.sensing + runs.sensing_state.shape[1]] = lanes_of(runs.sensing_state)
     return np.ascontiguousarray(blocks.reshape(n_blocks, K.ROWS * W))
 
 
@@ -108,6 +117,9 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
     # from the cache after the first time); a plugin's given its signature is compiled already
     step.compile(LANE_STEP_SIGNATURE)
     advance.compile(LANE_ADVANCE_SIGNATURE)
+    sensed = setup.sensing.name == "sensors"
+    # the reading ring's length, one for the batch (engine/simulate.py: sensing_state)
+    cap = (runs.sensing_state.shape[1] - SENSOR_STATE.size) // L.N_STATE if sensed else 1
     old = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(threads)
@@ -116,7 +128,8 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
                           comp.reference, comp.disturbance_stages, comp.disturbance_samples,
                           comp.weather.wind, int(comp.weather.wind_on), comp.control_period,
                           comp.substeps, tableau, comp.max_position, comp.max_speed, tilt_limit,
-                          logs, max(setup.log_every, 1), setup.plant.log_index)
+                          logs, max(setup.log_every, 1), setup.plant.log_index, int(sensed),
+                          cap)
     finally:
         numba.set_num_threads(old)
     status, acc = unpack_results(blocks, runs.n, comp.control_period)

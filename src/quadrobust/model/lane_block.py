@@ -14,12 +14,15 @@ from numba import float64, int64, types, void
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
 from quadrobust.model.parts import HELD
+from quadrobust.model.sensing import SENSOR_STATE, SENSORS
 
 MAX_DIAG = 64  # diagnostics a controller may write (control/contract.py reads it from here)
 MAX_STATE = 24  # a plant state with a lane form
 MAX_WORK = 96  # its scratch
 MAX_GAINS = 64  # packed gains of a controller with a lane form
 MAX_MEMORY = 128  # its memory
+MAX_LATENCY = 20  # sensor latency (control periods) the block's reading ring holds
+MAX_SENSING = SENSOR_STATE.size + L.N_STATE * (MAX_LATENCY + 1)  # model/sensing.py's state
 
 BLOCK = Layout("LaneBlock", [
     ("state", MAX_STATE),  # the plant's state
@@ -29,6 +32,7 @@ BLOCK = Layout("LaneBlock", [
     ("nominal", L.N_PARAMS), ("gains", MAX_GAINS), ("memory", MAX_MEMORY),
     ("plant", L.N_PARAMS), ("held", HELD.size), ("wsq", 4),  # the actuators' outputs
     ("work", MAX_WORK), "in_range",  # the plant's scratch; 0 where a lane needs the exact redo
+    ("sensors", SENSORS.size), ("sensing", MAX_SENSING),  # the "sensors" model's parameters, state
 ])
 B = BLOCK.at
 

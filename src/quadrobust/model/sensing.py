@@ -64,15 +64,15 @@ def sensor_state_size(max_latency: int) -> int:
     return SENSOR_STATE.size + L.N_STATE * (max_latency + 1)
 
 
-@njit(MEASURE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def measure_sensors(t, view, params, mstate, out):
+@njit(cache=True, error_model="numpy", inline="always")
+def sensors_reading(view, params, mstate, ring, cap, out):
     """Sample k: every `every` samples a reading r = view + b + noise (S1, S2), then the bias
     walks b += walk e (S3); the reading is held until the next one (S4) and the controller gets
-    the reading held `latency` samples ago (the first reading until then)."""
+    the reading held `latency` samples ago (the first reading until then). `ring` holds the
+    last `cap` readings (mstate after SENSOR_STATE). On a single run's arrays (measure_sensors)
+    or one lane's views of a lane block (engine/lane_kernel.py), the same bits."""
     k1, k2 = key_from(params, SX.key)
     k = int(mstate[SS.count])
-    ring = mstate[SS.size :]
-    cap = ring.size // L.N_STATE
     if k == 0:
         for i in range(L.N_STATE):
             mstate[SS.bias + i] = params[SX.bias0 + i]
@@ -94,6 +94,13 @@ def measure_sensors(t, view, params, mstate, out):
     for i in range(L.N_STATE):
         out[i] = ring[src + i]
     mstate[SS.count] = k + 1
+
+
+@njit(MEASURE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def measure_sensors(t, view, params, mstate, out):
+    """The "sensors" model's measure (sensors_reading on a run's arrays)."""
+    ring = mstate[SS.size :]
+    sensors_reading(view, params, mstate, ring, ring.size // L.N_STATE, out)
 
 
 SENSED = register_measurement(Measurement(
