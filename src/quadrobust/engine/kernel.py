@@ -70,6 +70,41 @@ def work_size(plant_state: int, plant_work: int) -> int:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def write_log_row(row, t, view, ref, u_applied, rotors, wsq, cmd, omega_r_new, dist, state,
+                  log_index, held, n_wind, measured, n_meas, diag, n_diag):
+    """One log row in the columns of engine/layout.py (C): t, the Euler view, the reference,
+    the applied inputs, the rotor speeds and their commands, the attitude setpoint, varpi, the
+    disturbance, then the plant's logged states, the wind (n_wind), the measured view (n_meas)
+    and the diagnostics (n_diag). simulate_one and the lane kernel's _write_logs both write
+    their rows here (arrays or a lane's views), so the logs are the same bits."""
+    row[C.t] = t
+    for i in range(L.N_STATE):
+        row[C.state + i] = view[i]
+    for i in range(4):
+        row[C.ref + i] = ref[L.R.r + i]
+        row[C.u + i] = u_applied[i]
+        row[C.rotor + i] = rotors[i]
+        row[C.rotor_cmd + i] = signed_sqrt(wsq[i])  # as commanded, before limits
+    row[C.att_ref] = cmd[0]
+    row[C.att_ref + 1] = cmd[1]
+    row[C.omega_r] = omega_r_new
+    for j in range(6):
+        row[C.dist + j] = dist[j]
+    col = E.N_LOG_BASE
+    for i in range(log_index.size):
+        row[col + i] = state[log_index[i]]
+    col += log_index.size
+    for i in range(n_wind):
+        row[col + i] = held[H.wind + i]
+    col += n_wind
+    for i in range(n_meas):
+        row[col + i] = measured[i]
+    col += n_meas
+    for i in range(n_diag):
+        row[col + i] = diag[i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _accumulate(acc, k, t, view, ref, u, u_prev, wsq, rotors, plant):
     """Whole-run metric accumulators of one sample (spec §7 formulas, rectangle rule).
 
@@ -234,32 +269,9 @@ def simulate_one(step, advance, observe, measure, actuate, x0, plant, nominal, g
         else:
             omega_r_new = actuate(u, plant, rotors, held, wsq)
         if log.shape[0] > 0 and k % log_every == 0:
-            row = log[rows]
-            row[C.t] = t
-            for i in range(L.N_STATE):
-                row[C.state + i] = view[i]
-            for i in range(4):
-                row[C.ref + i] = ref[k, L.R.r + i]
-                row[C.u + i] = u_applied[i]
-                row[C.rotor + i] = rotors[i]
-                row[C.rotor_cmd + i] = signed_sqrt(wsq[i])  # as commanded, before limits
-            row[C.att_ref] = cmd[0]
-            row[C.att_ref + 1] = cmd[1]
-            row[C.omega_r] = omega_r_new
-            for j in range(6):
-                row[C.dist + j] = d_now[j]
-            col = E.N_LOG_BASE
-            for i in range(n_plant_log):
-                row[col + i] = state[log_index[i]]
-            col += n_plant_log
-            for i in range(n_wind_log):
-                row[col + i] = held[H.wind + i]
-            col += n_wind_log
-            for i in range(n_meas_log):
-                row[col + i] = measured[i]
-            col += n_meas_log
-            for i in range(n_diag):
-                row[col + i] = diag[i]
+            write_log_row(log[rows], t, view, ref[k], u_applied, rotors, wsq, cmd, omega_r_new,
+                          d_now, state, log_index, held, n_wind_log, measured, n_meas_log, diag,
+                          n_diag)
             rows += 1
         if k == n:
             break

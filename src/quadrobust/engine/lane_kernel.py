@@ -24,11 +24,11 @@ from __future__ import annotations
 from numba import float64, int64, njit, prange, void
 
 from quadrobust.engine import layout as E
-from quadrobust.engine.kernel import _accumulate
+from quadrobust.engine.kernel import _accumulate, write_log_row
 from quadrobust.lanes import W, lane
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
-from quadrobust.model.actuators import actuate_rotors_inline, signed_sqrt
+from quadrobust.model.actuators import actuate_rotors_inline
 from quadrobust.model.elementary import select
 from quadrobust.model.lane_block import BLOCK, LANE_ADVANCE_TYPE, LANE_STEP_TYPE, B
 from quadrobust.model.parts import HELD
@@ -43,7 +43,6 @@ R = ENGINE.at
 ROWS = BLOCK.size + ENGINE.size  # rows of a block
 _E = BLOCK.size  # where the engine's rows start
 H = HELD.at
-C = E.C  # the log's columns
 V = L.V
 _as_tuple = L.PARAMS.tuple_reader()
 ROTORS = 12  # the chapter plant's rotor speeds follow its Euler view (plants/chapter.py)
@@ -140,40 +139,12 @@ def _write_logs(blk, lanes, logs, first_run, t, log_index, wind_on, sensed):
         if eng[R.active] == 0.0:
             continue
         rows = int(eng[R.rows])
-        row = logs[first_run + l, rows]
         state = lane(blk, B.state, l)
-        ref = lane(blk, B.ref, l)
         held = lane(blk, B.held, l)
-        wsq = lane(blk, B.wsq, l)
-        cmd = lane(blk, B.cmd, l)
-        dist = lane(blk, B.dist, l)
-        diag = lane(blk, B.diag, l)
-        measured = lane(blk, B.measured, l)
-        row[C.t] = t
-        for i in range(L.N_STATE):
-            row[C.state + i] = state[i]
-        for i in range(4):
-            row[C.ref + i] = ref[L.R.r + i]
-            row[C.u + i] = held[H.u + i]
-            row[C.rotor + i] = state[ROTORS + i]
-            row[C.rotor_cmd + i] = signed_sqrt(wsq[i])  # as commanded, before limits
-        row[C.att_ref] = cmd[0]
-        row[C.att_ref + 1] = cmd[1]
-        row[C.omega_r] = eng[R.omega_new]
-        for j in range(6):
-            row[C.dist + j] = dist[j]
-        col = E.N_LOG_BASE
-        for i in range(log_index.size):
-            row[col + i] = state[log_index[i]]
-        col += log_index.size
-        for i in range(n_wind):
-            row[col + i] = held[H.wind + i]
-        col += n_wind
-        for i in range(n_meas):
-            row[col + i] = measured[i]
-        col += n_meas
-        for i in range(n_diag):
-            row[col + i] = diag[i]
+        write_log_row(logs[first_run + l, rows], t, state, lane(blk, B.ref, l), held[H.u:],
+                      state[ROTORS:], lane(blk, B.wsq, l), lane(blk, B.cmd, l),
+                      eng[R.omega_new], lane(blk, B.dist, l), state, log_index, held, n_wind,
+                      lane(blk, B.measured, l), n_meas, lane(blk, B.diag, l), n_diag)
         eng[R.rows] = rows + 1
 
 
