@@ -54,6 +54,18 @@ def _both(scenario: str, controller: str, duration: float, n: int, **kw):
     return lanes, single
 
 
+def _flown_alike(setup, runs):
+    """The batch flown in lanes, after checking that it did fly in lanes and gave the
+    per-vehicle batch's status, accumulators and logs bit for bit."""
+    lanes = run_prepared(setup, runs)
+    single = run_prepared(setup, runs, lanes=False)
+    assert lanes.engine == LANE_ENGINE
+    assert np.array_equal(lanes.status, single.status)
+    assert np.array_equal(lanes.accumulators, single.accumulators)
+    assert np.array_equal(lanes.logs, single.logs)
+    return lanes
+
+
 @pytest.mark.parametrize("plant", LANE_PLANTS)
 @pytest.mark.parametrize("controller", LANE_CONTROLLERS)
 @pytest.mark.parametrize("scenario", ["scenario1", "scenario2"])
@@ -242,9 +254,16 @@ def test_a_controller_without_a_lane_form_flies_per_vehicle_and_says_why(plugin_
 
 
 def test_a_plant_without_a_lane_form_flies_per_vehicle_and_says_why():
-    res = simulate_batch(load_scenario("scenario1", duration=0.5), "bsc", n_runs=3,
-                         plant_model="rigid_body")
-    assert res.engine == "per-vehicle (plant 'rigid_body' has no lane form)"
+    import dataclasses
+
+    mine = dataclasses.replace(get_plant("rigid_body"), name="mine", advance_lanes=None,
+                               lanes_cover=None)
+    loaded = load_scenario("scenario1", duration=0.5)
+    res = simulate_batch(loaded, "bsc", n_runs=3, plant_model=mine)
+    assert res.engine == "per-vehicle (plant 'mine' has no lane form)"
+    rigid = simulate_batch(loaded, "bsc", n_runs=3, plant_model="rigid_body")
+    assert rigid.engine == LANE_ENGINE
+    assert np.array_equal(res.accumulators, rigid.accumulators)
 
 
 SENSORS = """
@@ -283,12 +302,7 @@ def test_sensor_noise_bias_walk_latency_and_hold_fly_in_lanes_with_the_single_ru
         sensors[i, SENSORS.at.every] = 1 + i % 3
     setup, runs = prepare_batch(loaded, controller, n_runs=19, log_every=7, sensors=sensors)
     assert setup.sensing.name == "sensors"
-    lanes = run_prepared(setup, runs)
-    single = run_prepared(setup, runs, lanes=False)
-    assert lanes.engine == LANE_ENGINE
-    assert np.array_equal(lanes.status, single.status)
-    assert np.array_equal(lanes.accumulators, single.accumulators)
-    assert np.array_equal(lanes.logs, single.logs)
+    lanes = _flown_alike(setup, runs)
     meas = [setup.columns.index(n + "_meas") for n in L.STATE_NAMES]
     true = [setup.columns.index(n) for n in L.STATE_NAMES]
     err = lanes.logs[:, 1:, meas] - lanes.logs[:, 1:, true]
@@ -313,14 +327,110 @@ def test_a_latency_beyond_the_lane_block_and_a_user_measurement_model_fly_per_ve
     assert np.array_equal(res.accumulators, run_prepared(setup, runs).accumulators)
 
 
-def test_wind_sensors_and_motor_dynamics_fly_per_vehicle():
-    wind = simulate_batch(load_scenario("helix_turbulence", duration=0.5), "bsc", n_runs=2)
-    assert wind.engine == "per-vehicle (turbulence has no lane form yet)"
-    real = simulate_batch(load_scenario("scenario1_realistic", duration=0.5), "bsc", n_runs=2)
-    assert real.engine == "per-vehicle (plant 'rigid_body' has no lane form)"
-    loaded = load_scenario("scenario1", duration=0.5)
-    act = loaded.config.actuators.model_copy(update={"motor_time_constant": 0.02})
-    lagged = LoadedScenario(loaded.config.model_copy(update={"actuators": act}), loaded.vehicle,
-                            loaded.source)
-    res = simulate_batch(lagged, "bsc", n_runs=2)
-    assert res.engine.startswith("per-vehicle (plant 'chapter': motor dynamics")
+def _turbulent(model: str, duration: float) -> LoadedScenario:
+    loaded = load_scenario("helix_turbulence", duration=duration)
+    wind = loaded.config.wind
+    turb = wind.turbulence.model_copy(update={"model": model})
+    config = loaded.config.model_copy(update={"wind": wind.model_copy(update={"turbulence": turb})})
+    return LoadedScenario(config, loaded.vehicle, loaded.source)
+
+
+@pytest.mark.parametrize(("model", "controller"), [("dryden", "bsc"), ("von_karman", "pid")])
+def test_turbulence_flies_in_lanes_with_the_single_runs_bits(model, controller):
+    """Dryden (filters of orders 1, 2, 2) and von Karman (2, 3, 3) turbulence in the lane kernel
+    (the filters lane by lane in a scalar loop): status, accumulators and logs, the wind columns
+    included, equal the per-vehicle batch bit for bit on 19 runs (a padded block), each with its
+    own stream and gust scale, and two without turbulence, whose wind is the mean wind alone."""
+    from quadrobust.model.random_streams import key_entries, spawn_keys
+    from quadrobust.model.weather import WEATHER, WX
+
+    loaded = _turbulent(model, 3.0)
+    weather = prepare_batch(loaded, controller, n_runs=19)[1].weather.copy()
+    for i in range(19):
+        weather[i, WEATHER.span("key")] = key_entries(spawn_keys(11, i))
+        weather[i, WX.gust_scale] = 0.5 + 0.1 * i
+    weather[[4, 17], WX.turbulence_on] = 0.0
+    setup, runs = prepare_batch(loaded, controller, n_runs=19, log_every=7, weather=weather,
+                                **_varied(loaded, 19, 4))
+    lanes = _flown_alike(setup, runs)
+    wind = lanes.logs[:, :, [setup.columns.index(f"wind_{a}") for a in "xyz"]]
+    assert np.all(wind[[4, 17], :, 0] == 3.0) and np.all(wind[[4, 17], :, 1:] == 0.0)
+    turbulent = np.delete(wind, [4, 17], axis=0)
+    assert np.all(np.std(turbulent[:, :, 2], axis=1) > 0.1)  # m/s: gusts, not the mean
+    assert not np.array_equal(turbulent[0], turbulent[1])  # each run its own stream
+
+
+def _lagged(scenario: str, tau: float, accel: float, duration: float) -> LoadedScenario:
+    loaded = load_scenario(scenario, duration=duration)
+    act = loaded.config.actuators.model_copy(update={"motor_time_constant": tau,
+                                                     "max_acceleration": accel})
+    return LoadedScenario(loaded.config.model_copy(update={"actuators": act}), loaded.vehicle,
+                          loaded.source)
+
+
+@pytest.mark.parametrize(("scenario", "controller", "accel", "integrator"), [
+    ("scenario1", "bsc", 0.0, "rk4"), ("scenario2", "smc", 400.0, "rk4"),
+    ("scenario1", "lqr", 400.0, "heun"), ("scenario2", "pid", 0.0, "euler")])
+def test_motor_dynamics_fly_in_lanes_with_the_single_runs_bits(scenario, controller, accel,
+                                                               integrator):
+    """First-order motors (with and without the acceleration limit) integrated with the body in
+    the lane form of plants/chapter_lagged.py, under four-, two- and one-stage tableaux: status,
+    accumulators and logs (rotor speeds included) equal the per-vehicle batch bit for bit, on
+    runs with their own masses, inertias, motor time constants and start points."""
+    loaded = _lagged(scenario, 0.02, accel, 3.0)
+    config = loaded.config.model_copy(update={"simulation": loaded.config.simulation.model_copy(
+        update={"integrator": integrator})})
+    loaded = LoadedScenario(config, loaded.vehicle, loaded.source)
+    setup, runs = prepare_batch(loaded, controller, log_every=11, **_varied(loaded, W + 5, 3))
+    runs.plants[:, L.P.motor_tau] = np.linspace(0.01, 0.05, W + 5)  # the scenario's is 0.02
+    runs.plants[:] = derive(runs.plants.copy())
+    lanes = _flown_alike(setup, runs)
+    rotors = lanes.logs[:, :, [setup.columns.index(n) for n in L.ROTOR_NAMES]]
+    assert not np.array_equal(rotors[0], rotors[-1])  # each lane its own motors
+
+
+@pytest.mark.parametrize("scenario", ["scenario1_realistic", "scenario2_realistic"])
+def test_the_realistic_scenarios_fly_in_lanes_with_the_single_runs_bits(scenario):
+    """The rigid-body plant with rotor limits, 20 ms motors, motion-capture noise and a
+    one-period latency: lanes = per-vehicle bit for bit (status, accumulators, logs with the
+    quaternion, the rates and the measured view) on runs with their own masses, inertias,
+    start points and disturbance scales."""
+    loaded = load_scenario(scenario, duration=3.0)
+    setup, runs = prepare_batch(loaded, "se3", log_every=13, **_varied(loaded, W + 3, 5))
+    lanes = _flown_alike(setup, runs)
+    cols = setup.columns
+    x, x_meas, qw = (lanes.logs[:, 1:, cols.index(c)] for c in ("x", "x_meas", "qw"))
+    assert np.all(np.std(x_meas - x, axis=1) > 1e-4)  # m: the motion-capture noise
+    assert np.all(np.abs(qw) <= 1.0) and not np.array_equal(qw[0], qw[-1])
+
+
+def test_a_rigid_body_lane_that_tumbles_stops_alone_with_its_single_runs_status():
+    """The rigid body flies every attitude (no tilt stop): lanes driven far past what the law
+    rejects leave by the position or speed bound or a non-finite state, each at the sample and
+    with the accumulators of its single run, while the others fly on."""
+    loaded = load_scenario("scenario2", duration=4.0)
+    ds = np.ones((W + 4, 6))
+    wild = np.arange(W + 4) % 4 == 1
+    ds[wild] = 600.0
+    lanes = simulate_batch(loaded, "bsc", dist_scale=ds, plant_model="rigid_body")
+    single = simulate_batch(loaded, "bsc", dist_scale=ds, plant_model="rigid_body",
+                            lanes=False)
+    assert lanes.engine == LANE_ENGINE
+    assert np.all(lanes.status[wild, 0] != E.STATUS_OK), "the wild runs must stop"
+    assert np.all(lanes.status[~wild, 0] == E.STATUS_OK)
+    assert np.array_equal(lanes.status, single.status)
+    assert np.array_equal(lanes.accumulators, single.accumulators)
+
+
+def test_a_batch_mixing_runs_with_and_without_motor_dynamics_flies_per_vehicle():
+    loaded = _lagged("scenario1", 0.02, 0.0, 0.5)
+    setup, runs = prepare_batch(loaded, "bsc", **_varied(loaded, 3))
+    runs.plants[1, L.P.motor_tau] = 0.0
+    runs.plants[:] = derive(runs.plants.copy())
+    res = run_prepared(setup, runs)
+    assert res.engine == ("per-vehicle (plant 'chapter': runs with and without motor dynamics "
+                          "in one batch)")
+    unlagged = simulate_batch(load_scenario("scenario1", duration=0.5), "bsc",
+                              **_varied(loaded, 3))
+    assert np.array_equal(res.accumulators[1], unlagged.accumulators[1])
+    assert not np.array_equal(res.accumulators[0], unlagged.accumulators[0])

@@ -4,7 +4,8 @@ Per sample k, every stage is one loop over the lanes of a block, with no call an
 inside (the compiler vectorises it), or one call of a part's lane form that loops over the
 lanes itself:
 
-    the air velocity (mean wind and gusts) -> measure (the Euler view; then the "sensors"
+    the air velocity (mean wind, gusts and turbulence: the filters lane by lane in a scalar
+    loop) -> measure (the Euler view; then the "sensors"
     model lane by lane where the batch has it) and the sample's reference and disturbance
     -> the controller's step_lanes -> the check of its outputs
     -> actuate (kernel.py's in-place actuators), the log row (every log_every samples; a
@@ -30,14 +31,15 @@ from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
 from quadrobust.model.actuators import actuate_rotors_inline
 from quadrobust.model.elementary import select
-from quadrobust.model.lane_block import BLOCK, LANE_ADVANCE_TYPE, LANE_STEP_TYPE, B
+from quadrobust.model.lane_block import BLOCK, LANE_ADVANCE_TYPE, LANE_ROTORS, LANE_STEP_TYPE, B
 from quadrobust.model.parts import HELD
 from quadrobust.model.sensing import SENSOR_STATE, sensors_reading
+from quadrobust.model.weather import WX, turbulence_sample, turbulence_start
 
 # the engine's rows, after the parts' (model/lane_block.py)
 ENGINE = Layout("LaneEngine", [
     ("u_prev", 4), ("acc", E.N_ACCUMULATORS), ("acc_final", E.N_ACCUMULATORS),
-    "active", "stop_code", "code", "k_stop", "gust_scale", "omega_new", "rows",
+    "active", "stop_code", "code", "k_stop", "omega_new", "rows",
 ])
 R = ENGINE.at
 ROWS = BLOCK.size + ENGINE.size  # rows of a block
@@ -45,7 +47,7 @@ _E = BLOCK.size  # where the engine's rows start
 H = HELD.at
 V = L.V
 _as_tuple = L.PARAMS.tuple_reader()
-ROTORS = 12  # the chapter plant's rotor speeds follow its Euler view (plants/chapter.py)
+ROTORS = LANE_ROTORS  # a lane state: the Euler view, then the rotor speeds (model/lane_block.py)
 _RING = SENSOR_STATE.size  # where the sensors model's reading ring starts in its state
 
 
@@ -200,33 +202,57 @@ def _record_stops(blk, lanes, k_stop):
     return active
 
 
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _turbulence_start(blk, lanes):
+    """kernel.simulate_one's turbulence_start for every lane whose weather has turbulence (the
+    others keep zeros: no turbulence). Scalar, called: the draws call libm."""
+    for l in range(lanes):
+        weather = lane(blk, B.weather, l)
+        if weather[WX.turbulence_on] != 0.0:
+            turbulence_start(weather, lane(blk, B.turbulence, l))
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _turbulence(blk, lanes, k):
+    """The turbulence of sample k on every active lane that has it (model/weather.py:
+    turbulence_sample, each run's own stream and filters), into its turb_now rows. A scalar loop,
+    called, not inlined, like _sense: the draws call libm's log and cos."""
+    for l in range(lanes):
+        weather = lane(blk, B.weather, l)
+        if weather[WX.turbulence_on] != 0.0 and lane(blk, _E, l)[R.active] != 0.0:
+            turbulence_sample(weather, k, lane(blk, B.turbulence, l),
+                              lane(blk, B.turb_scratch, l), lane(blk, B.turb_now, l))
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _wind(blk, l, w):
-    """The air velocity of the sample, held over the period (kernel.simulate_one without
-    turbulence): the mean wind plus the lane's gust scale times the gusts, plus 0.0 for the
-    turbulence the lane batch does not fly (the same bits)."""
+    """The air velocity of the sample, held over the period (kernel.simulate_one): the mean
+    wind plus the lane's gust scale times the gusts plus the lane's turbulence (zeros for a lane
+    without, as in the single run)."""
     held = lane(blk, B.held, l)
-    g = lane(blk, _E, l)[R.gust_scale]
-    held[H.wind] = w[0] + g * w[3] + 0.0
-    held[H.wind + 1] = w[1] + g * w[4] + 0.0
-    held[H.wind + 2] = w[2] + g * w[5] + 0.0
+    g = lane(blk, B.weather, l)[WX.gust_scale]
+    turb = lane(blk, B.turb_now, l)
+    held[H.wind] = w[0] + g * w[3] + turb[0]
+    held[H.wind + 1] = w[1] + g * w[4] + turb[1]
+    held[H.wind + 2] = w[2] + g * w[5] + turb[2]
 
 
 BLOCK_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[::1], float64[:, ::1],
                        float64[:, :, ::1], float64[:, ::1], float64[:, ::1], int64, float64,
                        int64, float64[:, ::1], float64, float64, float64, int64,
-                       float64[:, :, ::1], int64, int64, int64[::1], int64, int64)
+                       float64[:, :, ::1], int64, int64, int64[::1], int64, int64, int64)
 
 
 @njit(BLOCK_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
 def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind_on, dt,
               substeps, tableau, max_position, max_speed, tilt_limit, lanes, logs, first_run,
-              log_every, log_index, sensed, sense_cap):
+              log_every, log_index, sensed, sense_cap, turbulent):
     """All samples of one block; the per-lane results are left in the engine's rows. `wind`
     (N+1, 6): the mean wind and the gusts at the samples, used where wind_on is 1. Lane l's
     log rows, every log_every samples (none where logs has no rows), go to
     logs[first_run + l]. sensed 1: the "sensors" measurement model, its reading ring
-    sense_cap readings long; 0: perfect sensing."""
+    sense_cap readings long; 0: perfect sensing. turbulent 1: some lane's weather has
+    turbulence (flown where wind_on is 1)."""
     n = ref.shape[0] - 1
     h = dt / substeps
     for l in range(lanes):
@@ -236,6 +262,9 @@ def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind
         eng[R.k_stop] = float(n)
         eng[R.rows] = 0.0
     logging = logs.shape[1] > 0
+    gusty = (wind_on != 0) & (turbulent != 0)
+    if gusty:
+        _turbulence_start(blk, lanes)
     for k in range(n + 1):
         t = k * dt
         rk = ref[k]
@@ -246,6 +275,8 @@ def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind
         if wind_on != 0:
             wk = wind[k]
             w = (wk[0], wk[1], wk[2], wk[3], wk[4], wk[5])
+            if gusty:
+                _turbulence(blk, lanes, k)
             for l in range(lanes):
                 _wind(blk, l, w)
         for l in range(lanes):
@@ -285,16 +316,16 @@ def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind
 BATCH_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[:, ::1], float64[:, ::1],
                        float64[:, :, ::1], float64[:, ::1], float64[:, ::1], int64, float64,
                        int64, float64[:, ::1], float64, float64, float64, float64[:, :, ::1],
-                       int64, int64[::1], int64, int64)
+                       int64, int64[::1], int64, int64, int64)
 
 
 @njit(BATCH_SIGNATURE, cache=True, error_model="numpy", parallel=True)
 def simulate_blocks(step_lanes, advance_lanes, blocks, ref, dstages, dsamples, wind, wind_on,
                     dt, substeps, tableau, max_position, max_speed, tilt_limit, logs,
-                    log_every, log_index, sensed, sense_cap):
+                    log_every, log_index, sensed, sense_cap, turbulent):
     """Every block in parallel (Numba threads over blocks; a block is W runs, block b's logs
     logs[b W : (b + 1) W], padding lanes included)."""
     for b in prange(blocks.shape[0]):
         run_block(step_lanes, advance_lanes, blocks[b], ref, dstages, dsamples, wind, wind_on,
                   dt, substeps, tableau, max_position, max_speed, tilt_limit, W, logs, b * W,
-                  log_every, log_index, sensed, sense_cap)
+                  log_every, log_index, sensed, sense_cap, turbulent)

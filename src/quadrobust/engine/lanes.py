@@ -3,7 +3,7 @@ lanes (quadrobust/lanes.py), the kernel call (engine/lane_kernel.py) and the res
 
 `lane_refusal(setup, runs)` says why a batch cannot fly in lanes (None when it can): a
 controller or plant without a lane form (a plugin's, say), parts the lane kernel does not have
-yet (a user's measurement model, turbulence, motor dynamics, another integrator), or sizes
+yet (a user's measurement model, another integrator without motor dynamics), or sizes
 beyond the block's rows (a sensor latency above MAX_LATENCY). Logs are written by the lane
 kernel too (every log_every samples, lane by lane). engine/simulate.py: run_prepared then
 flies the per-vehicle batch and the result says which engine flew it and why
@@ -22,6 +22,7 @@ from quadrobust.lanes import W
 from quadrobust.model import layout as L
 from quadrobust.model.lane_block import (
     LANE_ADVANCE_SIGNATURE,
+    LANE_ROTORS,
     LANE_STEP_SIGNATURE,
     MAX_GAINS,
     MAX_LATENCY,
@@ -29,9 +30,10 @@ from quadrobust.model.lane_block import (
     MAX_SENSING,
     MAX_STATE,
     MAX_WORK,
+    OWN_STATE,
     B,
 )
-from quadrobust.model.parts import HELD
+from quadrobust.model.parts import HELD, Plant
 from quadrobust.model.sensing import SENSOR_STATE
 from quadrobust.model.weather import WX
 
@@ -53,19 +55,43 @@ def lane_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> str
         return f"measurement model '{setup.sensing.name}' has no lane form"
     if setup.sensing.name == "sensors" and runs.sensing_state.shape[1] > MAX_SENSING:
         return (f"a sensor latency beyond the lane block's {MAX_LATENCY} control periods")
-    if comp.weather.wind_on and np.any(runs.weather[:, WX.turbulence_on] != 0.0):
-        return "turbulence has no lane form yet"
     if runs.gains.shape[1] > MAX_GAINS or runs.memory.shape[1] > MAX_MEMORY:
         return f"controller '{ctrl.name}': gains or memory beyond a lane block's rows"
-    if runs.x0.shape[1] > MAX_STATE or plant.work_size(comp.tableau.b.size) > MAX_WORK:
+    if lane_state_size(plant, runs.x0.shape[1]) > MAX_STATE or \
+            plant.work_size(comp.tableau.b.size) > MAX_WORK:
         return f"plant '{plant.name}': state or scratch beyond a lane block's rows"
-    if not plant.view_is_state or plant.state.at.rotors != K.ROTORS:
+    if plant.view_is_state and plant.state.at.rotors != LANE_ROTORS:
         return (f"plant '{plant.name}': the lane kernel reads the Euler view and the rotor speeds "
-                f"at rows 0 and {K.ROTORS} of the state")
+                f"at rows 0 and {LANE_ROTORS} of the state")
     return None
 
 
-def pack_blocks(runs: RunArrays) -> np.ndarray:
+def lane_state_size(plant: Plant, n_state: int) -> int:
+    """Rows of a plant's lane state (model/lane_block.py): its state where the state is the
+    Euler view followed by the rotor speeds, else the view, the rotor speeds and the state."""
+    return n_state if plant.view_is_state else OWN_STATE + n_state
+
+
+def lane_states(plant: Plant, x0: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The runs' lane states (n, lane_state_size): the Euler view of each run's start from the
+    plant's own observe (as a single run starts), its rotor speeds, then its state."""
+    if plant.view_is_state:
+        return x0
+    rows = np.zeros((x0.shape[0], lane_state_size(plant, x0.shape[1])))
+    for i in range(x0.shape[0]):
+        plant.observe(x0[i], p[i], rows[i, : L.N_STATE])
+    at = plant.state.at.rotors
+    rows[:, LANE_ROTORS : LANE_ROTORS + 4] = x0[:, at : at + 4]
+    rows[:, OWN_STATE:] = x0
+    return rows
+
+
+def lane_log_index(plant: Plant) -> np.ndarray:
+    """The plant's logged state entries as rows of its lane state."""
+    return plant.log_index + (0 if plant.view_is_state else OWN_STATE)
+
+
+def pack_blocks(plant: Plant, runs: RunArrays) -> np.ndarray:
     """The runs as blocks (n_blocks, ROWS * W); the last block padded with copies of the last
     run (their results are dropped)."""
     n = runs.n
@@ -77,13 +103,14 @@ def pack_blocks(runs: RunArrays) -> np.ndarray:
         return a.reshape(n_blocks, W, a.shape[1]).transpose(0, 2, 1)
 
     blocks = np.zeros((n_blocks, K.ROWS, W))
-    blocks[:, B.state : B.state + runs.x0.shape[1]] = lanes_of(runs.x0)
+    states = lane_states(plant, runs.x0, runs.plants)
+    blocks[:, B.state : B.state + states.shape[1]] = lanes_of(states)
     blocks[:, B.plant : B.plant + L.N_PARAMS] = lanes_of(runs.plants)
     blocks[:, B.nominal : B.nominal + L.N_PARAMS] = lanes_of(runs.nominals)
     blocks[:, B.gains : B.gains + runs.gains.shape[1]] = lanes_of(runs.gains)
     blocks[:, B.memory : B.memory + runs.memory.shape[1]] = lanes_of(runs.memory)
     blocks[:, B.held + H.dist_scale : B.held + H.dist_scale + 6] = lanes_of(runs.dist_scale)
-    blocks[:, K._E + K.R.gust_scale] = lanes_of(runs.weather[:, WX.gust_scale : WX.gust_scale + 1])[:, 0]
+    blocks[:, B.weather : B.weather + runs.weather.shape[1]] = lanes_of(runs.weather)
     # the "sensors" model's parameters and state (no state for perfect sensing)
     blocks[:, B.sensors : B.sensors + runs.sensors.shape[1]] = lanes_of(runs.sensors)
     blocks[:, B.sensing : B.sensing + runs.sensing_state.shape[1]] = lanes_of(runs.sensing_state)
@@ -108,7 +135,7 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
     """Fly a batch that lane_refusal accepts: (status, accumulators, logs of `rows` rows) as
     the per-vehicle batch returns them, bit for bit."""
     comp = setup.comp
-    blocks = pack_blocks(runs)
+    blocks = pack_blocks(setup.plant, runs)
     # the padding lanes' rows too (their logs are dropped with their results)
     logs = np.zeros((blocks.shape[0] * W, rows, len(setup.columns) if rows else 0))
     tilt_limit = np.inf if setup.plant.all_attitudes else 0.5 * np.pi
@@ -128,8 +155,8 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
                           comp.reference, comp.disturbance_stages, comp.disturbance_samples,
                           comp.weather.wind, int(comp.weather.wind_on), comp.control_period,
                           comp.substeps, tableau, comp.max_position, comp.max_speed, tilt_limit,
-                          logs, max(setup.log_every, 1), setup.plant.log_index, int(sensed),
-                          cap)
+                          logs, max(setup.log_every, 1), lane_log_index(setup.plant), int(sensed),
+                          cap, int(np.any(runs.weather[:, WX.turbulence_on] != 0.0)))
     finally:
         numba.set_num_threads(old)
     status, acc = unpack_results(blocks, runs.n, comp.control_period)

@@ -15,9 +15,14 @@ from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
 from quadrobust.model.parts import HELD
 from quadrobust.model.sensing import SENSOR_STATE, SENSORS
+from quadrobust.model.weather import MAX_ORDER, N_WEATHER
 
 MAX_DIAG = 64  # diagnostics a controller may write (control/contract.py reads it from here)
-MAX_STATE = 24  # a plant state with a lane form
+# a plant's lane state: the Euler view (rows 0-11) and the rotor speeds (12-15) that the engine
+# reads; a plant whose view is not its state keeps its own state after them, from OWN_STATE
+LANE_ROTORS = L.N_STATE
+OWN_STATE = LANE_ROTORS + 4
+MAX_STATE = 40  # the lane state's rows
 MAX_WORK = 96  # its scratch
 MAX_GAINS = 64  # packed gains of a controller with a lane form
 MAX_MEMORY = 128  # its memory
@@ -33,6 +38,8 @@ BLOCK = Layout("LaneBlock", [
     ("plant", L.N_PARAMS), ("held", HELD.size), ("wsq", 4),  # the actuators' outputs
     ("work", MAX_WORK), "in_range",  # the plant's scratch; 0 where a lane needs the exact redo
     ("sensors", SENSORS.size), ("sensing", MAX_SENSING),  # the "sensors" model's parameters, state
+    ("weather", N_WEATHER),  # the run's weather vector (model/weather.py: gust scale, turbulence)
+    ("turbulence", 3 * MAX_ORDER), ("turb_scratch", 6), ("turb_now", 3),  # the filters' state
 ])
 B = BLOCK.at
 

@@ -79,7 +79,10 @@ class Plant:
     a run at |roll| or |pitch| = pi/2, the singularity of an Euler-angle plant.
     advance_lanes: `advance` on every lane of a lane block (model/lane_block.py:
     LANE_ADVANCE_SIGNATURE), the same bits per lane, for the runs `lanes_cover(packed plants,
-    tableau)` accepts; None: the plant flies in the per-vehicle batch.
+    tableau)` accepts; None: the plant flies in the per-vehicle batch. It advances the lane
+    state (model/lane_block.py): the state itself where view_is_state (its rotor speeds at
+    LANE_ROTORS); otherwise the Euler view and the rotor speeds, which it reads (the actuators
+    set them) and writes after the period, then the state from OWN_STATE.
     """
 
     name: str

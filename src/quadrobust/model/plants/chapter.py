@@ -14,10 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
-from quadrobust.model.actuators import rotor_rate, signed_squares
-from quadrobust.model.mixer import mixed, residual_speed
 from quadrobust.model.parts import (
     ADVANCE_SIGNATURE,
     HELD,
@@ -25,9 +22,11 @@ from quadrobust.model.parts import (
     Plant,
     register_plant,
 )
-from quadrobust.model.plant import derivative, rotor_drag_rate
+from quadrobust.model.plant import rotor_drag_rate
 from quadrobust.model.plants import chapter_lanes
+from quadrobust.model.plants.chapter_lagged import lagged_derivative
 from quadrobust.model.plants.chapter_stages import (
+    STATE,
     _is_classic_rk4,
     _k,
     _stages_exact,
@@ -36,7 +35,6 @@ from quadrobust.model.plants.chapter_stages import (
 )
 from quadrobust.model.plants.integrate import explicit_rk, rk_work_size
 
-STATE = Layout("ChapterState", [("euler", L.STATE_NAMES), ("rotors", L.ROTOR_NAMES)])
 S = STATE.at
 N_BODY = L.N_STATE  # the Euler view is the body state
 N_STATE = STATE.size
@@ -51,24 +49,13 @@ def work_size(n_stage: int) -> int:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _lagged_derivative(y, w_cmd, u_applied, varpi, wind, d, p, out):
-    """With motor dynamics: the wrench and varpi of the stage's rotor speeds (forward mix of
-    Omega |Omega|, E2), the chapter's equations, and the rotors' first-order lag."""
-    r = y[S.rotors : S.rotors + 4]
-    derivative(y, mixed(signed_squares(r), p), d, residual_speed(r), p, out,
-               rotor_drag_rate(r, p), wind)
-    for i in range(4):
-        out[S.rotors + i] = rotor_rate(w_cmd[i], r[i], p)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def _no_projection(y, p):
     pass
 
 
 @njit(ADVANCE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
 def _advance_lagged(state, held, p, dstages, k, substeps, h, tableau, work):
-    explicit_rk(_lagged_derivative, _no_projection, N_STATE, state, held, p, dstages, k,
+    explicit_rk(lagged_derivative, _no_projection, N_STATE, state, held, p, dstages, k,
                 substeps, h, tableau, work)
 
 

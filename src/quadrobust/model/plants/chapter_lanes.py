@@ -1,9 +1,11 @@
-"""The chapter plant's advance on every lane of a lane block (model/lane_block.py), for runs
-without motor dynamics under the classic RK4 tableau: `advance_inline` of plants/chapter.py
-reordered so that each RK stage is one loop over the lanes (the loop the compiler vectorises),
-the rare exact redo of a sub-step whose angles left the range of the call-free trigonometry is
-done lane by lane after the stages, and the update is one more loop. Each lane performs the
-arithmetic of `advance_inline` in the same order, so it gives the same bits (tests/test_lanes.py).
+"""The chapter plant's advance on every lane of a lane block (model/lane_block.py). Runs with
+motor dynamics fly plants/chapter_lagged.py's lane form (any explicit tableau of up to 4
+stages). Runs without, under the classic RK4 tableau, fly this one: `advance_inline` of
+plants/chapter.py reordered so that each RK stage is one loop over the lanes (the loop the
+compiler vectorises), the rare exact redo of a sub-step whose angles left the range of the
+call-free trigonometry is done lane by lane after the stages, and the update is one more loop.
+Each lane performs the arithmetic of `advance_inline` in the same order, so it gives the same
+bits (tests/test_lanes.py).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from quadrobust.model import layout as L
 from quadrobust.model.lane_block import MAX_WORK, B
 from quadrobust.model.parts import HELD
 from quadrobust.model.plant import rotor_drag_rate
+from quadrobust.model.plants import chapter_lagged
 from quadrobust.model.plants.chapter_stages import (
     _is_classic_rk4,
     _k,
@@ -99,7 +102,12 @@ def _redo(blk, l, dstages, k, sub, h, tab_a):
 
 @njit(cache=True, error_model="numpy", _nrt=False)  # for LANE_ADVANCE_SIGNATURE, at first use
 def advance_lanes(blk, dstages, k, substeps, h, tableau, lanes):
-    """advance_inline on every lane (no motor dynamics, classic RK4: see lanes_cover)."""
+    """plants/chapter.py's advance on every lane: advance_inline (no motor dynamics, classic
+    RK4) or chapter_lagged's lane form. Every lane of a block has the same motor dynamics or
+    none (lanes_cover), so lane 0 says which."""
+    if lane(blk, B.plant, 0)[L.P.lag_on] != 0.0:
+        chapter_lagged.advance_lanes(blk, dstages, k, substeps, h, tableau, lanes)
+        return
     tab_a = tableau[:4]
     b0, b1, b2, b3 = tableau[4, 0], tableau[4, 1], tableau[4, 2], tableau[4, 3]
     for sub in range(substeps):
@@ -121,9 +129,15 @@ def advance_lanes(blk, dstages, k, substeps, h, tableau, lanes):
 def lanes_cover(plants: np.ndarray, tableau: np.ndarray) -> str | None:
     """None when the lane form flies these runs, else why not (the per-vehicle batch does).
     The tableau test is the single run's own (chapter_stages._is_classic_rk4)."""
-    if np.any(plants[..., L.P.lag_on] != 0.0):
-        return "motor dynamics (the chapter plant's lane form holds the rotors over a period)"
+    lagged = plants[..., L.P.lag_on] != 0.0
     n = tableau.shape[1]
+    if np.any(lagged):
+        if not np.all(lagged):
+            return "runs with and without motor dynamics in one batch"
+        if n > chapter_lagged.MAX_STAGES:
+            return (f"motor dynamics under a tableau of {n} stages (the lane form has "
+                    f"{chapter_lagged.MAX_STAGES})")
+        return None
     if tableau.shape[0] != n + 2 or not _is_classic_rk4(tableau[:n], tableau[n], tableau[n + 1]):
-        return "an integrator other than the classic RK4"
+        return "an integrator other than the classic RK4 without motor dynamics"
     return None

@@ -1,5 +1,5 @@
-"""The RK stages of the chapter plant without motor dynamics (plants/chapter.py): the stage
-slopes of one sub-step, the sines and cosines of stage 1 reused by stages 2-4
+"""The chapter plant's state layout and its RK stages without motor dynamics (plants/chapter.py):
+the stage slopes of one sub-step, the sines and cosines of stage 1 reused by stages 2-4
 (model/elementary), the exact redo where the call-free forms' ranges do not hold. Shared by the
 plant's single-run advance and its lane form (plants/chapter_lanes.py).
 """
@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from numba import njit
 
+from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
 from quadrobust.model.elementary import (
     NEAR_MAX,
@@ -19,6 +20,7 @@ from quadrobust.model.elementary import (
 )
 from quadrobust.model.plant import derivative_trig
 
+STATE = Layout("ChapterState", [("euler", L.STATE_NAMES), ("rotors", L.ROTOR_NAMES)])
 N_BODY = L.N_STATE  # the Euler view is the body state
 _PHI, _THETA, _PSI = L.V.q + L.PHI, L.V.q + L.THETA, L.V.q + L.PSI
 

@@ -28,14 +28,18 @@ import math
 import numpy as np
 from numba import njit
 
+from quadrobust.lanes import lane
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
 from quadrobust.model.actuators import rotor_rate, signed_squares
+from quadrobust.model.elementary import asin, atan2, sincos_reduced
+from quadrobust.model.lane_block import LANE_ROTORS, OWN_STATE, B
 from quadrobust.model.mixer import mixed, residual_speed
 from quadrobust.model.parts import ADVANCE_SIGNATURE, OBSERVE_SIGNATURE, Plant, register_plant
 from quadrobust.model.plant import angular_drag
 from quadrobust.model.plants.chapter import hover_rotors
 from quadrobust.model.plants.integrate import explicit_rk, rk_work_size
+from quadrobust.model.plants.integrate_lanes import MAX_STAGES, explicit_rk_lanes
 
 STATE = Layout("RigidBodyState", [
     ("position", ("x", "y", "z")), ("velocity", ("dx", "dy", "dz")),
@@ -46,6 +50,7 @@ S = STATE.at
 N_STATE = STATE.size
 P = L.P
 V = L.V
+_as_tuple = L.PARAMS.tuple_reader()
 
 
 def work_size(n_stage: int) -> int:
@@ -142,22 +147,25 @@ def _wrap(a):
     return a - 2.0 * math.pi * math.ceil((a - math.pi) / (2.0 * math.pi))
 
 
-@njit(OBSERVE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def observe(state, p, view):
+@njit(cache=True, error_model="numpy", inline="always")
+def observe_inline(state, p, view):
     """ZYX Euler angles of q and their rates from the body rates (Euler-angle kinematics):
         dphi = p + tan(theta) (sin(phi) q + cos(phi) r),  dtheta = cos(phi) q - sin(phi) r,
         dpsi = (sin(phi) q + cos(phi) r) / cos(theta);
-    yaw is unwrapped against the previous view (so that it is continuous, like the chapter's)."""
+    yaw is unwrapped against the previous view (so that it is continuous, like the chapter's).
+    The angles by the call-free atan2 and asin, their sines and cosines by the call-free sincos
+    (|phi| <= pi, |theta| <= pi/2: model/elementary), so the lane form (advance_lanes)
+    vectorises and has these bits."""
     qw, qx, qy, qz = (state[S.quaternion], state[S.quaternion + 1], state[S.quaternion + 2],
                       state[S.quaternion + 3])
-    phi = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    phi = atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
     s = max(-1.0, min(1.0, 2.0 * (qw * qy - qz * qx)))
-    theta = math.asin(s)
-    psi = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    theta = asin(s)
+    psi = atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     psi = view[V.q + L.PSI] + _wrap(psi - view[V.q + L.PSI])
     wx, wy, wz = state[S.rates], state[S.rates + 1], state[S.rates + 2]
-    sphi, cphi = math.sin(phi), math.cos(phi)
-    cth = math.cos(theta)
+    sphi, cphi = sincos_reduced(phi)  # |phi| <= pi (NaN stays NaN)
+    cth = sincos_reduced(theta)[1]  # |theta| <= pi/2
     a = sphi * wy + cphi * wz
     for j in range(3):
         view[V.q + j] = state[S.position + j]
@@ -168,6 +176,49 @@ def observe(state, p, view):
     view[V.dq + L.PHI] = wx + s / cth * a
     view[V.dq + L.THETA] = cphi * wy - sphi * wz
     view[V.dq + L.PSI] = a / cth
+
+
+@njit(OBSERVE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
+def observe(state, p, view):
+    """The Euler view of the state (observe_inline)."""
+    observe_inline(state, p, view)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _derivative_lane(y, w_cmd, u_applied, varpi_held, wind, d, p, out):
+    """derivative for plants/integrate_lanes.py: call-free, so always in range."""
+    derivative(y, w_cmd, u_applied, varpi_held, wind, d, p, out)
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _no_redo(blk, l, dstages, k, sub, h, tableau):
+    pass
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)  # for LANE_ADVANCE_SIGNATURE, at first use
+def advance_lanes(blk, dstages, k, substeps, h, tableau, lanes):
+    """advance on every lane of a lane block. The lane state (model/lane_block.py) holds the
+    Euler view and the rotor speeds the engine reads, then this plant's state (OWN_STATE): the
+    actuators' rotor speeds go in, the integrated state's view and rotor speeds come out."""
+    for l in range(lanes):
+        lane_state = lane(blk, B.state, l)
+        for i in range(4):
+            lane_state[OWN_STATE + S.rotors + i] = lane_state[LANE_ROTORS + i]
+    explicit_rk_lanes(_derivative_lane, _no_redo, normalise, N_STATE, B.state + OWN_STATE, blk,
+                      dstages, k, substeps, h, tableau, lanes)
+    for l in range(lanes):
+        lane_state = lane(blk, B.state, l)
+        observe_inline(lane_state[OWN_STATE:], _as_tuple(lane(blk, B.plant, l)), lane_state)
+        for i in range(4):
+            lane_state[LANE_ROTORS + i] = lane_state[OWN_STATE + S.rotors + i]
+
+
+def lanes_cover(plants: np.ndarray, tableau: np.ndarray) -> str | None:
+    """The lane form flies any explicit tableau of up to MAX_STAGES stages."""
+    if tableau.shape[1] > MAX_STAGES:
+        return f"a tableau of {tableau.shape[1]} stages (the lane form has {MAX_STAGES})"
+    return None
 
 
 def quaternion_from_euler(phi: np.ndarray, theta: np.ndarray, psi: np.ndarray) -> np.ndarray:
@@ -204,4 +255,5 @@ PLANT = register_plant(Plant(
     name="rigid_body", title="Rigid body: Newton-Euler with a unit quaternion, rotor dynamics",
     state=STATE, advance=advance, observe=observe, work_size=work_size,
     initial_state=initial_state, log_fields=("quaternion", "rates"), all_attitudes=True,
+    advance_lanes=advance_lanes, lanes_cover=lanes_cover,
 ))
