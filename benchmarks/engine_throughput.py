@@ -3,6 +3,7 @@
 Run:  python benchmarks/engine_throughput.py [--runs 1000] [--plant chapter|rigid_body]
       python benchmarks/engine_throughput.py --lanes [--runs 1000] [--rounds 3] [--repeats 1]
       python benchmarks/engine_throughput.py --ten-thousand
+      python benchmarks/engine_throughput.py --parts [--runs 1000] [--rounds 3]
       python benchmarks/engine_throughput.py --compare-with ../v020 [--rounds 3] [--runs 200]
 Prints steps per second (single run, best of 20) and vehicle-steps per second (batch, best of
 --repeats) and the batch's peak resident memory, for each of the three chapter controllers.
@@ -23,6 +24,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numba
 import numpy as np
@@ -37,7 +39,7 @@ from quadrobust.model.actuators import apply_actuators
 from quadrobust.model.parts import get_plant
 from quadrobust.model.vehicle import derive, load_vehicle
 from quadrobust.scenario.compile import compile_scenario
-from quadrobust.scenario.config import load_scenario
+from quadrobust.scenario.config import LoadedScenario, load_scenario
 
 LINE = re.compile(r"^(\w+)\s+single run:\s+([\d.]+) M steps/s.*batch of \d+:\s+([\d.]+) M")
 
@@ -107,6 +109,92 @@ def lanes_side_by_side(runs: int, repeats: int, rounds: int = 3) -> None:
               f"{med[False] / 1e6:6.2f} M, ratio {med[True] / med[False]:5.2f} (rounds: "
               + ", ".join(f"{x / y:.2f}" for x, y in zip(got[True], got[False], strict=True))
               + f"); engine '{a.engine}'; bit-identical on 64 runs: {same}", flush=True)
+
+
+SENSED = """
+[sensors]
+latency = 2
+sample_rate = 500.0
+position = { noise = 0.002 }
+velocity = { noise = 0.02 }
+attitude = { noise = 0.003 }
+rate = { noise = 0.04, bias_walk = 0.05 }
+"""
+
+
+def _part_batches(runs: int, tmp: Path) -> dict[str, tuple[LoadedScenario, dict[str, Any]]]:
+    """The parts beyond the chapter's perfect plant, each on 20 s runs with sampled masses: the
+    rigid-body plant (scenario 1), scenario1_realistic (rigid body, rotor limits, 20 ms motors,
+    motion-capture noise and latency; every run its own stream), first-order motors (tau 20
+    ms, scenario 1), Dryden turbulence (helix_turbulence, every run its own stream) and the
+    "sensors" model on all twelve readings (scenario 1, every run its own stream)."""
+    from quadrobust.model.random_streams import key_entries, spawn_keys
+    from quadrobust.model.sensing import SENSORS
+    from quadrobust.model.weather import WEATHER
+
+    rng = np.random.default_rng(0)
+
+    def plants(loaded: LoadedScenario) -> np.ndarray:
+        p = np.tile(loaded.vehicle.pack(), (runs, 1))
+        p[:, L.P.mass] = rng.uniform(0.44, 0.53, runs)
+        return derive(p)
+
+    keys = np.stack([key_entries(spawn_keys(3, i)) for i in range(runs)])
+    base = load_scenario("scenario1", duration=20.0)
+    act = base.config.actuators.model_copy(update={"motor_time_constant": 0.02})
+    motors = LoadedScenario(base.config.model_copy(update={"actuators": act}), base.vehicle,
+                            base.source)
+    turb = load_scenario("helix_turbulence", duration=20.0)
+    weather = np.tile(compile_scenario(turb).weather.weather, (runs, 1))
+    weather[:, WEATHER.span("key")] = keys
+    path = tmp / "sensed.toml"
+    builtin = Path(__file__).resolve().parents[1] / "src/quadrobust/scenario/builtin"
+    path.write_text((builtin / "scenario1.toml").read_text(encoding="utf-8").replace(
+        'name = "scenario1"', 'name = "sensed"') + SENSED, encoding="utf-8")
+    sensed = load_scenario(str(path), duration=20.0)
+    sensors = np.tile(compile_scenario(sensed).weather.sensors, (runs, 1))
+    sensors[:, SENSORS.span("key")] = keys
+    real = load_scenario("scenario1_realistic", duration=20.0)
+    real_sensors = np.tile(compile_scenario(real).weather.sensors, (runs, 1))
+    real_sensors[:, SENSORS.span("key")] = keys
+    return {"rigid_body": (base, {"plants": plants(base), "plant_model": "rigid_body"}),
+            "realistic": (real, {"plants": plants(real), "sensors": real_sensors}),
+            "motors": (motors, {"plants": plants(motors)}),
+            "turbulence": (turb, {"plants": plants(turb), "weather": weather}),
+            "sensors": (sensed, {"plants": plants(sensed), "sensors": sensors})}
+
+
+def parts_side_by_side(runs: int, rounds: int) -> None:
+    """Lanes against the per-vehicle batch with motors, turbulence and sensors, alternated in
+    this process (the ratio of the medians of `rounds` rounds), BsC and SMC; bit-identity of
+    the two batches checked on every round."""
+    import tempfile
+
+    print(f"lane batch (W = {W}) against the per-vehicle batch with the parts: {runs} x 20 s "
+          f"runs, metrics only, {numba.get_num_threads()} threads, {rounds} rounds")
+    with tempfile.TemporaryDirectory() as tmp:
+        batches = _part_batches(runs, Path(tmp))
+        for part, (loaded, kw) in batches.items():
+            for name in ("bsc", "smc"):
+                few = {k: v[:W] if isinstance(v, np.ndarray) else v for k, v in kw.items()}
+                simulate_batch(loaded, name, **few)  # warm
+                simulate_batch(loaded, name, lanes=False, **few)
+                got: dict[bool, list[float]] = {True: [], False: []}
+                same = True
+                for _ in range(rounds):
+                    res = {}
+                    for lanes in (True, False):
+                        t0 = time.perf_counter()
+                        res[lanes] = simulate_batch(loaded, name, lanes=lanes, **kw)
+                        got[lanes].append(runs * 20_000 / (time.perf_counter() - t0))
+                    same &= np.array_equal(res[True].accumulators, res[False].accumulators)
+                    same &= np.array_equal(res[True].status, res[False].status)
+                med = {k: statistics.median(v) for k, v in got.items()}
+                print(f"{part:10s} {name:4s} lanes {med[True] / 1e6:6.2f} M vehicle-steps/s, "
+                      f"per-vehicle {med[False] / 1e6:6.2f} M, ratio {med[True] / med[False]:5.2f}"
+                      f" (rounds: " + ", ".join(f"{x / y:.2f}" for x, y in
+                                                zip(got[True], got[False], strict=True))
+                      + f"); engine '{res[True].engine}'; bit-identical: {same}", flush=True)
 
 
 def ten_thousand(name: str = "bsc", runs: int = 10_000) -> None:
@@ -186,8 +274,12 @@ def main() -> None:
                     help="the lane batch against the per-vehicle batch, side by side")
     ap.add_argument("--ten-thousand", action="store_true",
                     help="10,000 runs of scenario 1, one controller, metrics only")
+    ap.add_argument("--parts", action="store_true",
+                    help="lanes against per-vehicle with motors, turbulence and sensors")
     args = ap.parse_args()
-    if args.lanes:
+    if args.parts:
+        parts_side_by_side(args.runs, args.rounds)
+    elif args.lanes:
         lanes_side_by_side(args.runs, args.repeats, args.rounds)
     elif args.ten_thousand:
         ten_thousand()
