@@ -4,9 +4,8 @@ Per sample k, every stage is one loop over the lanes of a block, with no call an
 inside (the compiler vectorises it), or one call of a part's lane form that loops over the
 lanes itself:
 
-    the air velocity (mean wind, gusts and turbulence: the filters lane by lane in a scalar
-    loop) -> measure (the Euler view; then the "sensors"
-    model lane by lane where the batch has it) and the sample's reference and disturbance
+    the air velocity (mean wind, gusts and turbulence) -> measure (the Euler view; then the
+    "sensors" model where the batch has it) and the sample's reference and disturbance
     -> the controller's step_lanes -> the check of its outputs
     -> actuate (kernel.py's in-place actuators), the log row (every log_every samples; a
        scalar loop: each lane's row goes to its own run) and the metric accumulators
@@ -22,6 +21,7 @@ when its last lane stops.
 
 from __future__ import annotations
 
+import numpy as np
 from numba import float64, int64, njit, prange, void
 
 from quadrobust.engine import layout as E
@@ -33,8 +33,21 @@ from quadrobust.model.actuators import actuate_rotors_inline
 from quadrobust.model.elementary import select
 from quadrobust.model.lane_block import BLOCK, LANE_ADVANCE_TYPE, LANE_ROTORS, LANE_STEP_TYPE, B
 from quadrobust.model.parts import HELD
-from quadrobust.model.sensing import SENSOR_STATE, sensors_reading
-from quadrobust.model.weather import WX, turbulence_sample, turbulence_start
+from quadrobust.model.sensing import (
+    DRAWS_PER_SAMPLE,
+    SENSOR_STATE,
+    SS,
+    SX,
+    reading_entry,
+    reading_out,
+)
+from quadrobust.model.weather import (
+    MAX_ORDER,
+    WX,
+    filter_advance,
+    turbulence_output,
+    turbulence_start,
+)
 
 # the engine's rows, after the parts' (model/lane_block.py)
 ENGINE = Layout("LaneEngine", [
@@ -73,13 +86,30 @@ def _measure(blk, l, r, d):
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _sense(blk, lanes, cap):
     """The "sensors" model (model/sensing.py) for every lane: what the controller sees, from the
-    Euler view (the state's first rows). A scalar loop: the draws call libm's log and cos, and
-    the reading ring is indexed by each lane's own latency. Called, not inlined, so that the
-    calls stay out of the kernel's vectorised loops."""
+    Euler view (the state's first rows). Each entry of the reading is one loop over the lanes
+    (reading_entry: call-free draws, selects), so it vectorises; a draw that no lane of the
+    block uses at this sample (no noise or walk on the entry, or no lane reading) is skipped
+    for the block. Then the ring and the view lane by lane (each lane reads its own latency's
+    slot)."""
+    # every lane has seen the same samples (the engine calls this at every sample of the block)
+    base = np.uint64(DRAWS_PER_SAMPLE) * np.uint64(int(lane(blk, B.sensing, 0)[SS.count]))
+    reading = False
+    for l in range(lanes):
+        reading = reading | (lane(blk, B.sensing, l)[SS.until] == 0.0)
+    if reading:
+        for i in range(L.N_STATE):
+            noisy = False
+            walks = False
+            for l in range(lanes):
+                params = lane(blk, B.sensors, l)
+                noisy = noisy | (params[SX.noise + i] != 0.0)
+                walks = walks | (params[SX.walk + i] != 0.0)
+            for l in range(lanes):
+                reading_entry(lane(blk, B.state, l), lane(blk, B.sensors, l),
+                              lane(blk, B.sensing, l), i, base, noisy, walks)
     for l in range(lanes):
         mstate = lane(blk, B.sensing, l)
-        sensors_reading(lane(blk, B.state, l), lane(blk, B.sensors, l), mstate,
-                        mstate[_RING:], cap, lane(blk, B.measured, l))
+        reading_out(lane(blk, B.sensors, l), mstate, mstate[_RING:], cap, lane(blk, B.measured, l))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -205,23 +235,41 @@ def _record_stops(blk, lanes, k_stop):
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _turbulence_start(blk, lanes):
     """kernel.simulate_one's turbulence_start for every lane whose weather has turbulence (the
-    others keep zeros: no turbulence). Scalar, called: the draws call libm."""
+    others keep zeros). A scalar loop, once per block."""
     for l in range(lanes):
         weather = lane(blk, B.weather, l)
         if weather[WX.turbulence_on] != 0.0:
             turbulence_start(weather, lane(blk, B.turbulence, l))
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _advance_filters(blk, lanes, k, j, n):
+    """filter_advance of component j on every lane, n a constant at each call site (so that
+    the loops over the filter's entries unroll and the loop over the lanes vectorises)."""
+    for l in range(lanes):
+        filter_advance(lane(blk, B.weather, l), k, lane(blk, B.turbulence, l),
+                       lane(blk, B.turb_scratch, l), j, n)
+
+
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _turbulence(blk, lanes, k):
-    """The turbulence of sample k on every active lane that has it (model/weather.py:
-    turbulence_sample, each run's own stream and filters), into its turb_now rows. A scalar loop,
-    called, not inlined, like _sense: the draws call libm's log and cos."""
+    """The turbulence of sample k on every lane (model/weather.py: turbulence_output, each run
+    its own stream and filters) into its turb_now rows, then the filters to sample k + 1, one
+    loop over the lanes per component, over the block's largest filter order (a lane of a
+    lower order, or without turbulence, has zero padding: the same bits). Call-free."""
     for l in range(lanes):
-        weather = lane(blk, B.weather, l)
-        if weather[WX.turbulence_on] != 0.0 and lane(blk, _E, l)[R.active] != 0.0:
-            turbulence_sample(weather, k, lane(blk, B.turbulence, l),
-                              lane(blk, B.turb_scratch, l), lane(blk, B.turb_now, l))
+        turbulence_output(lane(blk, B.weather, l), lane(blk, B.turbulence, l),
+                          lane(blk, B.turb_scratch, l), lane(blk, B.turb_now, l))
+    for j in range(3):
+        n = 0
+        for l in range(lanes):
+            n = max(n, int(lane(blk, B.weather, l)[WX.order + j]))
+        if n == 1:
+            _advance_filters(blk, lanes, k, j, 1)
+        elif n == 2:
+            _advance_filters(blk, lanes, k, j, 2)
+        elif n == 3:
+            _advance_filters(blk, lanes, k, j, MAX_ORDER)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -230,11 +278,13 @@ def _wind(blk, l, w):
     wind plus the lane's gust scale times the gusts plus the lane's turbulence (zeros for a lane
     without, as in the single run)."""
     held = lane(blk, B.held, l)
-    g = lane(blk, B.weather, l)[WX.gust_scale]
+    weather = lane(blk, B.weather, l)
+    g = weather[WX.gust_scale]
+    on = weather[WX.turbulence_on] != 0.0  # a lane without turbulence adds 0.0, as a single run
     turb = lane(blk, B.turb_now, l)
-    held[H.wind] = w[0] + g * w[3] + turb[0]
-    held[H.wind + 1] = w[1] + g * w[4] + turb[1]
-    held[H.wind + 2] = w[2] + g * w[5] + turb[2]
+    held[H.wind] = w[0] + g * w[3] + select(on, turb[0], 0.0)
+    held[H.wind + 1] = w[1] + g * w[4] + select(on, turb[1], 0.0)
+    held[H.wind + 2] = w[2] + g * w[5] + select(on, turb[2], 0.0)
 
 
 BLOCK_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[::1], float64[:, ::1],

@@ -24,6 +24,8 @@ import math
 import numpy as np
 from numba import njit, uint64
 
+from quadrobust.model.elementary import log, sincos_reduced, sqrt
+
 GAMMA = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
@@ -61,7 +63,9 @@ def normal(k1, k2, n):
     m = np.uint64(n) * _TWO
     u1 = uniform(k1, k2, m)
     u2 = uniform(k1, k2, m + _ONE)
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+    # the call-free log and cosine (model/elementary; 2 pi u2 is within the cosine's range), so
+    # that a loop of draws over the lanes vectorises
+    return sqrt(-2.0 * log(u1)) * sincos_reduced(2.0 * math.pi * u2)[1]
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -14,6 +14,7 @@ from numba import njit
 
 from quadrobust.layouts import Layout
 from quadrobust.model import layout as L
+from quadrobust.model.elementary import select
 from quadrobust.model.parts import MEASURE_SIGNATURE, Measurement, register_measurement
 from quadrobust.model.random_streams import key_from, normal
 
@@ -44,9 +45,11 @@ SENSORS = Layout("Sensors", [
     "every",  # a reading every `every` control samples (sample and hold)
 ])
 SX = SENSORS.at
-# the measurement state: samples seen, the biases, the last reading, then a ring of the
-# readings of the last `latency + 1` samples (its length set per batch, sensor_state_size)
-SENSOR_STATE = Layout("SensorState", ["count", ("bias", L.N_STATE), ("reading", L.N_STATE)])
+# the measurement state: samples seen, samples until the next reading, the biases, the last
+# reading, then a ring of the readings of the last `latency + 1` samples (its length set per
+# batch, sensor_state_size)
+SENSOR_STATE = Layout("SensorState", ["count", "until", ("bias", L.N_STATE),
+                                      ("reading", L.N_STATE)])
 SS = SENSOR_STATE.at
 DRAWS_PER_SAMPLE = 2 * L.N_STATE  # noise, then the bias walk: fixed slots per sample
 
@@ -65,27 +68,33 @@ def sensor_state_size(max_latency: int) -> int:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def sensors_reading(view, params, mstate, ring, cap, out):
-    """Sample k: every `every` samples a reading r = view + b + noise (S1, S2), then the bias
-    walks b += walk e (S3); the reading is held until the next one (S4) and the controller gets
-    the reading held `latency` samples ago (the first reading until then). `ring` holds the
-    last `cap` readings (mstate after SENSOR_STATE). On a single run's arrays (measure_sensors)
-    or one lane's views of a lane block (engine/lane_kernel.py), the same bits."""
+def reading_entry(view, params, mstate, i, base, draw_noise, draw_walk):
+    """Entry i of sample k's reading (S1-S3), without a branch on the run's data: on the first
+    sample the bias starts at bias0; where the sample is a reading (`until` is 0) the reading is
+    view + bias + noise e and the bias walks by walk e'; elsewhere both hold. The draws are
+    slots base + i and base + 12 + i of the run's stream (base = 24 k); draw_noise and
+    draw_walk (constant over a run, or over a lane block) skip draws no run uses."""
     k1, k2 = key_from(params, SX.key)
+    read = mstate[SS.until] == 0.0
+    b = select(mstate[SS.count] == 0.0, params[SX.bias0 + i], mstate[SS.bias + i])
+    r = view[i] + b
+    noise = params[SX.noise + i]
+    if draw_noise:
+        r = select(noise != 0.0, r + noise * normal(k1, k2, base + np.uint64(i)), r)
+    mstate[SS.reading + i] = select(read, r, mstate[SS.reading + i])
+    walk = params[SX.walk + i]
+    if draw_walk:
+        e = normal(k1, k2, base + np.uint64(L.N_STATE + i))
+        b = select(read & (walk != 0.0), b + walk * e, b)
+    mstate[SS.bias + i] = b
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def reading_out(params, mstate, ring, cap, out):
+    """After the entries of sample k: the reading into ring slot k mod cap (S4: held until the
+    next one), the controller's view (the reading `latency` samples ago; the first reading
+    until then), and the counters of the next sample."""
     k = int(mstate[SS.count])
-    if k == 0:
-        for i in range(L.N_STATE):
-            mstate[SS.bias + i] = params[SX.bias0 + i]
-    if k % int(params[SX.every]) == 0:
-        base = np.uint64(DRAWS_PER_SAMPLE) * np.uint64(k)
-        for i in range(L.N_STATE):
-            r = view[i] + mstate[SS.bias + i]
-            if params[SX.noise + i] != 0.0:  # constant over the run: skip the draw
-                r += params[SX.noise + i] * normal(k1, k2, base + np.uint64(i))
-            mstate[SS.reading + i] = r
-            if params[SX.walk + i] != 0.0:
-                mstate[SS.bias + i] += params[SX.walk + i] * normal(
-                    k1, k2, base + np.uint64(L.N_STATE + i))
     slot = (k % cap) * L.N_STATE
     for i in range(L.N_STATE):
         ring[slot + i] = mstate[SS.reading + i]
@@ -93,7 +102,24 @@ def sensors_reading(view, params, mstate, ring, cap, out):
     src = ((k - lat) % cap) * L.N_STATE if k >= lat else 0
     for i in range(L.N_STATE):
         out[i] = ring[src + i]
+    until = mstate[SS.until]
+    mstate[SS.until] = select(until == 0.0, params[SX.every] - 1.0, until - 1.0)
     mstate[SS.count] = k + 1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def sensors_reading(view, params, mstate, ring, cap, out):
+    """Sample k: every `every` samples a reading r = view + b + noise (S1, S2), then the bias
+    walks b += walk e (S3); the reading is held until the next one (S4) and the controller gets
+    the reading held `latency` samples ago (the first reading until then). `ring` holds the
+    last `cap` readings (mstate after SENSOR_STATE). A single run's form; the lane batch runs
+    reading_entry per entry over the lanes (engine/lane_kernel.py: _sense), the same bits."""
+    base = np.uint64(DRAWS_PER_SAMPLE) * np.uint64(int(mstate[SS.count]))
+    read = mstate[SS.until] == 0.0
+    for i in range(L.N_STATE):
+        reading_entry(view, params, mstate, i, base, read & (params[SX.noise + i] != 0.0),
+                      read & (params[SX.walk + i] != 0.0))
+    reading_out(params, mstate, ring, cap, out)
 
 
 @njit(MEASURE_SIGNATURE, cache=True, error_model="numpy", _nrt=False)

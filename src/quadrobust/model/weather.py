@@ -213,11 +213,9 @@ def turbulence_start(wp, x):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def turbulence_sample(wp, k, x, scratch, out):
-    """Turbulence of sample k into out (world frame, m/s: frame (sigma_j y_j)), then advance
-    the filters to sample k + 1 with the draws 9 (k + 1) + 3 j + s (fixed slots: a draw's
-    counter names its sample and entry whatever the filters' orders). scratch: 6 entries."""
-    k1, k2 = key_from(wp, WX.key)
+def turbulence_output(wp, x, scratch, out):
+    """The turbulence of the filters' state x into out (world frame, m/s: frame (sigma_j y_j),
+    y_j = c_j x_j over all MAX_ORDER entries: the padding is zero)."""
     o = MAX_ORDER
     for j in range(3):
         y = 0.0
@@ -227,20 +225,38 @@ def turbulence_sample(wp, k, x, scratch, out):
     for i in range(3):
         out[i] = wp[WX.frame + 3 * i] * scratch[0] + wp[WX.frame + 3 * i + 1] * scratch[1] \
             + wp[WX.frame + 3 * i + 2] * scratch[2]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def filter_advance(wp, k, x, scratch, j, n):
+    """Component j's filter from sample k to k + 1 over its first n entries: x <- Ad x + Ld e
+    with the draws 9 (k + 1) + 3 j + s (fixed slots: a draw's counter names its sample and
+    entry whatever the filters' orders). n is the filter's order, or (in the lane batch) the
+    largest order of a block's lanes: the zero padding of Ad and Ld leaves the entries beyond a
+    lane's own order at zero and adds only zeros to the others."""
+    k1, k2 = key_from(wp, WX.key)
+    o = MAX_ORDER
     base = np.uint64(DRAWS_PER_SAMPLE) * np.uint64(k + 1)
-    for j in range(3):
-        n = int(wp[WX.order + j])
-        for r in range(n):  # Ad x
-            acc = 0.0
-            for s in range(n):
-                acc += wp[WX.ad + j * o * o + r * o + s] * x[j * o + s]
-            scratch[3 + r] = acc
-        for s in range(n):  # + Ld e
-            e = normal(k1, k2, base + np.uint64(j * o + s))
-            for r in range(n):
-                scratch[3 + r] += wp[WX.ld + j * o * o + r * o + s] * e
+    for r in range(n):  # Ad x
+        acc = 0.0
+        for s in range(n):
+            acc += wp[WX.ad + j * o * o + r * o + s] * x[j * o + s]
+        scratch[3 + r] = acc
+    for s in range(n):  # + Ld e
+        e = normal(k1, k2, base + np.uint64(j * o + s))
         for r in range(n):
-            x[j * o + r] = scratch[3 + r]
+            scratch[3 + r] += wp[WX.ld + j * o * o + r * o + s] * e
+    for r in range(n):
+        x[j * o + r] = scratch[3 + r]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def turbulence_sample(wp, k, x, scratch, out):
+    """Turbulence of sample k into out, then advance the filters to sample k + 1
+    (turbulence_output, filter_advance with each filter's own order). scratch: 6 entries."""
+    turbulence_output(wp, x, scratch, out)
+    for j in range(3):
+        filter_advance(wp, k, x, scratch, j, int(wp[WX.order + j]))
 
 
 @njit(cache=True, error_model="numpy")
