@@ -232,6 +232,19 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
     return run_prepared(setup, runs, threads, lanes)
 
 
+def _check_sensor_rows(rows: np.ndarray) -> None:
+    """The sensor model counts samples in whole numbers: a reading every `every` >= 1 samples,
+    a latency of `latency` >= 0 control periods (model/sensing.py)."""
+    from quadrobust.model.sensing import SX
+
+    for key, at, least in (("every", SX.every, 1.0), ("latency", SX.latency, 0.0)):
+        v = rows[:, at]
+        bad = np.flatnonzero(~((v >= least) & (v == np.floor(v))))
+        if bad.size:
+            raise ConfigError("sensors", f"'{key}' must be a whole number >= {least:.0f}, got "
+                              f"{v[bad[0]]!r} for run {int(bad[0])} ({bad.size} run(s))")
+
+
 def prepare_batch(scenario: str | LoadedScenario, controller: str | Controller = "bsc", *,
                   plants: list[Vehicle] | np.ndarray | None = None,
                   nominals: list[Vehicle] | np.ndarray | None = None,
@@ -269,6 +282,7 @@ def prepare_batch(scenario: str | LoadedScenario, controller: str | Controller =
         np.ascontiguousarray(weather, dtype=np.float64)
     sensor_arr = np.tile(cw.sensors, (n, 1)) if sensors is None else \
         np.ascontiguousarray(sensors, dtype=np.float64)
+    _check_sensor_rows(sensor_arr)
     plant_vehicles = vehicles(plants, loaded.vehicle.pack())
     nominal_arr = plant_vehicles.copy() if nominals is None else vehicles(nominals,
                                                                           plant_vehicles[0])
