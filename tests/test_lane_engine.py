@@ -436,8 +436,9 @@ def test_a_batch_mixing_runs_with_and_without_motor_dynamics_flies_per_vehicle()
     assert not np.array_equal(res.accumulators[0], unlagged.accumulators[0])
 
 
-@pytest.mark.parametrize(("key", "value"), [("every", 1.5), ("every", 0.0), ("latency", -1.0),
-                                            ("latency", 0.5)])
+@pytest.mark.parametrize(("key", "value"), [
+    ("every", 1.5), ("every", 0.0), ("every", np.inf), ("every", np.nan), ("latency", -1.0),
+    ("latency", 0.5), ("latency", 1001.0), ("latency", np.inf), ("latency", np.nan)])
 def test_sensor_rows_that_are_not_whole_sample_counts_are_refused(key, value):
     """A study's per-run sensor rows: `every` and `latency` count samples (a countdown of 1.5
     would never reach a reading again); refused by name before anything flies."""
@@ -447,5 +448,5 @@ def test_sensor_rows_that_are_not_whole_sample_counts_are_refused(key, value):
     loaded = load_scenario("scenario1_realistic", duration=0.2)
     sensors = prepare_batch(loaded, "bsc", n_runs=3)[1].sensors.copy()
     sensors[1, getattr(SENSORS.at, key)] = value
-    with pytest.raises(ConfigError, match=f"'{key}' must be a whole number.*run 1 "):
+    with pytest.raises(ConfigError, match=f"'{key}' must be a whole number in .*run 1 "):
         prepare_batch(loaded, "bsc", n_runs=3, sensors=sensors)

@@ -17,9 +17,11 @@ from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
 from quadrobust.model.actuators import actuate_rotors, apply_actuators
 from quadrobust.model.parts import Measurement, Plant, get_measurement, get_plant
+from quadrobust.model.sensing import SX, reads_perfectly
 from quadrobust.model.vehicle import Vehicle
 from quadrobust.scenario.compile import CompiledScenario, compile_scenario
 from quadrobust.scenario.config import LoadedScenario, load_scenario
+from quadrobust.scenario.weather_config import MAX_LATENCY
 
 MAX_LOG_BYTES = 4 * 1024**3  # refuse to allocate more logs than this
 KERNEL_PARAMETERS = tuple(inspect.signature(kernel.simulate_one.py_func).parameters)
@@ -60,8 +62,6 @@ def _parts(plant: Plant, measurement: Measurement) -> tuple[Any, ...]:
 def sensing_part(comp: CompiledScenario, sensors: np.ndarray | None = None) -> Measurement:
     """The measurement model of the runs' sensor vectors (a study's per-run rows, default the
     scenario's): the sensors part unless they all read the true view."""
-    from quadrobust.model.sensing import reads_perfectly
-
     perfect = reads_perfectly(comp.weather.sensors if sensors is None else sensors)
     return get_measurement("perfect" if perfect else "sensors")
 
@@ -233,16 +233,17 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
 
 
 def _check_sensor_rows(rows: np.ndarray) -> None:
-    """The sensor model counts samples in whole numbers: a reading every `every` >= 1 samples,
-    a latency of `latency` >= 0 control periods (model/sensing.py)."""
-    from quadrobust.model.sensing import SX
-
-    for key, at, least in (("every", SX.every, 1.0), ("latency", SX.latency, 0.0)):
+    """The sensor model counts samples in whole numbers: a reading every `every` samples
+    (1 .. 2^31), a latency of `latency` control periods (0 .. MAX_LATENCY, as a scenario's
+    [sensors]; model/sensing.py)."""
+    for key, at, least, most in (("every", SX.every, 1, 2**31),
+                                 ("latency", SX.latency, 0, MAX_LATENCY)):
         v = rows[:, at]
-        bad = np.flatnonzero(~((v >= least) & (v == np.floor(v))))
+        with np.errstate(invalid="ignore"):
+            bad = np.flatnonzero(~((v >= least) & (v <= most) & (v == np.floor(v))))
         if bad.size:
-            raise ConfigError("sensors", f"'{key}' must be a whole number >= {least:.0f}, got "
-                              f"{v[bad[0]]!r} for run {int(bad[0])} ({bad.size} run(s))")
+            raise ConfigError("sensors", f"'{key}' must be a whole number in [{least}, {most}], "
+                              f"got {v[bad[0]]!r} for run {int(bad[0])} ({bad.size} run(s))")
 
 
 def prepare_batch(scenario: str | LoadedScenario, controller: str | Controller = "bsc", *,

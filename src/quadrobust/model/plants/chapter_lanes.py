@@ -25,6 +25,7 @@ from quadrobust.model.plants.chapter_stages import (
     _stage_derivative,
     _stages_exact,
 )
+from quadrobust.model.plants.integrate_lanes import stages_refusal
 
 H = HELD.at
 _as_tuple = L.PARAMS.tuple_reader()
@@ -134,10 +135,8 @@ def lanes_cover(plants: np.ndarray, tableau: np.ndarray) -> str | None:
     if np.any(lagged):
         if not np.all(lagged):
             return "runs with and without motor dynamics in one batch"
-        if n > chapter_lagged.MAX_STAGES:
-            return (f"motor dynamics under a tableau of {n} stages (the lane form has "
-                    f"{chapter_lagged.MAX_STAGES})")
-        return None
+        why = stages_refusal(tableau)
+        return None if why is None else f"motor dynamics under {why}"
     if tableau.shape[0] != n + 2 or not _is_classic_rk4(tableau[:n], tableau[n], tableau[n + 1]):
         return "an integrator other than the classic RK4 without motor dynamics"
     return None

@@ -16,6 +16,7 @@ run's.
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from quadrobust.lanes import lane
@@ -27,6 +28,13 @@ from quadrobust.model.plants.integrate import N_DIST
 H = HELD.at
 _as_tuple = L.PARAMS.tuple_reader()
 MAX_STAGES = 4  # the stages written out below
+
+
+def stages_refusal(tableau: np.ndarray) -> str | None:
+    """Why explicit_rk_lanes cannot fly this tableau (None when it can): for a plant's
+    lanes_cover."""
+    n = tableau.shape[1]
+    return None if n <= MAX_STAGES else f"a tableau of {n} stages (the lane form has {MAX_STAGES})"
 
 
 @njit(cache=True, error_model="numpy", inline="always")

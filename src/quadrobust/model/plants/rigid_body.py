@@ -39,7 +39,7 @@ from quadrobust.model.parts import ADVANCE_SIGNATURE, OBSERVE_SIGNATURE, Plant, 
 from quadrobust.model.plant import angular_drag
 from quadrobust.model.plants.chapter import hover_rotors
 from quadrobust.model.plants.integrate import explicit_rk, rk_work_size
-from quadrobust.model.plants.integrate_lanes import MAX_STAGES, explicit_rk_lanes
+from quadrobust.model.plants.integrate_lanes import explicit_rk_lanes, stages_refusal
 
 STATE = Layout("RigidBodyState", [
     ("position", ("x", "y", "z")), ("velocity", ("dx", "dy", "dz")),
@@ -215,10 +215,8 @@ def advance_lanes(blk, dstages, k, substeps, h, tableau, lanes):
 
 
 def lanes_cover(plants: np.ndarray, tableau: np.ndarray) -> str | None:
-    """The lane form flies any explicit tableau of up to MAX_STAGES stages."""
-    if tableau.shape[1] > MAX_STAGES:
-        return f"a tableau of {tableau.shape[1]} stages (the lane form has {MAX_STAGES})"
-    return None
+    """The lane form flies any explicit tableau that explicit_rk_lanes has."""
+    return stages_refusal(tableau)
 
 
 def quaternion_from_euler(phi: np.ndarray, theta: np.ndarray, psi: np.ndarray) -> np.ndarray:
