@@ -253,3 +253,16 @@ def test_missing_errata_and_sections_are_found(tmp_path):
 def test_errata_ranges_count_every_number():
     assert cited_errata("E7-E9, E34–E36, E1..E3 and E25; # noqa: E402") == \
         {1, 2, 3, 7, 8, 9, 25, 34, 35, 36}
+
+
+def test_ci_runs_the_readme_commands_exactly():
+    """The README's first two commands, and .ci/run installs the test extra and runs the second
+    command's test command as written (the README says that CI runs exactly it)."""
+    fence = _FENCE.search((ROOT / "README.md").read_text(encoding="utf-8")).group(0)
+    lines = [line for line in fence.splitlines()[1:-1] if line.strip()]
+    assert lines[0] == "pip install . && quadrobust reproduce"
+    install, test = lines[1].split(" && ")
+    assert install == 'pip install ".[test]"'
+    ci = [line for line in (ROOT / ".ci/run").read_text(encoding="utf-8").splitlines()
+          if line and not line.startswith("#")]
+    assert ci[-1] == test and 'pip install --quiet ".[test]"' in ci
