@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import textwrap
 from pathlib import Path
 
@@ -62,3 +63,66 @@ def wait_for_chunks(proc, out: Path, at_least: int, timeout: float = 180.0) -> P
         time.sleep(0.05)
     assert proc.poll() is None, "the study finished before the test could interrupt it"
     return chunks
+
+
+# --- the lane forms compiled once per session, shared out among pytest-xdist's workers -----------
+
+def _lane_form_jobs() -> list[tuple[str, object]]:
+    """(name, compile) for every registered lane form and the lane kernel, the costliest first
+    (cold, on the 2-core VM: PIDSMC's and SMC's lane steps about 65 s, the chapter plant's 57,
+    the rigid body's 34, the kernel 32, the rest 1-12 s)."""
+    from quadrobust.control.contract import controller_names, get_controller
+    from quadrobust.engine import simulate
+    from quadrobust.model.lane_block import LANE_ADVANCE_SIGNATURE, LANE_STEP_SIGNATURE
+    from quadrobust.model.parts import get_plant, plant_names
+
+    first = ("pidsmc", "smc", "chapter", "rigid_body")
+    jobs: list[tuple[str, object]] = []
+    for name in plant_names():
+        advance = get_plant(name).advance_lanes
+        if advance is not None:
+            jobs.append((name, lambda f=advance: f.compile(LANE_ADVANCE_SIGNATURE)))
+    for name in controller_names():
+        step = get_controller(name).step_lanes
+        if step is not None:
+            jobs.append((name, lambda f=step: f.compile(LANE_STEP_SIGNATURE)))
+    jobs.sort(key=lambda job: (job[0] not in first, first.index(job[0]) if job[0] in first
+                               else 0))
+
+    def kernel() -> None:  # a two-run lane batch compiles the kernel itself
+        setup, runs = simulate.prepare_batch("scenario1", "bsc", n_runs=2, duration=0.01)
+        simulate.run_prepared(setup, runs)
+
+    return jobs + [("lane-kernel", kernel)]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _lane_forms_compiled(tmp_path_factory):
+    """Under pytest-xdist (several worker processes), the workers compile the lane forms before
+    their first test, each taking the next form no other worker holds (a file lock per form),
+    then waiting for the rest; every form is then in Numba's cache, and a test loads it instead
+    of two workers compiling the same form side by side (about 300 s of compiling with a cold
+    cache on the 2-core VM). In one process nothing is done here: forms compile at first use."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return
+    from filelock import FileLock, Timeout
+
+    shared = tmp_path_factory.getbasetemp().parent  # one folder for all workers of a session
+    *forms, kernel = _lane_form_jobs()
+    held_elsewhere = []
+    for name, compile_form in forms:
+        lock = FileLock(shared / f"lane-form-{name}.lock")
+        try:
+            lock.acquire(timeout=0)
+        except Timeout:  # another worker compiles it now
+            held_elsewhere.append(lock)
+            continue
+        try:
+            compile_form()  # loads it from the cache where another worker compiled it already
+        finally:
+            lock.release()
+    for lock in held_elsewhere:  # until the other workers have written theirs to the cache
+        with lock:
+            pass
+    with FileLock(shared / "lane-form-kernel.lock"):  # the kernel flies forms compiled above
+        kernel[1]()
