@@ -119,6 +119,8 @@ def _lane_forms_compiled(tmp_path_factory):
             continue
         try:
             compile_form()  # loads it from the cache where another worker compiled it already
+        except Exception:  # noqa: BLE001 - a form that fails to compile (an installed plugin's,
+            pass  # say) fails again, with its message, in the tests that fly it
         finally:
             lock.release()
     for lock in held_elsewhere:  # until the other workers have written theirs to the cache
