@@ -68,32 +68,29 @@ def wait_for_chunks(proc, out: Path, at_least: int, timeout: float = 180.0) -> P
 # --- the lane forms compiled once per session, shared out among pytest-xdist's workers -----------
 
 def _lane_form_jobs() -> list[tuple[str, object]]:
-    """(name, compile) for every registered lane form and the lane kernel, the costliest first
-    (cold, on the 2-core VM: PIDSMC's and SMC's lane steps about 65 s, the chapter plant's 57,
-    the rigid body's 34, the kernel 32, the rest 1-12 s)."""
+    """(lock name, compile) for every registered plant's and controller's lane form, the
+    costliest first (cold, on the 2-core VM: PIDSMC's and SMC's lane steps about 65 s, the
+    chapter plant's 57, the rigid body's 34, the rest 1-12 s)."""
     from quadrobust.control.contract import controller_names, get_controller
-    from quadrobust.engine import simulate
     from quadrobust.model.lane_block import LANE_ADVANCE_SIGNATURE, LANE_STEP_SIGNATURE
     from quadrobust.model.parts import get_plant, plant_names
 
-    first = ("pidsmc", "smc", "chapter", "rigid_body")
-    jobs: list[tuple[str, object]] = []
-    for name in plant_names():
-        advance = get_plant(name).advance_lanes
-        if advance is not None:
-            jobs.append((name, lambda f=advance: f.compile(LANE_ADVANCE_SIGNATURE)))
-    for name in controller_names():
-        step = get_controller(name).step_lanes
-        if step is not None:
-            jobs.append((name, lambda f=step: f.compile(LANE_STEP_SIGNATURE)))
-    jobs.sort(key=lambda job: (job[0] not in first, first.index(job[0]) if job[0] in first
-                               else 0))
+    forms = [(f"plant-{name}", get_plant(name).advance_lanes, LANE_ADVANCE_SIGNATURE)
+             for name in plant_names()]
+    forms += [(f"controller-{name}", get_controller(name).step_lanes, LANE_STEP_SIGNATURE)
+              for name in controller_names()]
+    first = ("controller-pidsmc", "controller-smc", "plant-chapter", "plant-rigid_body")
+    forms.sort(key=lambda form: first.index(form[0]) if form[0] in first else len(first))
+    return [(name, lambda f=form, sig=sig: f.compile(sig))
+            for name, form, sig in forms if form is not None]
 
-    def kernel() -> None:  # a two-run lane batch compiles the kernel itself
-        setup, runs = simulate.prepare_batch("scenario1", "bsc", n_runs=2, duration=0.01)
-        simulate.run_prepared(setup, runs)
 
-    return jobs + [("lane-kernel", kernel)]
+def _fly_a_lane_batch() -> None:
+    """A two-run lane batch: compiles the lane kernel (engine/lane_kernel.py) itself."""
+    from quadrobust.engine import simulate
+
+    setup, runs = simulate.prepare_batch("scenario1", "bsc", n_runs=2, duration=0.01)
+    simulate.run_prepared(setup, runs)
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -101,16 +98,15 @@ def _lane_forms_compiled(tmp_path_factory):
     """Under pytest-xdist (several worker processes), the workers compile the lane forms before
     their first test, each taking the next form no other worker holds (a file lock per form),
     then waiting for the rest; every form is then in Numba's cache, and a test loads it instead
-    of two workers compiling the same form side by side (about 300 s of compiling with a cold
-    cache on the 2-core VM). In one process nothing is done here: forms compile at first use."""
+    of two workers compiling the same form side by side. In one process nothing is done here:
+    forms compile at first use."""
     if not os.environ.get("PYTEST_XDIST_WORKER"):
         return
     from filelock import FileLock, Timeout
 
     shared = tmp_path_factory.getbasetemp().parent  # one folder for all workers of a session
-    *forms, kernel = _lane_form_jobs()
     held_elsewhere = []
-    for name, compile_form in forms:
+    for name, compile_form in _lane_form_jobs():
         lock = FileLock(shared / f"lane-form-{name}.lock")
         try:
             lock.acquire(timeout=0)
@@ -126,5 +122,5 @@ def _lane_forms_compiled(tmp_path_factory):
     for lock in held_elsewhere:  # until the other workers have written theirs to the cache
         with lock:
             pass
-    with FileLock(shared / "lane-form-kernel.lock"):  # the kernel flies forms compiled above
-        kernel[1]()
+    with FileLock(shared / "lane-kernel.lock"):  # the kernel flies the forms compiled above
+        _fly_a_lane_batch()
