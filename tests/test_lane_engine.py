@@ -437,7 +437,8 @@ def test_a_batch_mixing_runs_with_and_without_motor_dynamics_flies_per_vehicle()
 
 
 @pytest.mark.parametrize(("key", "value"), [
-    ("every", 1.5), ("every", 0.0), ("every", np.inf), ("every", np.nan), ("latency", -1.0),
+    ("every", 1.5), ("every", 0.0), ("every", np.inf), ("every", np.nan),
+    ("every", 2.0**53 + 2), ("latency", -1.0),
     ("latency", 0.5), ("latency", 1001.0), ("latency", np.inf), ("latency", np.nan)])
 def test_sensor_rows_that_are_not_whole_sample_counts_are_refused(key, value):
     """A study's per-run sensor rows: `every` and `latency` count samples (a countdown of 1.5

@@ -66,6 +66,28 @@ def test_sample_rate_holds_each_reading(make_scenario) -> None:
     assert exc.value.key == "sensors.sample_rate"
 
 
+def test_a_reading_rate_far_below_the_control_rate_flies_in_a_batch_as_alone(
+        make_scenario) -> None:
+    """sample_rate = 1e-7 Hz at 1 kHz: a reading every 10^10 samples (above 2^31, below 2^53,
+    where the float64 countdown is exact): the first reading is held for the whole flight,
+    and a batch over the scenario gives the single run's bits. A rate whose count passes 2^53
+    is refused by name."""
+    path = _with(make_scenario, "[sensors]\nsample_rate = 1e-7", name="slow", duration=1.0,
+                 disturbance='x = "sin(3*t)"')
+    r = simulate(path, "bsc", log_every=1)
+    true, meas = _true(r), _measured(r)
+    assert np.array_equal(meas, np.repeat(true[:1], true.shape[0], axis=0))
+    batch = simulate_batch(load_scenario(path), "bsc", n_runs=3, log_every=1)
+    assert batch.columns == r.columns and batch.engine.startswith("lanes")
+    for i in range(3):
+        assert np.array_equal(batch.logs[i], r.data)
+    with pytest.raises(ConfigError, match=r"reading every 100000000000000000 control periods; "
+                                          r"at most 9007199254740992 \(2\^53\)") as exc:
+        simulate(_with(make_scenario, "[sensors]\nsample_rate = 1e-14", name="slower",
+                       duration=1.0), "bsc")
+    assert exc.value.key == "sensors.sample_rate"
+
+
 def test_noise_and_bias_statistics_match_the_settings(make_scenario) -> None:
     sens = """[sensors]
 position = { noise = 0.002, bias = [0.01, 0.0, -0.02] }

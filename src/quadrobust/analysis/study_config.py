@@ -21,6 +21,7 @@ from quadrobust.config import StrictModel, read_toml, validate
 from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
 from quadrobust.model.vehicle import Vehicle, derive
+from quadrobust.scenario.weather_config import MAX_LATENCY
 
 # vehicle parameters a study may vary: vehicle field -> index in the parameter vector
 _ENTRY = {"thrust_factor": "thrust", "drag_factor": "drag"}  # field names the vector shortens
@@ -71,8 +72,8 @@ class DisturbanceScale(StrictModel):
 class LatencyRange(StrictModel):
     """A sensor latency drawn per run, uniform over the whole numbers min..max (periods)."""
 
-    min: int = Field(ge=0, le=1000)
-    max: int = Field(ge=0, le=1000)
+    min: int = Field(ge=0, le=MAX_LATENCY)
+    max: int = Field(ge=0, le=MAX_LATENCY)
 
     @model_validator(mode="after")
     def _order(self) -> LatencyRange:

@@ -17,7 +17,7 @@ from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
 from quadrobust.model.actuators import actuate_rotors, apply_actuators
 from quadrobust.model.parts import Measurement, Plant, get_measurement, get_plant
-from quadrobust.model.sensing import SX, reads_perfectly
+from quadrobust.model.sensing import MAX_EVERY, SX, reads_perfectly
 from quadrobust.model.vehicle import Vehicle
 from quadrobust.scenario.compile import CompiledScenario, compile_scenario
 from quadrobust.scenario.config import LoadedScenario, load_scenario
@@ -234,9 +234,10 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
 
 def _check_sensor_rows(rows: np.ndarray) -> None:
     """The sensor model counts samples in whole numbers: a reading every `every` samples
-    (1 .. 2^31), a latency of `latency` control periods (0 .. MAX_LATENCY, as a scenario's
-    [sensors]; model/sensing.py)."""
-    for key, at, least, most in (("every", SX.every, 1, 2**31),
+    (1 .. 2^53, where its float64 countdown is still exact; scenario/compile_weather.py holds a
+    scenario's sample_rate to the same bound), a latency of `latency`
+    control periods (0 .. MAX_LATENCY, as a scenario's [sensors]; model/sensing.py)."""
+    for key, at, least, most in (("every", SX.every, 1, MAX_EVERY),
                                  ("latency", SX.latency, 0, MAX_LATENCY)):
         v = rows[:, at]
         with np.errstate(invalid="ignore"):

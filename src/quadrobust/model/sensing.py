@@ -44,6 +44,7 @@ SENSORS = Layout("Sensors", [
     "latency",  # control periods between a reading and its use
     "every",  # a reading every `every` control samples (sample and hold)
 ])
+MAX_EVERY = 2**53  # samples between readings: the countdown is a float64, exact up to 2^53
 SX = SENSORS.at
 # the measurement state: samples seen, samples until the next reading, the biases, the last
 # reading, then a ring of the readings of the last `latency + 1` samples (its length set per

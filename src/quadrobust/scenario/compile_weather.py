@@ -20,7 +20,7 @@ from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
 from quadrobust.model import weather as wx
 from quadrobust.model.random_streams import key_entries, spawn_keys
-from quadrobust.model.sensing import QUANTITY_SLICES, SENSORS, SX, reads_perfectly
+from quadrobust.model.sensing import MAX_EVERY, QUANTITY_SLICES, SENSORS, SX, reads_perfectly
 from quadrobust.scenario.config import LoadedScenario
 from quadrobust.scenario.weather_config import MAX_WIND, QUANTITIES
 
@@ -146,6 +146,10 @@ def sensor_vector(loaded: LoadedScenario, key: np.ndarray) -> np.ndarray:
         if every < 1 or abs(ratio - every) > 1e-6 * ratio:
             raise ConfigError(loaded.source, f"{sn.sample_rate} Hz is not the control rate "
                               f"{1 / dt:.6g} Hz divided by a whole number", key="sensors.sample_rate")
+        if every > MAX_EVERY:
+            raise ConfigError(loaded.source, f"{sn.sample_rate} Hz is a reading every {every} "
+                              f"control periods; at most {MAX_EVERY} (2^53) are counted exactly",
+                              key="sensors.sample_rate")
     sp[SX.every] = every
     sp[SX.latency] = sn.latency
     for q in QUANTITIES:
