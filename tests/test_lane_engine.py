@@ -310,16 +310,32 @@ def test_sensor_noise_bias_walk_latency_and_hold_fly_in_lanes_with_the_single_ru
     assert not np.array_equal(lanes.logs[0, :, meas], lanes.logs[1, :, meas])  # own streams
 
 
-def test_a_latency_beyond_the_lane_block_and_a_user_measurement_model_fly_per_vehicle(
-        make_scenario):
+@pytest.mark.parametrize("controller", ["bsc", "pid"])
+def test_a_long_sensor_latency_flies_in_lanes_with_the_per_vehicle_bits(make_scenario,
+                                                                         controller):
+    """The reading ring is a buffer beside each block, as long as the batch's longest latency
+    needs: latencies of 0 to 400 periods in one batch (a ring of 401 readings, wrapped over
+    the 0.6 s flight) give the per-vehicle batch's status, accumulators and logs bit for bit,
+    and each run sees its own delay."""
+    from quadrobust.model.sensing import SENSORS
+
+    loaded = _sensed(make_scenario, 400, 0.6)
+    n = W + 3  # a full block and a padded one
+    sensors = prepare_batch(loaded, controller, n_runs=n)[1].sensors.copy()
+    sensors[:, SENSORS.at.latency] = np.resize([0, 400, 7, 333, 21, 150, 399, 1, 64, 250], n)
+    setup, runs = prepare_batch(loaded, controller, n_runs=n, log_every=1, sensors=sensors)
+    lanes = _flown_alike(setup, runs)
+    x_meas = lanes.logs[:, :, setup.columns.index(L.STATE_NAMES[0] + "_meas")]
+    for i, latency in enumerate(sensors[:, SENSORS.at.latency].astype(int)):
+        # the first reading until `latency` samples have passed (a reading every 2 samples,
+        # so it is still the one in use a sample later), then the reading of sample 2
+        assert np.all(x_meas[i, : latency + 2] == x_meas[i, 0])
+        assert x_meas[i, latency + 2] != x_meas[i, 0]
+
+
+def test_a_user_measurement_model_flies_per_vehicle(make_scenario):
     import dataclasses
 
-    from quadrobust.model.lane_block import MAX_LATENCY
-
-    setup, runs = prepare_batch(_sensed(make_scenario, MAX_LATENCY + 1, 0.2), "bsc", n_runs=3)
-    res = run_prepared(setup, runs)
-    assert res.engine == (f"per-vehicle (a sensor latency beyond the lane block's {MAX_LATENCY} "
-                          "control periods)")
     setup, runs = prepare_batch(_sensed(make_scenario, 2, 0.2), "bsc", n_runs=3)
     mine = dataclasses.replace(setup, sensing=dataclasses.replace(setup.sensing, name="mine"))
     res = run_prepared(mine, runs)
@@ -366,6 +382,40 @@ def _lagged(scenario: str, tau: float, accel: float, duration: float) -> LoadedS
                                                      "max_acceleration": accel})
     return LoadedScenario(loaded.config.model_copy(update={"actuators": act}), loaded.vehicle,
                           loaded.source)
+
+
+def _integrated(loaded: LoadedScenario, integrator: str, substeps: int = 1) -> LoadedScenario:
+    sim = loaded.config.simulation.model_copy(update={"integrator": integrator,
+                                                      "substeps": substeps})
+    return LoadedScenario(loaded.config.model_copy(update={"simulation": sim}), loaded.vehicle,
+                          loaded.source)
+
+
+@pytest.mark.parametrize(("integrator", "substeps", "controller"), [
+    ("euler", 1, "bsc"), ("midpoint", 2, "smc"), ("heun", 1, "pid"), ("rk3", 3, "stsmc")])
+def test_the_chapter_plant_under_any_tableau_flies_in_lanes_with_the_single_runs_bits(
+        integrator, substeps, controller):
+    """The chapter plant without motor dynamics under the one-, two- and three-stage tableaux
+    (and sub-steps): status, accumulators and logs equal the per-vehicle batch bit for bit, on
+    runs with their own masses, inertias, start points and disturbance scales. Two lanes leave
+    the call-free sines' range and are redone with the exact forms, alone: one starts at a yaw
+    of 2e5 rad (stage 0's range), one spins in yaw fast enough that its later stages' offsets
+    pass NEAR_MAX."""
+    from quadrobust.model.elementary import NEAR_MAX, REDUCE_MAX
+
+    loaded = _integrated(load_scenario("scenario2", duration=2.0), integrator, substeps)
+    args = _varied(loaded, W + 5, 5)
+    h = 1e-3 / substeps
+    args["x0"][2, L.V.dq + L.PSI] = 2.5 * NEAR_MAX / h
+    args["x0"][W + 1, L.V.q + L.PSI] = 2.0 * REDUCE_MAX
+    setup, runs = prepare_batch(loaded, controller, log_every=7, **args)
+    assert setup.comp.tableau.b.size == {"euler": 1, "midpoint": 2, "heun": 2, "rk3": 3}[
+        integrator]
+    lanes = _flown_alike(setup, runs)
+    row1 = lanes.logs[:, 1]  # sample 7
+    assert abs(row1[2, setup.columns.index("dpsi")]) * h > NEAR_MAX
+    assert abs(row1[W + 1, setup.columns.index("psi")]) > REDUCE_MAX
+    assert not np.array_equal(lanes.logs[0], lanes.logs[1])  # each lane its own run
 
 
 @pytest.mark.parametrize(("scenario", "controller", "accel", "integrator"), [

@@ -35,7 +35,6 @@ from quadrobust.model.lane_block import BLOCK, LANE_ADVANCE_TYPE, LANE_ROTORS, L
 from quadrobust.model.parts import HELD
 from quadrobust.model.sensing import (
     DRAWS_PER_SAMPLE,
-    SENSOR_STATE,
     SS,
     SX,
     reading_entry,
@@ -61,7 +60,6 @@ H = HELD.at
 V = L.V
 _as_tuple = L.PARAMS.tuple_reader()
 ROTORS = LANE_ROTORS  # a lane state: the Euler view, then the rotor speeds (model/lane_block.py)
-_RING = SENSOR_STATE.size  # where the sensors model's reading ring starts in its state
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -84,13 +82,14 @@ def _measure(blk, l, r, d):
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _sense(blk, lanes, cap):
+def _sense(blk, ring, lanes, cap):
     """The "sensors" model (model/sensing.py) for every lane: what the controller sees, from the
     Euler view (the state's first rows). Each entry of the reading is one loop over the lanes
     (reading_entry: call-free draws, selects), so it vectorises; a draw that no lane of the
     block uses at this sample (no noise or walk on the entry, or no lane reading) is skipped
     for the block. Then the ring and the view lane by lane (each lane reads its own latency's
-    slot)."""
+    slot; the ring, cap readings of every lane, quantity-major like the block, is the block's
+    own buffer `ring`)."""
     # every lane has seen the same samples (the engine calls this at every sample of the block)
     base = np.uint64(DRAWS_PER_SAMPLE) * np.uint64(int(lane(blk, B.sensing, 0)[SS.count]))
     reading = False
@@ -108,8 +107,8 @@ def _sense(blk, lanes, cap):
                 reading_entry(lane(blk, B.state, l), lane(blk, B.sensors, l),
                               lane(blk, B.sensing, l), i, base, noisy, walks)
     for l in range(lanes):
-        mstate = lane(blk, B.sensing, l)
-        reading_out(lane(blk, B.sensors, l), mstate, mstate[_RING:], cap, lane(blk, B.measured, l))
+        reading_out(lane(blk, B.sensors, l), lane(blk, B.sensing, l), lane(ring, 0, l), cap,
+                    lane(blk, B.measured, l))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -287,22 +286,22 @@ def _wind(blk, l, w):
     held[H.wind + 2] = w[2] + g * w[5] + select(on, turb[2], 0.0)
 
 
-BLOCK_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[::1], float64[:, ::1],
-                       float64[:, :, ::1], float64[:, ::1], float64[:, ::1], int64, float64,
-                       int64, float64[:, ::1], float64, float64, float64, int64,
+BLOCK_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[::1], float64[::1],
+                       float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64[:, ::1],
+                       int64, float64, int64, float64[:, ::1], float64, float64, float64, int64,
                        float64[:, :, ::1], int64, int64, int64[::1], int64, int64, int64)
 
 
 @njit(BLOCK_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind_on, dt,
+def run_block(step_lanes, advance_lanes, blk, ring, ref, dstages, dsamples, wind, wind_on, dt,
               substeps, tableau, max_position, max_speed, tilt_limit, lanes, logs, first_run,
               log_every, log_index, sensed, sense_cap, turbulent):
     """All samples of one block; the per-lane results are left in the engine's rows. `wind`
     (N+1, 6): the mean wind and the gusts at the samples, used where wind_on is 1. Lane l's
     log rows, every log_every samples (none where logs has no rows), go to
-    logs[first_run + l]. sensed 1: the "sensors" measurement model, its reading ring
-    sense_cap readings long; 0: perfect sensing. turbulent 1: some lane's weather has
-    turbulence (flown where wind_on is 1)."""
+    logs[first_run + l]. sensed 1: the "sensors" measurement model, its reading ring `ring`
+    sense_cap readings of the W lanes long; 0: perfect sensing (ring unused). turbulent 1:
+    some lane's weather has turbulence (flown where wind_on is 1)."""
     n = ref.shape[0] - 1
     h = dt / substeps
     for l in range(lanes):
@@ -332,7 +331,7 @@ def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind
         for l in range(lanes):
             _measure(blk, l, r, d)
         if sensed != 0:
-            _sense(blk, lanes, sense_cap)
+            _sense(blk, ring, lanes, sense_cap)
         step_lanes(t, dt, blk, lanes)
         for l in range(lanes):
             _control_check(blk, l)
@@ -364,18 +363,19 @@ def run_block(step_lanes, advance_lanes, blk, ref, dstages, dsamples, wind, wind
 
 
 BATCH_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[:, ::1], float64[:, ::1],
-                       float64[:, :, ::1], float64[:, ::1], float64[:, ::1], int64, float64,
-                       int64, float64[:, ::1], float64, float64, float64, float64[:, :, ::1],
-                       int64, int64[::1], int64, int64, int64)
+                       float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64[:, ::1],
+                       int64, float64, int64, float64[:, ::1], float64, float64, float64,
+                       float64[:, :, ::1], int64, int64[::1], int64, int64, int64)
 
 
 @njit(BATCH_SIGNATURE, cache=True, error_model="numpy", parallel=True)
-def simulate_blocks(step_lanes, advance_lanes, blocks, ref, dstages, dsamples, wind, wind_on,
-                    dt, substeps, tableau, max_position, max_speed, tilt_limit, logs,
+def simulate_blocks(step_lanes, advance_lanes, blocks, rings, ref, dstages, dsamples, wind,
+                    wind_on, dt, substeps, tableau, max_position, max_speed, tilt_limit, logs,
                     log_every, log_index, sensed, sense_cap, turbulent):
     """Every block in parallel (Numba threads over blocks; a block is W runs, block b's logs
-    logs[b W : (b + 1) W], padding lanes included)."""
+    logs[b W : (b + 1) W], padding lanes included; rings[b] its reading ring, no entries
+    without sensors)."""
     for b in prange(blocks.shape[0]):
-        run_block(step_lanes, advance_lanes, blocks[b], ref, dstages, dsamples, wind, wind_on,
-                  dt, substeps, tableau, max_position, max_speed, tilt_limit, W, logs, b * W,
-                  log_every, log_index, sensed, sense_cap, turbulent)
+        run_block(step_lanes, advance_lanes, blocks[b], rings[b], ref, dstages, dsamples, wind,
+                  wind_on, dt, substeps, tableau, max_position, max_speed, tilt_limit, W, logs,
+                  b * W, log_every, log_index, sensed, sense_cap, turbulent)

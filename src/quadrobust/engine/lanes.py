@@ -4,7 +4,9 @@ lanes (quadrobust/lanes.py), the kernel call (engine/lane_kernel.py) and the res
 `lane_refusal(setup, runs)` says why a batch cannot fly in lanes (None when it can): a
 controller or plant without a lane form (a plugin's, say), parts the lane kernel does not have
 yet (a user's measurement model, another integrator without motor dynamics), or sizes
-beyond the block's rows (a sensor latency above MAX_LATENCY). Logs are written by the lane
+beyond the block's rows (a controller's gains or memory, a plant's state). The sensor model's
+reading ring is a buffer beside each block, as long as the batch's longest latency needs, so
+every latency a scenario or study may set flies in lanes. Logs are written by the lane
 kernel too (every log_every samples, lane by lane). engine/simulate.py: run_prepared then
 flies the per-vehicle batch and the result says which engine flew it and why
 (BatchResult.engine).
@@ -25,9 +27,7 @@ from quadrobust.model.lane_block import (
     LANE_ROTORS,
     LANE_STEP_SIGNATURE,
     MAX_GAINS,
-    MAX_LATENCY,
     MAX_MEMORY,
-    MAX_SENSING,
     MAX_STATE,
     MAX_WORK,
     OWN_STATE,
@@ -53,8 +53,6 @@ def lane_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> str
         return f"plant '{plant.name}': {why}"
     if setup.sensing.name not in ("perfect", "sensors"):
         return f"measurement model '{setup.sensing.name}' has no lane form"
-    if setup.sensing.name == "sensors" and runs.sensing_state.shape[1] > MAX_SENSING:
-        return (f"a sensor latency beyond the lane block's {MAX_LATENCY} control periods")
     if runs.gains.shape[1] > MAX_GAINS or runs.memory.shape[1] > MAX_MEMORY:
         return f"controller '{ctrl.name}': gains or memory beyond a lane block's rows"
     if lane_state_size(plant, runs.x0.shape[1]) > MAX_STATE or \
@@ -91,9 +89,11 @@ def lane_log_index(plant: Plant) -> np.ndarray:
     return plant.log_index + (0 if plant.view_is_state else OWN_STATE)
 
 
-def pack_blocks(plant: Plant, runs: RunArrays) -> np.ndarray:
-    """The runs as blocks (n_blocks, ROWS * W); the last block padded with copies of the last
-    run (their results are dropped)."""
+def pack_blocks(plant: Plant, runs: RunArrays) -> tuple[np.ndarray, np.ndarray]:
+    """The runs as blocks (n_blocks, ROWS * W) and the blocks' reading rings (n_blocks,
+    ring * W: the "sensors" model's state after SENSOR_STATE, quantity-major like a block; no
+    entries without it); the last block padded with copies of the last run (their results
+    are dropped)."""
     n = runs.n
     n_blocks = -(-n // W)
     pad = n_blocks * W - n
@@ -113,8 +113,11 @@ def pack_blocks(plant: Plant, runs: RunArrays) -> np.ndarray:
     blocks[:, B.weather : B.weather + runs.weather.shape[1]] = lanes_of(runs.weather)
     # the "sensors" model's parameters and state (no state for perfect sensing)
     blocks[:, B.sensors : B.sensors + runs.sensors.shape[1]] = lanes_of(runs.sensors)
-    blocks[:, B.sensing : B.sensing + runs.sensing_state.shape[1]] = lanes_of(runs.sensing_state)
-    return np.ascontiguousarray(blocks.reshape(n_blocks, K.ROWS * W))
+    head = min(runs.sensing_state.shape[1], SENSOR_STATE.size)
+    blocks[:, B.sensing : B.sensing + head] = lanes_of(runs.sensing_state[:, :head])
+    rings = lanes_of(runs.sensing_state[:, head:])
+    return (np.ascontiguousarray(blocks.reshape(n_blocks, K.ROWS * W)),
+            np.ascontiguousarray(rings.reshape(n_blocks, rings.shape[1] * W)))
 
 
 def unpack_results(blocks: np.ndarray, n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -135,7 +138,7 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
     """Fly a batch that lane_refusal accepts: (status, accumulators, logs of `rows` rows) as
     the per-vehicle batch returns them, bit for bit."""
     comp = setup.comp
-    blocks = pack_blocks(setup.plant, runs)
+    blocks, rings = pack_blocks(setup.plant, runs)
     # the padding lanes' rows too (their logs are dropped with their results)
     logs = np.zeros((blocks.shape[0] * W, rows, len(setup.columns) if rows else 0))
     tilt_limit = np.inf if setup.plant.all_attitudes else 0.5 * np.pi
@@ -151,7 +154,7 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
     if threads is not None:
         numba.set_num_threads(threads)
     try:
-        K.simulate_blocks(step, advance, blocks,
+        K.simulate_blocks(step, advance, blocks, rings,
                           comp.reference, comp.disturbance_stages, comp.disturbance_samples,
                           comp.weather.wind, int(comp.weather.wind_on), comp.control_period,
                           comp.substeps, tableau, comp.max_position, comp.max_speed, tilt_limit,

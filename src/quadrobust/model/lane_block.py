@@ -26,8 +26,6 @@ MAX_STATE = 40  # the lane state's rows
 MAX_WORK = 96  # its scratch
 MAX_GAINS = 64  # packed gains of a controller with a lane form
 MAX_MEMORY = 128  # its memory
-MAX_LATENCY = 20  # sensor latency (control periods) the block's reading ring holds
-MAX_SENSING = SENSOR_STATE.size + L.N_STATE * (MAX_LATENCY + 1)  # model/sensing.py's state
 
 BLOCK = Layout("LaneBlock", [
     ("state", MAX_STATE),  # the plant's state
@@ -37,7 +35,9 @@ BLOCK = Layout("LaneBlock", [
     ("nominal", L.N_PARAMS), ("gains", MAX_GAINS), ("memory", MAX_MEMORY),
     ("plant", L.N_PARAMS), ("held", HELD.size), ("wsq", 4),  # the actuators' outputs
     ("work", MAX_WORK), "in_range",  # the plant's scratch; 0 where a lane needs the exact redo
-    ("sensors", SENSORS.size), ("sensing", MAX_SENSING),  # the "sensors" model's parameters, state
+    # the "sensors" model's parameters and state; its reading ring, as long as the batch's
+    # longest latency needs, is a buffer of its own beside the block (engine/lane_kernel.py)
+    ("sensors", SENSORS.size), ("sensing", SENSOR_STATE.size),
     ("weather", N_WEATHER),  # the run's weather vector (model/weather.py: gust scale, turbulence)
     ("turbulence", 3 * MAX_ORDER), ("turb_scratch", 6), ("turb_now", 3),  # the filters' state
 ])

@@ -1,11 +1,13 @@
 """The chapter plant's advance on every lane of a lane block (model/lane_block.py). Runs with
 motor dynamics fly plants/chapter_lagged.py's lane form (any explicit tableau of up to 4
-stages). Runs without, under the classic RK4 tableau, fly this one: `advance_inline` of
-plants/chapter.py reordered so that each RK stage is one loop over the lanes (the loop the
-compiler vectorises), the rare exact redo of a sub-step whose angles left the range of the
-call-free trigonometry is done lane by lane after the stages, and the update is one more loop.
-Each lane performs the arithmetic of `advance_inline` in the same order, so it gives the same
-bits (tests/test_lanes.py).
+stages). Runs without fly this one: `advance_inline` of plants/chapter.py reordered so that
+each RK stage is one loop over the lanes (the loop the compiler vectorises), the rare exact
+redo of a sub-step whose angles left the range of the call-free trigonometry is done lane by
+lane after the stages, and the update is one more loop. The classic RK4 tableau has its
+stages written out, as `rk4_stages` has; any other explicit tableau of up to 4 stages takes
+`tableau_stages`' loops, each operation one loop over the lanes. Each lane performs the
+arithmetic of `advance_inline` in the same order, so it gives the same bits
+(tests/test_lane_engine.py).
 """
 
 from __future__ import annotations
@@ -25,11 +27,12 @@ from quadrobust.model.plants.chapter_stages import (
     _stage_derivative,
     _stages_exact,
 )
-from quadrobust.model.plants.integrate_lanes import stages_refusal
+from quadrobust.model.plants.integrate_lanes import MAX_STAGES, rk_update_lanes, stages_refusal
 
 H = HELD.at
 _as_tuple = L.PARAMS.tuple_reader()
-TRIG = _k(4) + 6  # work rows after the stage disturbance: the sub-step's stage-1 trigonometry
+D_STAGE = _k(MAX_STAGES)  # work rows after the slopes: the stage's disturbance
+TRIG = D_STAGE + 6  # then the sub-step's stage-1 trigonometry
 assert TRIG + 6 <= MAX_WORK
 N_BODY = L.N_STATE
 
@@ -43,7 +46,7 @@ def _stage(blk, l, s, h, d0, d1, d2, d3, d4, d5):
     plant_t = _as_tuple(lane(blk, B.plant, l))
     dist_scale = held[H.dist_scale:]
     stage_state = work[0:]
-    d_stage = work[_k(4):]
+    d_stage = work[D_STAGE:]
     trig = work[TRIG:]
     if s == 0:
         src = state
@@ -88,6 +91,78 @@ def _four_stages(blk, lanes, h, dstages, k, base):
         _stage(blk, l, 3, h, e0, e1, e2, e3, e4, e5)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _slope_lanes(blk, lanes, kind, s):
+    """The slope of stage s on every lane, from the stage state and disturbance in the work
+    rows; kind (a constant at each call site) is 0 for stage 0, which keeps its sines and
+    cosines for the later stages, and 1 for the later stages, which move them
+    (chapter_stages._stage_derivative). A stage out of their range marks its lane."""
+    for l in range(lanes):
+        state = lane(blk, B.state, l)
+        held = lane(blk, B.held, l)
+        work = lane(blk, B.work, l)
+        plant_t = _as_tuple(lane(blk, B.plant, l))
+        trig = work[TRIG:]
+        trig0 = (trig[0], trig[1], trig[2], trig[3], trig[4], trig[5])
+        drag_rate = rotor_drag_rate(state[N_BODY:], plant_t)  # rotors held: no lag
+        wind = (held[H.wind], held[H.wind + 1], held[H.wind + 2])
+        trig0, ok = _stage_derivative(kind, work[0:], state, trig0, held[H.u:], work[D_STAGE:],
+                                      held[H.varpi], plant_t, work[_k(s):], False, drag_rate,
+                                      wind)
+        trig[0], trig[1], trig[2], trig[3], trig[4], trig[5] = trig0
+        in_range = lane(blk, B.in_range, l)
+        in_range[0] = in_range[0] * (1.0 if ok else 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def _stage_slope(blk, lanes, s):
+    """_slope_lanes for stage s: one lane loop for stage 0 and one for every later stage (s a
+    variable), so the branch on the stage is outside the loops that vectorise. Called, not
+    inlined: inlined once per stage, the plant's lane form took 86 s to compile, not 57."""
+    if s == 0:
+        _slope_lanes(blk, lanes, 0, 0)
+    else:
+        _slope_lanes(blk, lanes, 1, s)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _tableau_stage(blk, lanes, s, sub, n_stage, h, tableau, dstages, k):
+    """Stage s of an explicit tableau on every lane: chapter_stages.tableau_stages' body for
+    one s, each operation one loop over the lanes in the single run's order."""
+    for i in range(L.V.q + L.PHI, N_BODY):  # Y_s = y + h sum_r a_sr k_r without the positions
+        for l in range(lanes):
+            lane(blk, B.work, l)[i] = lane(blk, B.state, l)[i]
+        for r in range(s):
+            c = h * tableau[s, r]
+            for l in range(lanes):
+                work = lane(blk, B.work, l)
+                work[i] = work[i] + c * work[_k(r) + i]
+    for j in range(6):
+        dj = dstages[k, sub * n_stage + s, j]
+        for l in range(lanes):
+            lane(blk, B.work, l)[D_STAGE + j] = dj * lane(blk, B.held, l)[H.dist_scale + j]
+    _stage_slope(blk, lanes, s)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _tableau_advance(blk, dstages, k, substeps, h, tableau, lanes):
+    """advance_inline's sub-steps under an explicit tableau of up to MAX_STAGES stages other
+    than the classic RK4 (lanes_cover refuses more, which the work rows would not hold): the
+    stages, the exact redo of the lanes
+    that need it, then y + h sum_s b_s k_s (the stage state's rows hold the sum)."""
+    n_stage = tableau.shape[1]
+    tab_a = tableau[:n_stage]
+    for sub in range(substeps):
+        for l in range(lanes):
+            lane(blk, B.in_range, l)[0] = 1.0
+        for s in range(n_stage):
+            _tableau_stage(blk, lanes, s, sub, n_stage, h, tableau, dstages, k)
+        for l in range(lanes):  # rare: an angle out of range, the exact forms (libm)
+            if lane(blk, B.in_range, l)[0] == 0.0:
+                _redo(blk, l, dstages, k, sub, h, tab_a)
+        rk_update_lanes(N_BODY, B.state, _k(0), blk, h, tableau, lanes)  # _k(s) = _k(0) + 12 s
+
+
 @njit(cache=True, error_model="numpy")
 def _redo(blk, l, dstages, k, sub, h, tab_a):
     """The exact redo of lane l's sub-step (advance_inline's `if not ok`), called, not inlined."""
@@ -95,7 +170,7 @@ def _redo(blk, l, dstages, k, sub, h, tab_a):
     held = lane(blk, B.held, l)
     work = lane(blk, B.work, l)
     plant_t = _as_tuple(lane(blk, B.plant, l))
-    _stages_exact(state, work[0:], work, dstages, k, sub, held[H.dist_scale:], work[_k(4):],
+    _stages_exact(state, work[0:], work, dstages, k, sub, held[H.dist_scale:], work[D_STAGE:],
                   held[H.u:], held[H.varpi], plant_t, h, tab_a,
                   rotor_drag_rate(state[N_BODY:], plant_t),
                   (held[H.wind], held[H.wind + 1], held[H.wind + 2]))
@@ -103,11 +178,15 @@ def _redo(blk, l, dstages, k, sub, h, tab_a):
 
 @njit(cache=True, error_model="numpy", _nrt=False)  # for LANE_ADVANCE_SIGNATURE, at first use
 def advance_lanes(blk, dstages, k, substeps, h, tableau, lanes):
-    """plants/chapter.py's advance on every lane: advance_inline (no motor dynamics, classic
-    RK4) or chapter_lagged's lane form. Every lane of a block has the same motor dynamics or
-    none (lanes_cover), so lane 0 says which."""
+    """plants/chapter.py's advance on every lane: advance_inline (no motor dynamics) or
+    chapter_lagged's lane form. Every lane of a block has the same motor dynamics or none
+    (lanes_cover), so lane 0 says which."""
     if lane(blk, B.plant, 0)[L.P.lag_on] != 0.0:
         chapter_lagged.advance_lanes(blk, dstages, k, substeps, h, tableau, lanes)
+        return
+    n = tableau.shape[1]
+    if not _is_classic_rk4(tableau[:n], tableau[n], tableau[n + 1]):  # advance_inline's test
+        _tableau_advance(blk, dstages, k, substeps, h, tableau, lanes)
         return
     tab_a = tableau[:4]
     b0, b1, b2, b3 = tableau[4, 0], tableau[4, 1], tableau[4, 2], tableau[4, 3]
@@ -128,15 +207,11 @@ def advance_lanes(blk, dstages, k, substeps, h, tableau, lanes):
 
 
 def lanes_cover(plants: np.ndarray, tableau: np.ndarray) -> str | None:
-    """None when the lane form flies these runs, else why not (the per-vehicle batch does).
-    The tableau test is the single run's own (chapter_stages._is_classic_rk4)."""
+    """None when the lane form flies these runs, else why not (the per-vehicle batch does)."""
     lagged = plants[..., L.P.lag_on] != 0.0
-    n = tableau.shape[1]
-    if np.any(lagged):
-        if not np.all(lagged):
-            return "runs with and without motor dynamics in one batch"
-        why = stages_refusal(tableau)
-        return None if why is None else f"motor dynamics under {why}"
-    if tableau.shape[0] != n + 2 or not _is_classic_rk4(tableau[:n], tableau[n], tableau[n + 1]):
-        return "an integrator other than the classic RK4 without motor dynamics"
-    return None
+    if np.any(lagged) and not np.all(lagged):
+        return "runs with and without motor dynamics in one batch"
+    why = stages_refusal(tableau)
+    if why is None:
+        return None
+    return f"motor dynamics under {why}" if np.any(lagged) else why

@@ -64,6 +64,25 @@ def _stage(derivative, n, row, blk, lanes, s, sub, n_stage, h, tableau, dstages,
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def rk_update_lanes(n, row, slopes, blk, h, tableau, lanes):
+    """y += h sum_s b_s k_s on every lane, in the single run's order: the n state rows from
+    block row `row`, slope s of entry i at work row slopes + n s + i; the work rows 0..n-1
+    (the stage state, free by now) hold the sum."""
+    n_stage = tableau.shape[1]
+    for i in range(n):
+        for l in range(lanes):
+            lane(blk, B.work, l)[i] = 0.0
+        for s in range(n_stage):
+            b = tableau[n_stage, s]
+            for l in range(lanes):
+                work = lane(blk, B.work, l)
+                work[i] = work[i] + b * work[slopes + n * s + i]
+        for l in range(lanes):
+            state = lane(blk, row, l)
+            state[i] = state[i] + h * lane(blk, B.work, l)[i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def explicit_rk_lanes(derivative, redo, finish, n, row, blk, dstages, k, substeps, h, tableau,
                       lanes):
     """explicit_rk on every lane, for tableaux of up to MAX_STAGES stages (the plant's
@@ -83,16 +102,6 @@ def explicit_rk_lanes(derivative, redo, finish, n, row, blk, dstages, k, substep
         for l in range(lanes):  # rare: a stage out of a call-free form's range
             if lane(blk, B.in_range, l)[0] == 0.0:
                 redo(blk, l, dstages, k, sub, h, tableau)
-        for i in range(n):  # y + h sum_s b_s k_s, the single run's order (stage rows hold inc)
-            for l in range(lanes):
-                lane(blk, B.work, l)[i] = 0.0
-            for s in range(n_stage):
-                b = tableau[n_stage, s]
-                for l in range(lanes):
-                    work = lane(blk, B.work, l)
-                    work[i] = work[i] + b * work[slopes + n * s + i]
-            for l in range(lanes):
-                state = lane(blk, row, l)
-                state[i] = state[i] + h * lane(blk, B.work, l)[i]
+        rk_update_lanes(n, row, slopes, blk, h, tableau, lanes)
         for l in range(lanes):
             finish(lane(blk, row, l), _as_tuple(lane(blk, B.plant, l)))
