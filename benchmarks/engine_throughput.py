@@ -3,7 +3,7 @@
 Run:  python benchmarks/engine_throughput.py [--runs 1000] [--plant chapter|rigid_body]
       python benchmarks/engine_throughput.py --lanes [--runs 1000] [--rounds 3] [--repeats 1]
       python benchmarks/engine_throughput.py --ten-thousand
-      python benchmarks/engine_throughput.py --parts [--runs 1000] [--rounds 3]
+      python benchmarks/engine_throughput.py --parts [--runs 1000] [--rounds 3] [--only PART ...]
       python benchmarks/engine_throughput.py --compare-with ../v020 [--rounds 3] [--runs 200]
 Prints steps per second (single run, best of 20) and vehicle-steps per second (batch, best of
 --repeats) and the batch's peak resident memory, for each of the three chapter controllers.
@@ -126,8 +126,11 @@ def _part_batches(runs: int, tmp: Path) -> dict[str, tuple[LoadedScenario, dict[
     """The parts beyond the chapter's perfect plant, each on 20 s runs with sampled masses: the
     rigid-body plant (scenario 1), scenario1_realistic (rigid body, rotor limits, 20 ms motors,
     motion-capture noise and latency; every run its own stream), first-order motors (tau 20
-    ms, scenario 1), Dryden turbulence (helix_turbulence, every run its own stream) and the
-    "sensors" model on all twelve readings (scenario 1, every run its own stream)."""
+    ms, scenario 1), Dryden turbulence (helix_turbulence, every run its own stream), the
+    "sensors" model on all twelve readings (scenario 1, every run its own stream), the same
+    with latencies of 0-40 periods (40 ms at 1 kHz, beyond the 20 that the lane block once
+    held: a reading ring of 41; from about 55 periods BsC diverges, and a block flies until its
+    last lane stops) and the chapter plant under the Euler and Heun tableaux (scenario 1)."""
     from quadrobust.model.random_streams import key_entries, spawn_keys
     from quadrobust.model.sensing import SENSORS
     from quadrobust.model.weather import WEATHER
@@ -154,6 +157,13 @@ def _part_batches(runs: int, tmp: Path) -> dict[str, tuple[LoadedScenario, dict[
     sensed = load_scenario(str(path), duration=20.0)
     sensors = np.tile(compile_scenario(sensed).weather.sensors, (runs, 1))
     sensors[:, SENSORS.span("key")] = keys
+    late = sensors.copy()
+    late[:, SENSORS.at.latency] = rng.integers(0, 41, runs)
+    tableaux = {}
+    for integrator in ("euler", "heun"):
+        sim = base.config.simulation.model_copy(update={"integrator": integrator})
+        tableaux[integrator] = LoadedScenario(base.config.model_copy(update={"simulation": sim}),
+                                              base.vehicle, base.source)
     real = load_scenario("scenario1_realistic", duration=20.0)
     real_sensors = np.tile(compile_scenario(real).weather.sensors, (runs, 1))
     real_sensors[:, SENSORS.span("key")] = keys
@@ -161,13 +171,15 @@ def _part_batches(runs: int, tmp: Path) -> dict[str, tuple[LoadedScenario, dict[
             "realistic": (real, {"plants": plants(real), "sensors": real_sensors}),
             "motors": (motors, {"plants": plants(motors)}),
             "turbulence": (turb, {"plants": plants(turb), "weather": weather}),
-            "sensors": (sensed, {"plants": plants(sensed), "sensors": sensors})}
+            "sensors": (sensed, {"plants": plants(sensed), "sensors": sensors}),
+            "latency": (sensed, {"plants": plants(sensed), "sensors": late}),
+            **{name: (tab, {"plants": plants(tab)}) for name, tab in tableaux.items()}}
 
 
-def parts_side_by_side(runs: int, rounds: int) -> None:
+def parts_side_by_side(runs: int, rounds: int, only: list[str] | None = None) -> None:
     """Lanes against the per-vehicle batch with motors, turbulence and sensors, alternated in
     this process (the ratio of the medians of `rounds` rounds), BsC and SMC; bit-identity of
-    the two batches checked on every round."""
+    the two batches checked on every round. `only`: these parts alone."""
     import tempfile
 
     print(f"lane batch (W = {W}) against the per-vehicle batch with the parts: {runs} x 20 s "
@@ -175,6 +187,8 @@ def parts_side_by_side(runs: int, rounds: int) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         batches = _part_batches(runs, Path(tmp))
         for part, (loaded, kw) in batches.items():
+            if only and part not in only:
+                continue
             for name in ("bsc", "smc"):
                 few = {k: v[:W] if isinstance(v, np.ndarray) else v for k, v in kw.items()}
                 simulate_batch(loaded, name, **few)  # warm
@@ -276,9 +290,12 @@ def main() -> None:
                     help="10,000 runs of scenario 1, one controller, metrics only")
     ap.add_argument("--parts", action="store_true",
                     help="lanes against per-vehicle with motors, turbulence and sensors")
+    ap.add_argument("--only", nargs="+", default=None, metavar="PART",
+                    help="with --parts: these parts alone (rigid_body realistic motors "
+                         "turbulence sensors latency euler heun)")
     args = ap.parse_args()
     if args.parts:
-        parts_side_by_side(args.runs, args.rounds)
+        parts_side_by_side(args.runs, args.rounds, args.only)
     elif args.lanes:
         lanes_side_by_side(args.runs, args.repeats, args.rounds)
     elif args.ten_thousand:
