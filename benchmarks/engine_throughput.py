@@ -41,6 +41,7 @@ from quadrobust.model.vehicle import derive, load_vehicle
 from quadrobust.scenario.compile import compile_scenario
 from quadrobust.scenario.config import LoadedScenario, load_scenario
 
+PARTS = ("rigid_body", "realistic", "motors", "turbulence", "sensors", "latency", "euler", "heun")
 LINE = re.compile(r"^(\w+)\s+single run:\s+([\d.]+) M steps/s.*batch of \d+:\s+([\d.]+) M")
 
 
@@ -290,9 +291,8 @@ def main() -> None:
                     help="10,000 runs of scenario 1, one controller, metrics only")
     ap.add_argument("--parts", action="store_true",
                     help="lanes against per-vehicle with motors, turbulence and sensors")
-    ap.add_argument("--only", nargs="+", default=None, metavar="PART",
-                    help="with --parts: these parts alone (rigid_body realistic motors "
-                         "turbulence sensors latency euler heun)")
+    ap.add_argument("--only", nargs="+", default=None, metavar="PART", choices=PARTS,
+                    help="with --parts: these parts alone (" + " ".join(PARTS) + ")")
     args = ap.parse_args()
     if args.parts:
         parts_side_by_side(args.runs, args.rounds, args.only)

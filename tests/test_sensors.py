@@ -70,8 +70,7 @@ def test_a_reading_rate_far_below_the_control_rate_flies_in_a_batch_as_alone(
         make_scenario) -> None:
     """sample_rate = 1e-7 Hz at 1 kHz: a reading every 10^10 samples (above 2^31, below 2^53,
     where the float64 countdown is exact): the first reading is held for the whole flight,
-    and a batch over the scenario gives the single run's bits. A rate whose count passes 2^53
-    is refused by name."""
+    and a batch over the scenario gives the single run's bits."""
     path = _with(make_scenario, "[sensors]\nsample_rate = 1e-7", name="slow", duration=1.0,
                  disturbance='x = "sin(3*t)"')
     r = simulate(path, "bsc", log_every=1)
@@ -81,10 +80,24 @@ def test_a_reading_rate_far_below_the_control_rate_flies_in_a_batch_as_alone(
     assert batch.columns == r.columns and batch.engine.startswith("lanes")
     for i in range(3):
         assert np.array_equal(batch.logs[i], r.data)
-    with pytest.raises(ConfigError, match=r"reading every 100000000000000000 control periods; "
-                                          r"at most 9007199254740992 \(2\^53\)") as exc:
-        simulate(_with(make_scenario, "[sensors]\nsample_rate = 1e-14", name="slower",
-                       duration=1.0), "bsc")
+
+
+@pytest.mark.parametrize(("rate", "message"), [
+    ("1e-14", r"1e-14 Hz is a reading every 1e\+17 control periods; at most 9007199254740992 "
+              r"\(2\^53\) are counted exactly"),
+    ("1e-310", r"a reading every inf control periods; at most 9007199254740992"),
+    ("5e-324", r"a reading every inf control periods"),
+    ("1.5e-9", r"1.5e-09 Hz is not the control rate 1000 Hz divided by a whole number"),
+    ("7.3e-7", r"7.3e-07 Hz is not the control rate 1000 Hz divided by a whole number"),
+    ("333.0", r"333.0 Hz is not the control rate 1000 Hz divided by a whole number")])
+def test_a_reading_rate_that_is_not_a_whole_count_of_periods_is_refused_by_name(
+        make_scenario, rate, message) -> None:
+    """Too slow to count (beyond 2^53 periods, or a product that underflows to 0) or not a
+    whole divisor of the control rate, also where the count is large (666,666,666,666.7
+    periods): refused with the key, not rounded or crashed."""
+    with pytest.raises(ConfigError, match=message) as exc:
+        simulate(_with(make_scenario, f"[sensors]\nsample_rate = {rate}", name="bad",
+                       duration=0.1), "bsc")
     assert exc.value.key == "sensors.sample_rate"
 
 

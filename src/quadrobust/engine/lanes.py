@@ -3,7 +3,7 @@ lanes (quadrobust/lanes.py), the kernel call (engine/lane_kernel.py) and the res
 
 `lane_refusal(setup, runs)` says why a batch cannot fly in lanes (None when it can): a
 controller or plant without a lane form (a plugin's, say), parts the lane kernel does not have
-yet (a user's measurement model, another integrator without motor dynamics), or sizes
+yet (a user's measurement model, a batch mixing runs with and without motor dynamics), or sizes
 beyond the block's rows (a controller's gains or memory, a plant's state). The sensor model's
 reading ring is a buffer beside each block, as long as the batch's longest latency needs, so
 every latency a scenario or study may set flies in lanes. Logs are written by the lane
@@ -96,28 +96,34 @@ def pack_blocks(plant: Plant, runs: RunArrays) -> tuple[np.ndarray, np.ndarray]:
     are dropped)."""
     n = runs.n
     n_blocks = -(-n // W)
-    pad = n_blocks * W - n
+    full = n // W  # blocks without padding
 
-    def lanes_of(a: np.ndarray) -> np.ndarray:  # (n, m) -> (n_blocks, m, W)
-        a = np.concatenate([a, np.repeat(a[-1:], pad, axis=0)]) if pad else a
-        return a.reshape(n_blocks, W, a.shape[1]).transpose(0, 2, 1)
+    def put(dst: np.ndarray, a: np.ndarray) -> None:
+        """(n, m) runs into dst (n_blocks, m, W), a view of the blocks: no copy of `a` on the
+        way (a long reading ring is most of a batch's memory)."""
+        dst[:full] = a[: full * W].reshape(full, W, a.shape[1]).transpose(0, 2, 1)
+        if full < n_blocks:
+            last = a[full * W :]
+            dst[full, :, : last.shape[0]] = last.T
+            dst[full, :, last.shape[0] :] = a[-1][:, None]
 
     blocks = np.zeros((n_blocks, K.ROWS, W))
     states = lane_states(plant, runs.x0, runs.plants)
-    blocks[:, B.state : B.state + states.shape[1]] = lanes_of(states)
-    blocks[:, B.plant : B.plant + L.N_PARAMS] = lanes_of(runs.plants)
-    blocks[:, B.nominal : B.nominal + L.N_PARAMS] = lanes_of(runs.nominals)
-    blocks[:, B.gains : B.gains + runs.gains.shape[1]] = lanes_of(runs.gains)
-    blocks[:, B.memory : B.memory + runs.memory.shape[1]] = lanes_of(runs.memory)
-    blocks[:, B.held + H.dist_scale : B.held + H.dist_scale + 6] = lanes_of(runs.dist_scale)
-    blocks[:, B.weather : B.weather + runs.weather.shape[1]] = lanes_of(runs.weather)
+    put(blocks[:, B.state : B.state + states.shape[1]], states)
+    put(blocks[:, B.plant : B.plant + L.N_PARAMS], runs.plants)
+    put(blocks[:, B.nominal : B.nominal + L.N_PARAMS], runs.nominals)
+    put(blocks[:, B.gains : B.gains + runs.gains.shape[1]], runs.gains)
+    put(blocks[:, B.memory : B.memory + runs.memory.shape[1]], runs.memory)
+    put(blocks[:, B.held + H.dist_scale : B.held + H.dist_scale + 6], runs.dist_scale)
+    put(blocks[:, B.weather : B.weather + runs.weather.shape[1]], runs.weather)
     # the "sensors" model's parameters and state (no state for perfect sensing)
-    blocks[:, B.sensors : B.sensors + runs.sensors.shape[1]] = lanes_of(runs.sensors)
+    put(blocks[:, B.sensors : B.sensors + runs.sensors.shape[1]], runs.sensors)
     head = min(runs.sensing_state.shape[1], SENSOR_STATE.size)
-    blocks[:, B.sensing : B.sensing + head] = lanes_of(runs.sensing_state[:, :head])
-    rings = lanes_of(runs.sensing_state[:, head:])
-    return (np.ascontiguousarray(blocks.reshape(n_blocks, K.ROWS * W)),
-            np.ascontiguousarray(rings.reshape(n_blocks, rings.shape[1] * W)))
+    put(blocks[:, B.sensing : B.sensing + head], runs.sensing_state[:, :head])
+    ring = runs.sensing_state.shape[1] - head
+    rings = np.zeros((n_blocks, ring * W))
+    put(rings.reshape(n_blocks, ring, W), runs.sensing_state[:, head:])
+    return blocks.reshape(n_blocks, K.ROWS * W), rings
 
 
 def unpack_results(blocks: np.ndarray, n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:

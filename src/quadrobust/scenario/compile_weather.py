@@ -141,15 +141,19 @@ def sensor_vector(loaded: LoadedScenario, key: np.ndarray) -> np.ndarray:
     sp[SENSORS.span("key")] = key_entries(key)
     every = 1
     if sn.sample_rate is not None:
-        ratio = 1.0 / (sn.sample_rate * dt)
+        with np.errstate(over="ignore", divide="ignore"):
+            ratio = float(np.float64(1.0) / (np.float64(sn.sample_rate) * dt))
+        if not ratio <= MAX_EVERY:  # inf where the product underflows
+            raise ConfigError(loaded.source, f"{sn.sample_rate:.6g} Hz is a reading every "
+                              f"{ratio:.6g} control periods; at most {MAX_EVERY} (2^53) are "
+                              "counted exactly", key="sensors.sample_rate")
         every = int(round(ratio))
-        if every < 1 or abs(ratio - every) > 1e-6 * ratio:
+        # a whole number: within 1e-6 of it relative (a rate written to 7 digits) but never
+        # more than 1e-3 periods off, beyond float64's own rounding of the quotient
+        tol = max(min(1e-6 * ratio, 1e-3), 8 * np.finfo(np.float64).eps * ratio)
+        if every < 1 or abs(ratio - every) > tol:
             raise ConfigError(loaded.source, f"{sn.sample_rate} Hz is not the control rate "
                               f"{1 / dt:.6g} Hz divided by a whole number", key="sensors.sample_rate")
-        if every > MAX_EVERY:
-            raise ConfigError(loaded.source, f"{sn.sample_rate} Hz is a reading every {every} "
-                              f"control periods; at most {MAX_EVERY} (2^53) are counted exactly",
-                              key="sensors.sample_rate")
     sp[SX.every] = every
     sp[SX.latency] = sn.latency
     for q in QUANTITIES:

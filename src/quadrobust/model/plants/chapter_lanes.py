@@ -118,7 +118,7 @@ def _slope_lanes(blk, lanes, kind, s):
 def _stage_slope(blk, lanes, s):
     """_slope_lanes for stage s: one lane loop for stage 0 and one for every later stage (s a
     variable), so the branch on the stage is outside the loops that vectorise. Called, not
-    inlined: inlined once per stage, the plant's lane form took 86 s to compile, not 57."""
+    inlined: inlined once per stage, the plant's lane form took 86 s to compile, not 68."""
     if s == 0:
         _slope_lanes(blk, lanes, 0, 0)
     else:
