@@ -69,8 +69,8 @@ def wait_for_chunks(proc, out: Path, at_least: int, timeout: float = 180.0) -> P
 
 def _lane_form_jobs() -> list[tuple[str, object]]:
     """(lock name, compile) for every registered plant's and controller's lane form, the
-    costliest first (cold, on the 2-core VM: PIDSMC's and SMC's lane steps about 65 s, the
-    chapter plant's 57, the rigid body's 34, the rest 1-12 s)."""
+    costliest first (cold, on the 2-core VM: PIDSMC's and SMC's lane steps and the chapter
+    plant's 65-68 s each, the rigid body's 34, the rest 1-12 s)."""
     from quadrobust.control.contract import controller_names, get_controller
     from quadrobust.model.lane_block import LANE_ADVANCE_SIGNATURE, LANE_STEP_SIGNATURE
     from quadrobust.model.parts import get_plant, plant_names

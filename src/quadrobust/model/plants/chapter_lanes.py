@@ -38,16 +38,35 @@ N_BODY = L.N_STATE
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _stage(blk, l, s, h, d0, d1, d2, d3, d4, d5):
-    """RK4 stage s (a constant at each call site) of lane l: rk4_stages' body for one s."""
+def _lane_slope(blk, l, kind, src, s):
+    """Lane l's slope of stage s at the stage state src, the stage disturbance in the work
+    rows; kind (a constant at each call site) is 0 for stage 0, which keeps its sines and
+    cosines in the work rows for the later stages, and 1 for the later stages, which move
+    them (chapter_stages._stage_derivative). A stage out of their range marks the lane."""
     state = lane(blk, B.state, l)
     held = lane(blk, B.held, l)
     work = lane(blk, B.work, l)
     plant_t = _as_tuple(lane(blk, B.plant, l))
-    dist_scale = held[H.dist_scale:]
+    trig = work[TRIG:]
+    trig0 = (trig[0], trig[1], trig[2], trig[3], trig[4], trig[5])
+    drag_rate = rotor_drag_rate(state[N_BODY:], plant_t)  # rotors held: no lag
+    wind = (held[H.wind], held[H.wind + 1], held[H.wind + 2])
+    trig0, ok = _stage_derivative(kind, src, state, trig0, held[H.u:], work[D_STAGE:],
+                                  held[H.varpi], plant_t, work[_k(s):], False, drag_rate, wind)
+    # by constant indices: a loop over a tuple compiles to a switch, which keeps a lane loop scalar
+    trig[0], trig[1], trig[2], trig[3], trig[4], trig[5] = trig0
+    in_range = lane(blk, B.in_range, l)
+    in_range[0] = in_range[0] * (1.0 if ok else 0.0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _stage(blk, l, s, h, d0, d1, d2, d3, d4, d5):
+    """RK4 stage s (a constant at each call site) of lane l: rk4_stages' body for one s."""
+    state = lane(blk, B.state, l)
+    work = lane(blk, B.work, l)
+    dist_scale = lane(blk, B.held, l)[H.dist_scale:]
     stage_state = work[0:]
     d_stage = work[D_STAGE:]
-    trig = work[TRIG:]
     if s == 0:
         src = state
     else:
@@ -61,15 +80,7 @@ def _stage(blk, l, s, h, d0, d1, d2, d3, d4, d5):
     d_stage[3] = d3 * dist_scale[3]
     d_stage[4] = d4 * dist_scale[4]
     d_stage[5] = d5 * dist_scale[5]
-    trig0 = (trig[0], trig[1], trig[2], trig[3], trig[4], trig[5])
-    drag_rate = rotor_drag_rate(state[N_BODY:], plant_t)  # rotors held: no lag
-    wind = (held[H.wind], held[H.wind + 1], held[H.wind + 2])
-    trig0, ok = _stage_derivative(s, src, state, trig0, held[H.u:], d_stage, held[H.varpi],
-                                  plant_t, work[_k(s):], False, drag_rate, wind)
-    # by constant indices: a loop over a tuple compiles to a switch, which keeps a lane loop scalar
-    trig[0], trig[1], trig[2], trig[3], trig[4], trig[5] = trig0
-    in_range = lane(blk, B.in_range, l)
-    in_range[0] = in_range[0] * (1.0 if ok else 0.0)
+    _lane_slope(blk, l, s, src, s)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -91,38 +102,18 @@ def _four_stages(blk, lanes, h, dstages, k, base):
         _stage(blk, l, 3, h, e0, e1, e2, e3, e4, e5)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _slope_lanes(blk, lanes, kind, s):
-    """The slope of stage s on every lane, from the stage state and disturbance in the work
-    rows; kind (a constant at each call site) is 0 for stage 0, which keeps its sines and
-    cosines for the later stages, and 1 for the later stages, which move them
-    (chapter_stages._stage_derivative). A stage out of their range marks its lane."""
-    for l in range(lanes):
-        state = lane(blk, B.state, l)
-        held = lane(blk, B.held, l)
-        work = lane(blk, B.work, l)
-        plant_t = _as_tuple(lane(blk, B.plant, l))
-        trig = work[TRIG:]
-        trig0 = (trig[0], trig[1], trig[2], trig[3], trig[4], trig[5])
-        drag_rate = rotor_drag_rate(state[N_BODY:], plant_t)  # rotors held: no lag
-        wind = (held[H.wind], held[H.wind + 1], held[H.wind + 2])
-        trig0, ok = _stage_derivative(kind, work[0:], state, trig0, held[H.u:], work[D_STAGE:],
-                                      held[H.varpi], plant_t, work[_k(s):], False, drag_rate,
-                                      wind)
-        trig[0], trig[1], trig[2], trig[3], trig[4], trig[5] = trig0
-        in_range = lane(blk, B.in_range, l)
-        in_range[0] = in_range[0] * (1.0 if ok else 0.0)
-
-
 @njit(cache=True, error_model="numpy")
 def _stage_slope(blk, lanes, s):
-    """_slope_lanes for stage s: one lane loop for stage 0 and one for every later stage (s a
-    variable), so the branch on the stage is outside the loops that vectorise. Called, not
-    inlined: inlined once per stage, the plant's lane form took 86 s to compile, not 68."""
+    """_lane_slope of stage s on every lane: one lane loop for stage 0 and one for every later
+    stage (s a variable), so the branch on the stage is outside the loops that vectorise.
+    Called, not inlined: inlined once per stage, the plant's lane form took 86 s to compile,
+    not 68."""
     if s == 0:
-        _slope_lanes(blk, lanes, 0, 0)
+        for l in range(lanes):
+            _lane_slope(blk, l, 0, lane(blk, B.work, l)[0:], 0)
     else:
-        _slope_lanes(blk, lanes, 1, s)
+        for l in range(lanes):
+            _lane_slope(blk, l, 1, lane(blk, B.work, l)[0:], s)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
