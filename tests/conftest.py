@@ -65,12 +65,74 @@ def wait_for_chunks(proc, out: Path, at_least: int, timeout: float = 180.0) -> P
     return chunks
 
 
-# --- the lane forms compiled once per session, shared out among pytest-xdist's workers -----------
+# --- the kernels compiled once per session, shared out among pytest-xdist's workers -------------
+#
+# A cold cache (a fresh clone, CI) compiles for about 350 s of CPU before the first test: the
+# single-run kernels at import (control/builtin.py's 41 s, engine/kernel.py's 39 s, on the 2-core
+# VM), each registered lane form (the chapter plant's 64 s, PIDSMC's and SMC's 51 s, the rigid
+# body's 27 s, the rest 1-11 s) and the lane kernel (28 s). Each worker takes the next job no
+# other worker holds (a file lock per job), then waits for the rest, which it then loads from
+# Numba's cache instead of compiling the same kernels side by side (the small kernels of
+# modules both halves import still compile in both). In one process nothing is
+# done here: kernels compile at first use.
+
+def _share_out(folder: Path, jobs) -> None:
+    """Run each (name, job) that no other worker runs now; then wait for those the others ran
+    and run them too (a cache load by then)."""
+    from filelock import FileLock, Timeout
+
+    held_elsewhere = []
+    for name, job in jobs:
+        lock = FileLock(folder / f"{name}.lock")
+        try:
+            lock.acquire(timeout=0)
+        except Timeout:  # another worker runs it now
+            held_elsewhere.append((lock, job))
+            continue
+        try:
+            job()
+        except Exception:  # noqa: BLE001 - a form that fails to compile (an installed plugin's,
+            pass  # say) fails again, with its message, in the tests that fly it
+        finally:
+            lock.release()
+    for lock, job in held_elsewhere:  # once the other worker has written it to the cache
+        with lock:  # under the lock: where that worker's job failed, one waiter compiles at a time
+            try:
+                job()
+            except Exception:  # noqa: BLE001 - as above
+                pass
+
+
+def _import_time_kernels() -> list[tuple[str, object]]:
+    """The modules whose import compiles the single-run kernels: two halves of about equal cost
+    that import nothing of each other (were one to import the other, the two workers would
+    compile that half side by side: slower, never wrong)."""
+    import importlib
+
+    return [(f"import-{name}", lambda n=name: importlib.import_module(n))
+            for name in IMPORT_TIME_KERNELS]
+
+
+IMPORT_TIME_KERNELS = ("quadrobust.control.builtin", "quadrobust.engine.kernel")
+
+
+def _shared_folder(config) -> Path:
+    """One folder for all workers of a session (the parent of each worker's base temp; for
+    remote workers, which get no base temp, one for all sessions: only more waiting)."""
+    return config._tmp_path_factory.getbasetemp().parent
+
+
+@pytest.hookimpl(trylast=True)  # after pytest's own pytest_configure made the temp factory
+def pytest_configure(config):
+    """Under pytest-xdist, the single-run kernels compile before collection imports them: the
+    two halves side by side in two workers."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        _share_out(_shared_folder(config), _import_time_kernels())
+
 
 def _lane_form_jobs() -> list[tuple[str, object]]:
     """(lock name, compile) for every registered plant's and controller's lane form, the
-    costliest first (cold, on the 2-core VM: PIDSMC's and SMC's lane steps and the chapter
-    plant's 65-68 s each, the rigid body's 34, the rest 1-12 s)."""
+    costliest first."""
     from quadrobust.control.contract import controller_names, get_controller
     from quadrobust.model.lane_block import LANE_ADVANCE_SIGNATURE, LANE_STEP_SIGNATURE
     from quadrobust.model.parts import get_plant, plant_names
@@ -79,9 +141,9 @@ def _lane_form_jobs() -> list[tuple[str, object]]:
              for name in plant_names()]
     forms += [(f"controller-{name}", get_controller(name).step_lanes, LANE_STEP_SIGNATURE)
               for name in controller_names()]
-    first = ("controller-pidsmc", "controller-smc", "plant-chapter", "plant-rigid_body")
+    first = ("plant-chapter", "controller-pidsmc", "controller-smc", "plant-rigid_body")
     forms.sort(key=lambda form: first.index(form[0]) if form[0] in first else len(first))
-    return [(name, lambda f=form, sig=sig: f.compile(sig))
+    return [(f"lane-form-{name}", lambda f=form, sig=sig: f.compile(sig))
             for name, form, sig in forms if form is not None]
 
 
@@ -94,33 +156,10 @@ def _fly_a_lane_batch() -> None:
 
 
 @pytest.fixture(scope="session", autouse=True)
-def _lane_forms_compiled(tmp_path_factory):
-    """Under pytest-xdist (several worker processes), the workers compile the lane forms before
-    their first test, each taking the next form no other worker holds (a file lock per form),
-    then waiting for the rest; every form is then in Numba's cache, and a test loads it instead
-    of two workers compiling the same form side by side. In one process nothing is done here:
-    forms compile at first use."""
-    if not os.environ.get("PYTEST_XDIST_WORKER"):
-        return
-    from filelock import FileLock, Timeout
-
-    shared = tmp_path_factory.getbasetemp().parent  # one folder for all workers of a session
-    held_elsewhere = []
-    for name, compile_form in _lane_form_jobs():
-        lock = FileLock(shared / f"lane-form-{name}.lock")
-        try:
-            lock.acquire(timeout=0)
-        except Timeout:  # another worker compiles it now
-            held_elsewhere.append(lock)
-            continue
-        try:
-            compile_form()  # loads it from the cache where another worker compiled it already
-        except Exception:  # noqa: BLE001 - a form that fails to compile (an installed plugin's,
-            pass  # say) fails again, with its message, in the tests that fly it
-        finally:
-            lock.release()
-    for lock in held_elsewhere:  # until the other workers have written theirs to the cache
-        with lock:
-            pass
-    with FileLock(shared / "lane-kernel.lock"):  # the kernel flies the forms compiled above
-        _fly_a_lane_batch()
+def _lane_forms_compiled(request):
+    """Under pytest-xdist, every lane form and the lane kernel compile before the first test,
+    shared out among the workers as above."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        folder = _shared_folder(request.config)
+        _share_out(folder, _lane_form_jobs())
+        _share_out(folder, [("lane-kernel", _fly_a_lane_batch)])  # flies the forms compiled above
