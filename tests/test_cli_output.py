@@ -77,7 +77,7 @@ def test_the_compare_summary_fits_80_columns_when_piped(tmp_path):
     # a relative --out: the closing "wrote PATH" line holds the path unbroken (so that it can be
     # copied), and a temporary folder's path alone can pass 80 columns (under pytest-xdist, say)
     proc = subprocess.run([sys.executable, "-m", "quadrobust.cli", "compare", "scenario2",
-                           "--duration", "1", "--out", "c"],
+                           "--duration", "1", "--no-figures", "--out", "c"],
                           capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()

@@ -96,6 +96,25 @@ def test_compare_cli_and_its_bad_input(tmp_path):
         assert not bad.exists()
 
 
+def test_compare_without_figures_writes_everything_else(tmp_path):
+    out = tmp_path / "cmp"
+    res = runner.invoke(app, ["compare", "scenario2", "--controllers", "bsc", "--duration",
+                              "0.5", "--no-figures", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert not (out / "figures").exists()
+    for name in ("COMPLETE", "metrics.csv", "events.csv", "results.nc", "report.html",
+                 "runs/scenario2__baseline__bsc/timeseries.csv"):
+        assert (out / name).is_file(), name
+    md = (out / "report.md").read_text()
+    assert "--no-figures" in md and ".png" not in md and "3-D RMSE" in md
+    bad = tmp_path / "m"
+    res = runner.invoke(app, ["compare", "scenario2", "--no-figures", "--measured", "--out",
+                              str(bad)])
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2 and "--measured" in flat and "without --no-figures" in flat
+    assert not bad.exists()
+
+
 def test_figures_need_no_display_and_no_pyplot(tmp_path):
     """Figures are built on matplotlib.figure.Figure: no pyplot state, no display."""
     import subprocess

@@ -166,7 +166,8 @@ def test_animate_of_a_one_row_series_says_why_and_what_to_do(tmp_path):
     """A series of one row (an older compare of a run shorter than its --export-every wrote
     one): animate said only "needs at least two rows"."""
     out = tmp_path / "c"
-    res = _cli("compare", "scenario2", "--controllers", "bsc", "--duration", 0.005, "-o", out)
+    res = _cli("compare", "scenario2", "--controllers", "bsc", "--duration", 0.005,
+               "--no-figures", "-o", out)
     assert res.exit_code == 0, res.output
     csv = out / "runs" / "scenario2__baseline__bsc" / "timeseries.csv"
     csv.write_text("\n".join(csv.read_text().splitlines()[:2]) + "\n")  # the header, t = 0
@@ -181,8 +182,8 @@ def test_compare_writes_every_sample_of_a_run_shorter_than_the_default_export(tm
     """compare's default --export-every is 10, as run's --log-every: a run of 5 samples writes
     all of them (6 rows with t = 0), and an explicit N beyond the run is refused."""
     out = tmp_path / "short"
-    res = _cli("compare", "scenario2", "--duration", "0.005", "--controllers", "bsc", "--out",
-               out)
+    res = _cli("compare", "scenario2", "--duration", "0.005", "--controllers", "bsc",
+               "--no-figures", "--out", out)
     assert res.exit_code == 0, res.output
     rows = (out / "runs" / "scenario2__baseline__bsc" / "timeseries.csv").read_text().splitlines()
     assert len(rows) == 1 + 6

@@ -119,7 +119,8 @@ def test_a_folder_that_appears_during_the_run_is_never_replaced(tmp_path):
                     (out / "precious.txt").write_text(content)
 
         with pytest.raises(PublishError) as info:
-            run_compare("scenario2", ["bsc"], out, {}, None, 0.2, progress=appear)
+            run_compare("scenario2", ["bsc"], out, {}, None, 0.2, progress=appear,
+                        with_figures=False)
         kept = Path(str(info.value).split("kept at ")[1].split(";")[0].strip())
         assert kept.is_dir() and (kept / "COMPLETE").is_file() and (kept / "metrics.csv").is_file()
         assert kept.name.startswith("cmp.kept-")
@@ -469,14 +470,15 @@ def test_a_target_that_changes_during_an_overwrite_keeps_the_result(tmp_path):
     from quadrobust.experiments.reproduce import run_compare
 
     out = tmp_path / "cmp"
-    run_compare("scenario2", ["bsc"], out, {}, None, 0.2)
+    run_compare("scenario2", ["bsc"], out, {}, None, 0.2, with_figures=False)
 
     def meddle(done, total, what):
         if done == 0:
             (out / "mine.txt").write_text("mine")
 
     with pytest.raises(PublishError) as info:
-        run_compare("scenario2", ["bsc"], out, {}, None, 0.2, overwrite=True, progress=meddle)
+        run_compare("scenario2", ["bsc"], out, {}, None, 0.2, overwrite=True, progress=meddle,
+                    with_figures=False)
     kept = Path(str(info.value).split("kept at ")[1].split(";")[0].strip())
     assert (kept / "COMPLETE").is_file() and (out / "mine.txt").read_text() == "mine"
 

@@ -93,8 +93,12 @@ def compare(
     plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
     measured: Annotated[bool, typer.Option(
         help="with \\[sensors]: a figure per controller of the true and measured signals")] = False,
+    figures: Annotated[bool, typer.Option(
+        help="write the figures (--no-figures: the runs, tables, metrics and report "
+             "only)")] = True,
 ) -> None:
     """Compare controllers on one scenario: runs, figures, metrics and report."""
+    from quadrobust.errors import ConfigError
     from quadrobust.experiments.reproduce import run_compare
     from quadrobust.experiments.study import parse_controllers, parse_gains
     from quadrobust.io.folder import check_target
@@ -119,6 +123,9 @@ def compare(
             export_every = DEFAULT_LOG_EVERY if n_steps >= DEFAULT_LOG_EVERY else 1
         G.whole("--export-every", export_every, 1, n_steps)
         inputs = G.input_files(scenario, gains, vehicle, plugin, *G.scenario_inputs(loaded))
+        if measured and not figures:
+            raise ConfigError("--measured", "asks for a figure of the measured signals; "
+                              "expected it without --no-figures")
         check_target(out_dir, overwrite, inputs)
         if measured and not compile_scenario(loaded).weather.sensing_on:
             out.print("note: --measured: the scenario's sensors are perfect (no [sensors] "
@@ -127,6 +134,7 @@ def compare(
         with bar:
             records = run_compare(scenario, names, out_dir, gain_models, plant, duration,
                                   overwrite, formats, update, export_every, inputs=inputs,
-                                  overrides=overrides, measured=measured)
+                                  overrides=overrides, measured=measured,
+                                  with_figures=figures)
         out.print(_study_table(records))
         out.print(f"wrote {G.printable(out_dir)} (report: {out_dir / 'report.html'})")

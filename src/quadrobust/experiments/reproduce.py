@@ -65,7 +65,7 @@ TUNED_CASES = [
 
 def write_study(records: list[RunRecord], cases: list[Case], tmp: Path, formats: tuple[str, ...],
                 title: str, export_every: int = 1, measured: bool = True,
-                progress: Any = None) -> None:
+                progress: Any = None, with_figures: bool = True) -> None:
     from quadrobust.experiments.progress import phase
     from quadrobust.io.study_dataset import write_study_dataset
     from quadrobust.plots.study import write_figures
@@ -79,10 +79,12 @@ def write_study(records: list[RunRecord], cases: list[Case], tmp: Path, formats:
     phase(progress, 2, 3, "tables: metrics, events and windows")
     write_tables(records, tmp)
     phase(progress, 3, 3, "tables: written")
-    figs = tmp / "figures"
-    figs.mkdir()
-    figures = write_figures(records, figs, measured, progress,
-                            weather_variants=("baseline", WEATHER_VARIANT))
+    figures = None  # none written (compare --no-figures)
+    if with_figures:
+        figs = tmp / "figures"
+        figs.mkdir()
+        figures = write_figures(records, figs, measured, progress,
+                                weather_variants=("baseline", WEATHER_VARIANT))
     phase(progress, 0, 1, "report: report.html and report.md")
     write_report(report_blocks(title, records, cases, figures), tmp, title)
     phase(progress, 1, 1, "report: written")
@@ -109,11 +111,12 @@ def run_compare(scenario: str, controllers: list[str], out_dir: Path, gains: dic
                 formats: tuple[str, ...] = ("csv",), progress: Any = None,
                 export_every: int = 1, inputs: tuple[str, ...] = (),
                 overrides: dict[str, Any] | None = None,
-                measured: bool = False) -> list[RunRecord]:
+                measured: bool = False, with_figures: bool = True) -> list[RunRecord]:
     cases = [Case("baseline", scenario, "as given", "", overrides=dict(overrides or {}),
                   duration=duration)]
     with atomic_folder(out_dir, overwrite, inputs) as tmp:
         records = run_cases(cases, controllers, gains, plant, progress)
         write_study(records, cases, tmp, formats, f"Comparison on {records[0].scenario}",
-                    export_every, measured=measured, progress=progress)
+                    export_every, measured=measured, progress=progress,
+                    with_figures=with_figures)
     return records

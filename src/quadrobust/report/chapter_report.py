@@ -222,7 +222,8 @@ def figure_runs(records: list[RunRecord], key: str) -> list[RunRecord]:
 
 
 def report_blocks(title: str, records: list[RunRecord], cases: list[Any],
-                  figures: dict[str, list[Path]]) -> list[Block]:
+                  figures: dict[str, list[Path]] | None) -> list[Block]:
+    """The report's blocks; figures None where none were written (compare --no-figures)."""
     blocks: list[Block] = [("h", 1, title),
                            ("p", f"quadrobust {__version__}. Model, laws and errata: "
                             "docs/model.md and docs/equations.md of the quadrobust "
@@ -233,7 +234,10 @@ def report_blocks(title: str, records: list[RunRecord], cases: list[Any],
     blocks += tuned_blocks(records)
     blocks += setup_blocks(records, cases)
     blocks.append(("h", 2, "Figures"))
-    for key, paths in figures.items():
+    if figures is None:
+        blocks.append(("p", "None written: the comparison ran with --no-figures (its tables "
+                       "and metrics are complete)."))
+    for key, paths in (figures or {}).items():
         shown = figure_runs(records, key)
         scenario = shown[0].scenario if shown else key
         title = shown[0].loaded.config.scenario.title if shown else ""
