@@ -32,7 +32,12 @@ import numpy as np
 from quadrobust.control.contract import controller_names, get_controller
 from quadrobust.engine import kernel
 from quadrobust.engine import layout as E
-from quadrobust.engine.simulate import simulate_batch, single_run_arguments
+from quadrobust.engine.simulate import (
+    prepare_batch,
+    run_prepared,
+    simulate_batch,
+    single_run_arguments,
+)
 from quadrobust.lanes import W
 from quadrobust.model import layout as L
 from quadrobust.model.actuators import apply_actuators
@@ -41,7 +46,8 @@ from quadrobust.model.vehicle import derive, load_vehicle
 from quadrobust.scenario.compile import compile_scenario
 from quadrobust.scenario.config import LoadedScenario, load_scenario
 
-PARTS = ("rigid_body", "realistic", "motors", "turbulence", "sensors", "latency", "euler", "heun")
+PARTS = ("rigid_body", "realistic", "motors", "motors_mixed", "turbulence", "sensors", "latency",
+         "euler", "heun")
 LINE = re.compile(r"^(\w+)\s+single run:\s+([\d.]+) M steps/s.*batch of \d+:\s+([\d.]+) M")
 
 
@@ -131,7 +137,9 @@ def _part_batches(runs: int, tmp: Path) -> dict[str, tuple[LoadedScenario, dict[
     "sensors" model on all twelve readings (scenario 1, every run its own stream), the same
     with latencies of 0-40 periods (40 ms at 1 kHz, beyond the 20 that the lane block once
     held: a reading ring of 41; from about 55 periods BsC diverges, and a block flies until its
-    last lane stops) and the chapter plant under the Euler and Heun tableaux (scenario 1)."""
+    last lane stops), the chapter plant under the Euler and Heun tableaux (scenario 1), and
+    the motors of every other run taken out after preparing the batch (motors_mixed: runs with
+    and without motor dynamics, each kind in blocks of its own)."""
     from quadrobust.model.random_streams import key_entries, spawn_keys
     from quadrobust.model.sensing import SENSORS
     from quadrobust.model.weather import WEATHER
@@ -171,10 +179,28 @@ def _part_batches(runs: int, tmp: Path) -> dict[str, tuple[LoadedScenario, dict[
     return {"rigid_body": (base, {"plants": plants(base), "plant_model": "rigid_body"}),
             "realistic": (real, {"plants": plants(real), "sensors": real_sensors}),
             "motors": (motors, {"plants": plants(motors)}),
+            "motors_mixed": (motors, {"plants": plants(motors), "edit": _without_every_other_motor}),
             "turbulence": (turb, {"plants": plants(turb), "weather": weather}),
             "sensors": (sensed, {"plants": plants(sensed), "sensors": sensors}),
             "latency": (sensed, {"plants": plants(sensed), "sensors": late}),
             **{name: (tab, {"plants": plants(tab)}) for name, tab in tableaux.items()}}
+
+
+def _without_every_other_motor(runs: Any) -> None:
+    """Prepared runs 0, 2, 4, ... without motor dynamics (a scenario sets one motor time constant
+    for a whole batch, so a batch mixing the two is made by editing the prepared runs)."""
+    runs.plants[::2, L.P.motor_tau] = 0.0
+    runs.plants[:] = derive(runs.plants.copy())
+
+
+def _fly(loaded: LoadedScenario, name: str, lanes: bool, kw: dict[str, Any]) -> Any:
+    """simulate_batch, with the part's edit of the prepared runs where it has one."""
+    kw = dict(kw)
+    edit = kw.pop("edit", None)
+    setup, runs = prepare_batch(loaded, name, **kw)
+    if edit is not None:
+        edit(runs)
+    return run_prepared(setup, runs, lanes=lanes)
 
 
 def parts_side_by_side(runs: int, rounds: int, only: list[str] | None = None) -> None:
@@ -192,20 +218,20 @@ def parts_side_by_side(runs: int, rounds: int, only: list[str] | None = None) ->
                 continue
             for name in ("bsc", "smc"):
                 few = {k: v[:W] if isinstance(v, np.ndarray) else v for k, v in kw.items()}
-                simulate_batch(loaded, name, **few)  # warm
-                simulate_batch(loaded, name, lanes=False, **few)
+                _fly(loaded, name, True, few)  # warm
+                _fly(loaded, name, False, few)
                 got: dict[bool, list[float]] = {True: [], False: []}
                 same = True
                 for _ in range(rounds):
                     res = {}
                     for lanes in (True, False):
                         t0 = time.perf_counter()
-                        res[lanes] = simulate_batch(loaded, name, lanes=lanes, **kw)
+                        res[lanes] = _fly(loaded, name, lanes, kw)
                         got[lanes].append(runs * 20_000 / (time.perf_counter() - t0))
                     same &= np.array_equal(res[True].accumulators, res[False].accumulators)
                     same &= np.array_equal(res[True].status, res[False].status)
                 med = {k: statistics.median(v) for k, v in got.items()}
-                print(f"{part:10s} {name:4s} lanes {med[True] / 1e6:6.2f} M vehicle-steps/s, "
+                print(f"{part:12s} {name:4s} lanes {med[True] / 1e6:6.2f} M vehicle-steps/s, "
                       f"per-vehicle {med[False] / 1e6:6.2f} M, ratio {med[True] / med[False]:5.2f}"
                       f" (rounds: " + ", ".join(f"{x / y:.2f}" for x, y in
                                                 zip(got[True], got[False], strict=True))

@@ -472,18 +472,66 @@ def test_a_rigid_body_lane_that_tumbles_stops_alone_with_its_single_runs_status(
     assert np.array_equal(lanes.accumulators, single.accumulators)
 
 
-def test_a_batch_mixing_runs_with_and_without_motor_dynamics_flies_per_vehicle():
-    loaded = _lagged("scenario1", 0.02, 0.0, 0.5)
-    setup, runs = prepare_batch(loaded, "bsc", **_varied(loaded, 3))
-    runs.plants[1, L.P.motor_tau] = 0.0
+@pytest.mark.parametrize("controller", ["bsc", "smc"])
+def test_a_batch_mixing_runs_with_and_without_motor_dynamics_flies_in_lanes(controller):
+    """The chapter plant's blocks hold runs with motor dynamics or runs without (lane_group):
+    a batch that mixes them, unsorted and in groups that are not whole blocks, flies each group
+    in blocks of its own and returns every run in its place, with the per-vehicle batch's
+    status, metrics and logs, some lanes diverging; a run without motors has the bits it has in
+    a batch of unlagged runs alone."""
+    loaded = _lagged("scenario1", 0.02, 0.0, 1.0)
+    n = 2 * W + 3
+    args = _varied(loaded, n, seed=5)
+    wild = np.arange(n) % 5 == 3  # a roll rate of 80 rad/s: these lanes stop within 25 ms
+    args["x0"][wild, L.STATE_NAMES.index("dphi")] = 80.0
+    setup, runs = prepare_batch(loaded, controller, log_every=7, **args)
+    unlagged = np.arange(n) % 3 == 1  # 6 of 19 runs: no group fills whole blocks
+    runs.plants[unlagged, L.P.motor_tau] = 0.0
     runs.plants[:] = derive(runs.plants.copy())
-    res = run_prepared(setup, runs)
-    assert res.engine == ("per-vehicle (plant 'chapter': runs with and without motor dynamics "
-                          "in one batch)")
-    unlagged = simulate_batch(load_scenario("scenario1", duration=0.5), "bsc",
-                              **_varied(loaded, 3))
-    assert np.array_equal(res.accumulators[1], unlagged.accumulators[1])
-    assert not np.array_equal(res.accumulators[0], unlagged.accumulators[0])
+    lanes = _flown_alike(setup, runs)
+    assert np.all(lanes.status[wild, 0] != E.STATUS_OK) and np.all(lanes.status[wild, 2] < 0.1)
+    assert np.all(lanes.status[~wild, 0] == E.STATUS_OK)
+    alone = {k: v[unlagged] for k, v in args.items()}
+    apart = simulate_batch(load_scenario("scenario1", duration=1.0), controller, log_every=7,
+                           **alone)
+    assert apart.engine == LANE_ENGINE
+    assert np.array_equal(lanes.accumulators[unlagged], apart.accumulators)
+    assert np.array_equal(lanes.logs[unlagged], apart.logs)
+    lagged = {k: v[~unlagged] for k, v in args.items()}  # the runs with motors, alone
+    alone = simulate_batch(loaded, controller, log_every=7, **lagged)
+    assert np.array_equal(lanes.accumulators[~unlagged], alone.accumulators)
+    assert np.array_equal(lanes.logs[~unlagged], alone.logs)
+    twin = simulate_batch(load_scenario("scenario1", duration=1.0), controller,
+                          **{k: v[:1] for k, v in args.items()})  # run 0 without its motors
+    assert not np.array_equal(lanes.accumulators[0], twin.accumulators[0])
+
+
+def test_rows_gathered_in_place_are_the_rows_numpy_gathers():
+    from quadrobust.engine.lanes import gather_rows_in_place
+
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        n = int(rng.integers(1, 30))
+        source = rng.permutation(n)[: int(rng.integers(0, n + 1))]
+        a = rng.normal(size=(n, 3, 2))
+        want = a[source]
+        gather_rows_in_place(a, source)
+        assert np.array_equal(a[: source.size], want)
+
+
+def test_block_order_keeps_each_group_in_blocks_of_its_own():
+    from quadrobust.engine.lanes import block_order
+
+    loaded = _lagged("scenario1", 0.02, 0.0, 0.1)
+    setup, runs = prepare_batch(loaded, "bsc", n_runs=W + 3)
+    assert block_order(setup.plant, runs) is None  # one group: the runs in order
+    runs.plants[[0, 4, 5], L.P.lag_on] = 0.0
+    blocks = block_order(setup.plant, runs).reshape(-1, W)
+    assert list(blocks[0]) == [0, 4, 5] + [5] * (W - 3)  # padded with its last run
+    assert list(blocks[1]) == [i for i in range(W + 3) if i not in (0, 4, 5)]
+    rigid, rigid_runs = prepare_batch(loaded, "bsc", n_runs=3, plant_model="rigid_body")
+    rigid_runs.plants[0, L.P.lag_on] = 0.0
+    assert block_order(rigid.plant, rigid_runs) is None  # its lanes mix motor dynamics
 
 
 @pytest.mark.parametrize(("key", "value"), [

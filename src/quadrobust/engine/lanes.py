@@ -3,8 +3,10 @@ lanes (quadrobust/lanes.py), the kernel call (engine/lane_kernel.py) and the res
 
 `lane_refusal(setup, runs)` says why a batch cannot fly in lanes (None when it can): a
 controller or plant without a lane form (a plugin's, say), parts the lane kernel does not have
-yet (a user's measurement model, a batch mixing runs with and without motor dynamics), or sizes
-beyond the block's rows (a controller's gains or memory, a plant's state). The sensor model's
+yet (a user's measurement model), or sizes beyond the block's rows (a controller's gains or
+memory, a plant's state). A plant may keep some runs in blocks of their own (Plant.lane_group:
+the chapter plant's runs with and without motor dynamics); `block_order` then sorts the runs
+into such blocks and the results go back to each run's place. The sensor model's
 reading ring is a buffer beside each block, as long as the batch's longest latency needs, so
 every latency a scenario or study may set flies in lanes. Logs are written by the lane
 kernel too (every log_every samples, lane by lane). engine/simulate.py: run_prepared then
@@ -126,6 +128,22 @@ def pack_blocks(plant: Plant, runs: RunArrays) -> tuple[np.ndarray, np.ndarray]:
     return blocks.reshape(n_blocks, K.ROWS * W), rings
 
 
+def block_order(plant: Plant, runs: RunArrays) -> np.ndarray | None:
+    """Which run each lane flies, where the plant keeps some runs apart (Plant.lane_group):
+    each group's runs in batch order in blocks of their own, its last block padded with copies
+    of its last run; None where one group holds every run (blocks then hold the runs in order)."""
+    if plant.lane_group is None:
+        return None
+    group = np.asarray(plant.lane_group(runs.plants))
+    if np.all(group == group[0]):
+        return None
+    order = []
+    for g in np.unique(group):
+        index = np.flatnonzero(group == g)
+        order += [index, np.repeat(index[-1], -index.size % W)]
+    return np.concatenate(order)
+
+
 def unpack_results(blocks: np.ndarray, n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """status (n, N_STATUS) and accumulators (n, N_ACCUMULATORS) of the first n lanes."""
     b = blocks.reshape(blocks.shape[0], K.ROWS, W).transpose(0, 2, 1).reshape(-1, K.ROWS)[:n]
@@ -144,7 +162,9 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
     """Fly a batch that lane_refusal accepts: (status, accumulators, logs of `rows` rows) as
     the per-vehicle batch returns them, bit for bit."""
     comp = setup.comp
-    blocks, rings = pack_blocks(setup.plant, runs)
+    order = block_order(setup.plant, runs)
+    flown = runs if order is None else runs.take(order)  # a copy only where groups mix
+    blocks, rings = pack_blocks(setup.plant, flown)
     # the padding lanes' rows too (their logs are dropped with their results)
     logs = np.zeros((blocks.shape[0] * W, rows, len(setup.columns) if rows else 0))
     tilt_limit = np.inf if setup.plant.all_attitudes else 0.5 * np.pi
@@ -155,7 +175,7 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
     advance.compile(LANE_ADVANCE_SIGNATURE)
     sensed = setup.sensing.name == "sensors"
     # the reading ring's length, one for the batch (engine/simulate.py: sensing_state)
-    cap = (runs.sensing_state.shape[1] - SENSOR_STATE.size) // L.N_STATE if sensed else 1
+    cap = (flown.sensing_state.shape[1] - SENSOR_STATE.size) // L.N_STATE if sensed else 1
     old = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(threads)
@@ -165,8 +185,35 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
                           comp.weather.wind, int(comp.weather.wind_on), comp.control_period,
                           comp.substeps, tableau, comp.max_position, comp.max_speed, tilt_limit,
                           logs, max(setup.log_every, 1), lane_log_index(setup.plant), int(sensed),
-                          cap, int(np.any(runs.weather[:, WX.turbulence_on] != 0.0)))
+                          cap, int(np.any(flown.weather[:, WX.turbulence_on] != 0.0)))
     finally:
         numba.set_num_threads(old)
-    status, acc = unpack_results(blocks, runs.n, comp.control_period)
-    return status, acc, logs[: runs.n]
+    status, acc = unpack_results(blocks, flown.n, comp.control_period)
+    if order is None:
+        return status, acc, logs[: runs.n]
+    lane_of = np.unique(order, return_index=True)[1]  # each run's first lane, not a padding copy
+    if rows:  # in place: a second copy of the logs could pass check_log_size's bound
+        gather_rows_in_place(logs, lane_of)
+    return status[lane_of], acc[lane_of], logs[: runs.n]
+
+
+def gather_rows_in_place(a: np.ndarray, source: np.ndarray) -> None:
+    """a[i] = a[source[i]] (as before the call) for every i < source.size, in place, one row of
+    scratch: the sources (distinct) complete to a permutation of a's rows, applied cycle by
+    cycle. NumPy has no in-place permutation; a[source] would copy all of a."""
+    n = a.shape[0]
+    perm = np.empty(n, dtype=np.int64)
+    perm[: source.size] = source
+    perm[source.size :] = np.setdiff1d(np.arange(n), source)  # where the rest goes: any order
+    done = np.zeros(n, dtype=bool)
+    for start in range(n):
+        if done[start] or perm[start] == start:
+            continue
+        held = a[start].copy()
+        j = start
+        while perm[j] != start:
+            a[j] = a[perm[j]]
+            done[j] = True
+            j = perm[j]
+        a[j] = held
+        done[j] = True

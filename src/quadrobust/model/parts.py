@@ -82,7 +82,10 @@ class Plant:
     tableau)` accepts; None: the plant flies in the per-vehicle batch. It advances the lane
     state (model/lane_block.py): the state itself where view_is_state (its rotor speeds at
     LANE_ROTORS); otherwise the Euler view and the rotor speeds, which it reads (the actuators
-    set them) and writes after the period, then the state from OWN_STATE.
+    set them) and writes after the period, then the state from OWN_STATE. lane_group: packed
+    plants (N, P) -> (N,) whole numbers, for a lane form that needs some runs in blocks of
+    their own (the chapter plant's blocks are with or without motor dynamics); runs of one
+    number share blocks; None: any runs may.
     """
 
     name: str
@@ -97,6 +100,7 @@ class Plant:
     all_attitudes: bool = False
     advance_lanes: Any = None
     lanes_cover: Callable[[np.ndarray, np.ndarray], str | None] | None = None
+    lane_group: Callable[[np.ndarray], np.ndarray] | None = None
 
     @property
     def log_names(self) -> tuple[str, ...]:

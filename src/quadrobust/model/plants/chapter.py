@@ -139,5 +139,5 @@ PLANT = register_plant(Plant(
     name="chapter", title="The chapter's Euler-angle model (spec §1.1)", state=STATE,
     advance=advance, observe=observe, work_size=work_size, initial_state=initial_state,
     view_is_state=True, advance_lanes=chapter_lanes.advance_lanes,
-    lanes_cover=chapter_lanes.lanes_cover,
+    lanes_cover=chapter_lanes.lanes_cover, lane_group=chapter_lanes.lane_group,
 ))

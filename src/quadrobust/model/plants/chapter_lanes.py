@@ -170,8 +170,8 @@ def _redo(blk, l, dstages, k, sub, h, tab_a):
 @njit(cache=True, error_model="numpy", _nrt=False)  # for LANE_ADVANCE_SIGNATURE, at first use
 def advance_lanes(blk, dstages, k, substeps, h, tableau, lanes):
     """plants/chapter.py's advance on every lane: advance_inline (no motor dynamics) or
-    chapter_lagged's lane form. Every lane of a block has the same motor dynamics or none
-    (lanes_cover), so lane 0 says which."""
+    chapter_lagged's lane form. Every lane of a block has motor dynamics or none (lane_group),
+    so lane 0 says which."""
     if lane(blk, B.plant, 0)[L.P.lag_on] != 0.0:
         chapter_lagged.advance_lanes(blk, dstages, k, substeps, h, tableau, lanes)
         return
@@ -197,11 +197,15 @@ def advance_lanes(blk, dstages, k, substeps, h, tableau, lanes):
                                  + b2 * work[_k(2) + i] + b3 * work[_k(3) + i])
 
 
+def lane_group(plants: np.ndarray) -> np.ndarray:
+    """1 for a run with motor dynamics, 0 without: the two fly in blocks of their own, since
+    advance_lanes reads lane 0's lag_on for its whole block."""
+    return (plants[..., L.P.lag_on] != 0.0).astype(np.int64)
+
+
 def lanes_cover(plants: np.ndarray, tableau: np.ndarray) -> str | None:
     """None when the lane form flies these runs, else why not (the per-vehicle batch does)."""
     lagged = plants[..., L.P.lag_on] != 0.0
-    if np.any(lagged) and not np.all(lagged):
-        return "runs with and without motor dynamics in one batch"
     why = stages_refusal(tableau)
     if why is None:
         return None
