@@ -5,7 +5,7 @@ cover fly per vehicle, and the result says so."""
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import fields, replace
 
 import numpy as np
 import pytest
@@ -89,21 +89,22 @@ def _with_switching(controller: str, kinds: list[str]) -> list:
 
 @pytest.mark.parametrize("controller", SWITCHED)
 def test_every_switching_kind_and_a_mix_of_kinds_fly_in_lanes_with_the_per_vehicle_bits(controller):
-    """A block whose lanes share a kind runs that kind's own loop, a mixed block the loop that
-    evaluates all three (control/chapter.py: cascade_lanes_switched): the same bits either way."""
+    """A block whose lanes share a kind runs that kind's own loop (control/chapter.py:
+    cascade_lanes_switched). The batch packs each kind in blocks of its own (the law's
+    lane_group); a block of mixed kinds, packed so by a controller without that grouping, runs
+    each lane through its own kind's loop. The per-vehicle bits every way."""
     kinds = ["sign", "sat", "tanh"]
     uniform = [k for k in kinds for _ in range(W)]  # three blocks, one kind each
     mixed = [kinds[i % 3] for i in range(W + 3)]  # a mixed block and a mixed partial one
+    loaded = load_scenario("scenario2", duration=2.0)
     for order in (uniform, mixed):
         n = len(order)
-        loaded = load_scenario("scenario2", duration=2.0)
         args = _varied(loaded, n, seed=3)
-        gains = _with_switching(controller, order)
-        lanes = simulate_batch(loaded, controller, gains=gains, **args)
-        single = simulate_batch(loaded, controller, gains=gains, lanes=False, **args)
-        assert lanes.engine == LANE_ENGINE
-        assert np.array_equal(lanes.status, single.status)
-        assert np.array_equal(lanes.accumulators, single.accumulators)
+        setup, runs = prepare_batch(loaded, controller, gains=_with_switching(controller, order),
+                                    **args)
+        _flown_alike(setup, runs)
+        ungrouped = replace(setup, controller=replace(setup.controller, lane_group=None))
+        _flown_alike(ungrouped, runs)  # mixed blocks: lane by lane
     by_kind = [simulate_batch(loaded, controller, gains=_with_switching(controller, [k] * n),
                               **args).accumulators for k in kinds]
     assert not np.array_equal(by_kind[0], by_kind[2])  # the kinds do fly differently
@@ -524,14 +525,22 @@ def test_block_order_keeps_each_group_in_blocks_of_its_own():
 
     loaded = _lagged("scenario1", 0.02, 0.0, 0.1)
     setup, runs = prepare_batch(loaded, "bsc", n_runs=W + 3)
-    assert block_order(setup.plant, runs) is None  # one group: the runs in order
+    assert block_order(setup, runs) is None  # one group: the runs in order
     runs.plants[[0, 4, 5], L.P.lag_on] = 0.0
-    blocks = block_order(setup.plant, runs).reshape(-1, W)
+    blocks = block_order(setup, runs).reshape(-1, W)
     assert list(blocks[0]) == [0, 4, 5] + [5] * (W - 3)  # padded with its last run
     assert list(blocks[1]) == [i for i in range(W + 3) if i not in (0, 4, 5)]
     rigid, rigid_runs = prepare_batch(loaded, "bsc", n_runs=3, plant_model="rigid_body")
     rigid_runs.plants[0, L.P.lag_on] = 0.0
-    assert block_order(rigid.plant, rigid_runs) is None  # its lanes mix motor dynamics
+    assert block_order(rigid, rigid_runs) is None  # its lanes mix motor dynamics
+    smc, smc_runs = prepare_batch(loaded, "smc", n_runs=W + 3, gains=_with_switching(
+        "smc", ["sign", "tanh"] * 5 + ["sign"] * (W - 7)))
+    smc_runs.plants[[0, 4, 5], L.P.lag_on] = 0.0  # four groups: motors or not x two kinds
+    blocks = block_order(smc, smc_runs).reshape(-1, W)
+    kind = smc.controller.lane_group(smc_runs.gains)
+    assert len(blocks) == 4 and sorted(set(blocks.ravel())) == list(range(W + 3))
+    for b in blocks:  # each block one group: one lag and one switching kind
+        assert len(set(zip(smc_runs.plants[b, L.P.lag_on], kind[b], strict=True))) == 1
 
 
 @pytest.mark.parametrize(("key", "value"), [

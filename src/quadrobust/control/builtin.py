@@ -228,6 +228,7 @@ def cascade_controller(name: str, title: str, law: Any, gains_model: type, defau
         diagnostics=getattr(law, "DIAGNOSTICS", ch.DIAGNOSTICS),
         load_gains=load_gains, oracle=lambda gm: gm.cascade.disturbance_feedforward,
         tunable=tunable, step_lanes=getattr(law, "step_lanes", None),
+        lane_group=getattr(law, "lane_group", None),
     )
 
 

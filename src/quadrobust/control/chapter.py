@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from numba import njit
 
 from quadrobust.control.cascade import (
@@ -184,15 +185,17 @@ def cascade_lanes_with(prepare, feedback, update_memory, t, dt, blk, lanes):
     prepare(memory, ref, dt) (a law's own work before the cascade, ADRC's): the same code on
     lane views, so each lane gives the bits of a single run; the loop over the lanes is
     vectorised."""
-    _lanes_of_kind(prepare, feedback, update_memory, ANY_KIND, t, dt, blk, lanes)
+    _lanes_of_kind(prepare, feedback, update_memory, ANY_KIND, t, dt, blk, 0, lanes)
 
 
 ANY_KIND = -1  # the lanes of a block differ in switching kind: each lane reads its own
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _lanes_of_kind(prepare, feedback, update_memory, kind, t, dt, blk, lanes):
-    for l in range(lanes):
+def _lanes_of_kind(prepare, feedback, update_memory, kind, t, dt, blk, first, end):
+    """The cascade on lanes first..end-1, with switching kind `kind` (a constant the compiler
+    folds) or each lane's own (ANY_KIND)."""
+    for l in range(first, end):
         mem = lane(blk, B.memory, l)
         ref = lane(blk, B.ref, l)
         gains = lane(blk, B.gains, l)
@@ -217,17 +220,30 @@ def block_switch(blk, lanes):
 def cascade_lanes_switched(feedback, update_memory, t, dt, blk, lanes):
     """cascade_lanes for a law with a switching function (smc.py, pidsmc.py): a lane loop
     compiled for each kind, chosen per block, so a block of sign laws computes no tanh (the
-    selects of cascade.switching evaluate all three forms); a block of mixed kinds takes the
-    loop that evaluates all three. The same bits either way."""
+    selects of cascade.switching evaluate all three forms). The batch packs each kind in blocks
+    of its own (switching_kinds, the law's lane_group); a block of mixed kinds all the same
+    runs each lane through its own kind's loop, one lane at a time. The same bits either way.
+    The kinds are the three of cascade.SWITCH_NAMES (checked where the gains are packed)."""
     kind = block_switch(blk, lanes)
-    if kind == SWITCH_SIGN:
-        _lanes_of_kind(_nothing_first, feedback, update_memory, SWITCH_SIGN, t, dt, blk, lanes)
-    elif kind == SWITCH_SAT:
-        _lanes_of_kind(_nothing_first, feedback, update_memory, SWITCH_SAT, t, dt, blk, lanes)
-    elif kind == SWITCH_TANH:
-        _lanes_of_kind(_nothing_first, feedback, update_memory, SWITCH_TANH, t, dt, blk, lanes)
-    else:
-        _lanes_of_kind(_nothing_first, feedback, update_memory, ANY_KIND, t, dt, blk, lanes)
+    mixed = kind == ANY_KIND
+    for first in range(lanes if mixed else 1):
+        end = first + 1 if mixed else lanes
+        own = int(lane(blk, B.gains, first)[G.switch])  # the block's kind where not mixed
+        if own == SWITCH_SIGN:
+            _lanes_of_kind(_nothing_first, feedback, update_memory, SWITCH_SIGN, t, dt, blk,
+                           first, end)
+        elif own == SWITCH_SAT:
+            _lanes_of_kind(_nothing_first, feedback, update_memory, SWITCH_SAT, t, dt, blk,
+                           first, end)
+        else:
+            _lanes_of_kind(_nothing_first, feedback, update_memory, SWITCH_TANH, t, dt, blk,
+                           first, end)
+
+
+def switching_kinds(gains: np.ndarray) -> np.ndarray:
+    """Each run's switching kind from its packed gains (N, G): the lane_group of a law whose
+    lane form is cascade_lanes_switched, so that each kind flies in blocks of its own."""
+    return gains[..., G.switch].astype(np.int64)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -81,6 +81,10 @@ class Controller:
     # the step on every lane of a lane block (model/lane_block.py: LANE_STEP_SIGNATURE), the
     # same bits per lane as `step`; None: the law flies in the per-vehicle batch
     step_lanes: Any = None
+    # packed gains (N, G) -> (N,) whole numbers for a lane form that wants some runs in blocks
+    # of their own (SMC's and PIDSMC's: one lane loop per switching kind); None: any runs may
+    # share a block (engine/lanes.py: block_order)
+    lane_group: Callable[[np.ndarray], np.ndarray] | None = None
     design: Callable[[Any, np.ndarray], np.ndarray] | None = None
     tunable: tuple[Tunable, ...] = ()
 

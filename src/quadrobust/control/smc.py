@@ -11,7 +11,13 @@ from __future__ import annotations
 from numba import njit
 
 from quadrobust.control.cascade import switching_for
-from quadrobust.control.chapter import cascade_lanes_switched, cascade_step, law_gains, no_memory
+from quadrobust.control.chapter import (
+    cascade_lanes_switched,
+    cascade_step,
+    law_gains,
+    no_memory,
+    switching_kinds,
+)
 from quadrobust.control.contract import STEP_SIGNATURE
 from quadrobust.layouts import Layout
 
@@ -43,3 +49,6 @@ def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, dia
 def step_lanes(t, dt, blk, lanes):
     """step on every lane of a lane block (engine/lanes.py): the same bits per lane."""
     cascade_lanes_switched(feedback, no_memory, t, dt, blk, lanes)
+
+
+lane_group = switching_kinds  # each switching kind in lane blocks of its own

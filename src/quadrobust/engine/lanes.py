@@ -4,8 +4,9 @@ lanes (quadrobust/lanes.py), the kernel call (engine/lane_kernel.py) and the res
 `lane_refusal(setup, runs)` says why a batch cannot fly in lanes (None when it can): a
 controller or plant without a lane form (a plugin's, say), parts the lane kernel does not have
 yet (a user's measurement model), or sizes beyond the block's rows (a controller's gains or
-memory, a plant's state). A plant may keep some runs in blocks of their own (Plant.lane_group:
-the chapter plant's runs with and without motor dynamics); `block_order` then sorts the runs
+memory, a plant's state). A plant or a controller may keep some runs in blocks of their own
+(Plant.lane_group: the chapter plant's runs with and without motor dynamics;
+Controller.lane_group: SMC's and PIDSMC's switching kinds); `block_order` then sorts the runs
 into such blocks and the results go back to each run's place. The sensor model's
 reading ring is a buffer beside each block, as long as the batch's longest latency needs, so
 every latency a scenario or study may set flies in lanes. Logs are written by the lane
@@ -128,13 +129,17 @@ def pack_blocks(plant: Plant, runs: RunArrays) -> tuple[np.ndarray, np.ndarray]:
     return blocks.reshape(n_blocks, K.ROWS * W), rings
 
 
-def block_order(plant: Plant, runs: RunArrays) -> np.ndarray | None:
-    """Which run each lane flies, where the plant keeps some runs apart (Plant.lane_group):
-    each group's runs in batch order in blocks of their own, its last block padded with copies
-    of its last run; None where one group holds every run (blocks then hold the runs in order)."""
-    if plant.lane_group is None:
+def block_order(setup: BatchSetup, runs: RunArrays) -> np.ndarray | None:
+    """Which run each lane flies, where the plant or the controller keeps some runs apart
+    (Plant.lane_group, Controller.lane_group; runs share a group where both agree): each
+    group's runs in batch order in blocks of their own, its last block padded with copies of
+    its last run; None where one group holds every run (blocks then hold the runs in order)."""
+    keys = [np.asarray(f(a)) for f, a in ((setup.plant.lane_group, runs.plants),
+                                          (setup.controller.lane_group, runs.gains))
+            if f is not None]
+    if not keys:
         return None
-    group = np.asarray(plant.lane_group(runs.plants))
+    group = np.unique(np.stack(keys, axis=1), axis=0, return_inverse=True)[1].ravel()
     if np.all(group == group[0]):
         return None
     order = []
@@ -162,7 +167,7 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
     """Fly a batch that lane_refusal accepts: (status, accumulators, logs of `rows` rows) as
     the per-vehicle batch returns them, bit for bit."""
     comp = setup.comp
-    order = block_order(setup.plant, runs)
+    order = block_order(setup, runs)
     flown = runs if order is None else runs.take(order)  # a copy only where groups mix
     blocks, rings = pack_blocks(setup.plant, flown)
     # the padding lanes' rows too (their logs are dropped with their results)
