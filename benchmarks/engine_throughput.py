@@ -203,6 +203,23 @@ def _fly(loaded: LoadedScenario, name: str, lanes: bool, kw: dict[str, Any]) -> 
     return run_prepared(setup, runs, lanes=lanes)
 
 
+def lanes_against_per_vehicle(fly: Any, rounds: int, steps: int) -> tuple[dict, dict, bool, dict]:
+    """fly(lanes) for the lane batch and the per-vehicle batch, alternated `rounds` times:
+    (median vehicle-steps/s by engine, every round's rates, whether every round gave the same
+    status and accumulators in both, the last round's results)."""
+    got: dict[bool, list[float]] = {True: [], False: []}
+    same = True
+    res: dict[bool, Any] = {}
+    for _ in range(rounds):
+        for lanes in (True, False):
+            t0 = time.perf_counter()
+            res[lanes] = fly(lanes)
+            got[lanes].append(steps / (time.perf_counter() - t0))
+        same &= np.array_equal(res[True].accumulators, res[False].accumulators)
+        same &= np.array_equal(res[True].status, res[False].status)
+    return {k: statistics.median(v) for k, v in got.items()}, got, same, res
+
+
 def parts_side_by_side(runs: int, rounds: int, only: list[str] | None = None) -> None:
     """Lanes against the per-vehicle batch with motors, turbulence and sensors, alternated in
     this process (the ratio of the medians of `rounds` rounds), BsC and SMC; bit-identity of
@@ -220,17 +237,9 @@ def parts_side_by_side(runs: int, rounds: int, only: list[str] | None = None) ->
                 few = {k: v[:W] if isinstance(v, np.ndarray) else v for k, v in kw.items()}
                 _fly(loaded, name, True, few)  # warm
                 _fly(loaded, name, False, few)
-                got: dict[bool, list[float]] = {True: [], False: []}
-                same = True
-                for _ in range(rounds):
-                    res = {}
-                    for lanes in (True, False):
-                        t0 = time.perf_counter()
-                        res[lanes] = _fly(loaded, name, lanes, kw)
-                        got[lanes].append(runs * 20_000 / (time.perf_counter() - t0))
-                    same &= np.array_equal(res[True].accumulators, res[False].accumulators)
-                    same &= np.array_equal(res[True].status, res[False].status)
-                med = {k: statistics.median(v) for k, v in got.items()}
+                med, got, same, res = lanes_against_per_vehicle(
+                    lambda lanes, name=name, loaded=loaded, kw=kw: _fly(loaded, name, lanes, kw),
+                    rounds, runs * 20_000)
                 print(f"{part:12s} {name:4s} lanes {med[True] / 1e6:6.2f} M vehicle-steps/s, "
                       f"per-vehicle {med[False] / 1e6:6.2f} M, ratio {med[True] / med[False]:5.2f}"
                       f" (rounds: " + ", ".join(f"{x / y:.2f}" for x, y in
