@@ -87,7 +87,7 @@ def step_asm(name: str) -> tuple[str, str]:
 
     @njit(LANE_STEP_SIGNATURE, error_model="numpy", _nrt=False)
     def one_kind(t, dt, blk, lanes):  # noqa: ANN001, ANN202
-        lanes_of_kind(first, feedback, update, kind, t, dt, blk, lanes)
+        lanes_of_kind(first, feedback, update, kind, t, dt, blk, 0, lanes)
 
     return next(iter(one_kind.inspect_asm().values())), f", {options.switching} loop"
 

@@ -12,7 +12,7 @@ import pytest
 
 from quadrobust.control.contract import controller_names, get_controller
 from quadrobust.engine import layout as E
-from quadrobust.engine.lanes import LANE_ENGINE
+from quadrobust.engine.lanes import LANE_ENGINE, block_order
 from quadrobust.engine.prepared import RunArrays
 from quadrobust.engine.simulate import prepare_batch, run_prepared, simulate, simulate_batch
 from quadrobust.lanes import W
@@ -104,10 +104,12 @@ def test_every_switching_kind_and_a_mix_of_kinds_fly_in_lanes_with_the_per_vehic
                                     **args)
         _flown_alike(setup, runs)
         ungrouped = replace(setup, controller=replace(setup.controller, lane_group=None))
+        assert block_order(ungrouped, runs) is None  # so the mixed order packs mixed blocks
         _flown_alike(ungrouped, runs)  # mixed blocks: lane by lane
     by_kind = [simulate_batch(loaded, controller, gains=_with_switching(controller, [k] * n),
                               **args).accumulators for k in kinds]
-    assert not np.array_equal(by_kind[0], by_kind[2])  # the kinds do fly differently
+    for a, b in ((0, 1), (0, 2), (1, 2)):
+        assert not np.array_equal(by_kind[a], by_kind[b])  # the kinds do fly differently
 
 
 def test_the_laws_with_a_switching_kind_are_tested_by_kind():
@@ -521,8 +523,6 @@ def test_rows_gathered_in_place_are_the_rows_numpy_gathers():
 
 
 def test_block_order_keeps_each_group_in_blocks_of_its_own():
-    from quadrobust.engine.lanes import block_order
-
     loaded = _lagged("scenario1", 0.02, 0.0, 0.1)
     setup, runs = prepare_batch(loaded, "bsc", n_runs=W + 3)
     assert block_order(setup, runs) is None  # one group: the runs in order

@@ -223,7 +223,7 @@ def cascade_lanes_switched(feedback, update_memory, t, dt, blk, lanes):
     selects of cascade.switching evaluate all three forms). The batch packs each kind in blocks
     of its own (switching_kinds, the law's lane_group); a block of mixed kinds all the same
     runs each lane through its own kind's loop, one lane at a time. The same bits either way.
-    The kinds are the three of cascade.SWITCH_NAMES (checked where the gains are packed)."""
+    A code other than sign's and sat's runs as tanh, as in cascade.switching_branching."""
     kind = block_switch(blk, lanes)
     mixed = kind == ANY_KIND
     for first in range(lanes if mixed else 1):
