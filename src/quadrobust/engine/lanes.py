@@ -140,10 +140,11 @@ def block_order(setup: BatchSetup, runs: RunArrays) -> np.ndarray | None:
     if not keys:
         return None
     group = np.unique(np.stack(keys, axis=1), axis=0, return_inverse=True)[1].ravel()
-    if np.all(group == group[0]):
+    n_groups = int(group.max()) + 1  # the inverse numbers the groups 0, 1, ...
+    if n_groups == 1:
         return None
     order = []
-    for g in np.unique(group):
+    for g in range(n_groups):
         index = np.flatnonzero(group == g)
         order += [index, np.repeat(index[-1], -index.size % W)]
     return np.concatenate(order)

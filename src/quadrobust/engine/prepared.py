@@ -92,12 +92,11 @@ class RunArrays:
     def n(self) -> int:
         return int(self.x0.shape[0])
 
-    def take(self, index: np.ndarray) -> RunArrays:
+    def take(self, index: np.ndarray | slice) -> RunArrays:
         """The runs at `index`, in its order (copies; an index may repeat)."""
         return RunArrays(*(np.ascontiguousarray(getattr(self, f.name)[index])
                            for f in fields(self)))
 
     def rows(self, a: int, b: int) -> RunArrays:
         """Runs a..b-1 (copies, so a task carries only its own rows)."""
-        return RunArrays(*(np.ascontiguousarray(getattr(self, f.name)[a:b])
-                           for f in fields(self)))
+        return self.take(slice(a, b))
