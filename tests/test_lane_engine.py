@@ -116,6 +116,35 @@ def test_the_laws_with_a_switching_kind_are_tested_by_kind():
     assert {"smc", "pidsmc"} <= set(SWITCHED)
 
 
+def test_a_lane_group_answer_that_is_not_one_whole_number_per_run_names_the_part():
+    """A plugin's lane_group may return anything: block_order refuses what is not one finite
+    whole number per run with a message naming the controller or plant, and takes whole
+    floats, integers and booleans alike."""
+    loaded = load_scenario("scenario2", duration=1.0)
+    setup, runs = prepare_batch(loaded, "bsc", **_varied(loaded, W + 3, seed=5))
+    n = runs.n
+    bad = [(lambda g: [0] * len(g), "got list"),
+           (lambda g: np.zeros((len(g), 1)), f"got shape ({n}, 1), dtype float64"),
+           (lambda g: np.zeros(len(g) - 1), f"got shape ({n - 1},), dtype float64"),
+           (lambda g: np.full(len(g), np.nan), "got a value that is not a finite whole number"),
+           (lambda g: np.full(len(g), 0.5), "got a value that is not a finite whole number"),
+           (lambda g: np.array(["a"] * len(g)), f"got shape ({n},), dtype <U1")]
+    for f, got in bad:
+        grouped = replace(setup, controller=replace(setup.controller, lane_group=f))
+        with pytest.raises(ValueError) as refused:
+            block_order(grouped, runs)
+        assert str(refused.value) == (f"controller 'bsc': lane_group(gains) must return a "
+                                      f"NumPy array of {n} whole numbers, one per run; {got}")
+    plant = replace(setup, plant=replace(setup.plant, lane_group=bad[3][0]))
+    with pytest.raises(ValueError, match=r"plant 'chapter': lane_group\(plants\) .* not a finite"):
+        block_order(plant, runs)
+    halves = np.arange(runs.n) % 2
+    for answer in (halves, halves.astype(np.float64), halves.astype(bool)):
+        grouped = replace(setup, controller=replace(setup.controller, lane_group=lambda g, a=answer: a))
+        order = block_order(grouped, runs)
+        assert order is not None and set(halves[order[:W]]) == {0}  # the evens' block first
+
+
 def test_mean_wind_and_gusts_fly_in_lanes_with_the_bits_of_the_per_vehicle_batch():
     """scenario1_gusts: 1-cosine gusts at the steps, each run its own gust scale."""
     loaded = load_scenario("scenario1_gusts", duration=8.0)
@@ -280,8 +309,9 @@ rate = {{ noise = 0.04, bias_walk = 0.05 }}
 """
 
 
-def _sensed(make_scenario, latency: int, duration: float = 3.0) -> LoadedScenario:
-    path = make_scenario(name=f"sensed{latency}", duration=duration)
+def _sensed(make_scenario, latency: int, duration: float = 3.0,
+            disturbance: str = "") -> LoadedScenario:
+    path = make_scenario(name=f"sensed{latency}", duration=duration, disturbance=disturbance)
     with open(path, "a", encoding="utf-8") as fh:
         fh.write(SENSORS.format(latency=latency))
     return load_scenario(str(path))

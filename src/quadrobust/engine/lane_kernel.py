@@ -16,7 +16,9 @@ as a single run (tests/test_lane_engine.py). A lane that stops (a non-finite con
 divergence) has its status, cause, time and accumulators recorded at that sample, as
 simulate_one's `break` leaves them; its registers keep computing until the block ends (a vector
 instruction has no way to skip one lane), and what they compute is never read. A block ends
-when its last lane stops.
+when its last lane stops. The batch flies in spans of samples (run_block's k_from, k_to), and
+between spans engine/lanes.py packs the lanes still flying into fewer blocks, where enough
+have stopped.
 """
 
 from __future__ import annotations
@@ -157,11 +159,11 @@ def _actuate_accumulate(blk, l, k, t):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _write_logs(blk, lanes, logs, first_run, t, log_index, wind_on, sensed):
+def _write_logs(blk, lanes, logs, lane_runs, t, log_index, wind_on, sensed):
     """kernel.simulate_one's log row of sample k for every active lane (a loop over the lanes
-    that runs every log_every samples; scalar: rows go to separate runs). Run first_run + l's
-    row is its rows-th; the columns as kernel.simulate_one writes them (the measured view where
-    a measurement model is sensed)."""
+    that runs every log_every samples; scalar: rows go to separate runs). Lane l writes the
+    rows-th row of logs[lane_runs[l]]; the columns as kernel.simulate_one writes them (the
+    measured view where a measurement model is sensed)."""
     n_wind = 3 if wind_on != 0 else 0
     n_meas = L.N_STATE if sensed != 0 else 0
     n_diag = logs.shape[2] - E.N_LOG_BASE - log_index.size - n_wind - n_meas
@@ -172,7 +174,7 @@ def _write_logs(blk, lanes, logs, first_run, t, log_index, wind_on, sensed):
         rows = int(eng[R.rows])
         state = lane(blk, B.state, l)
         held = lane(blk, B.held, l)
-        write_log_row(logs[first_run + l, rows], t, state, lane(blk, B.ref, l), held[H.u:],
+        write_log_row(logs[lane_runs[l], rows], t, state, lane(blk, B.ref, l), held[H.u:],
                       state[ROTORS:], lane(blk, B.wsq, l), lane(blk, B.cmd, l),
                       eng[R.omega_new], lane(blk, B.dist, l), state, log_index, held, n_wind,
                       lane(blk, B.measured, l), n_meas, lane(blk, B.diag, l), n_diag)
@@ -289,32 +291,42 @@ def _wind(blk, l, w):
 BLOCK_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[::1], float64[::1],
                        float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64[:, ::1],
                        int64, float64, int64, float64[:, ::1], float64, float64, float64, int64,
-                       float64[:, :, ::1], int64, int64, int64[::1], int64, int64, int64)
+                       float64[:, :, ::1], int64[::1], int64, int64[::1], int64, int64, int64,
+                       int64, int64)
 
 
 @njit(BLOCK_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
 def run_block(step_lanes, advance_lanes, blk, ring, ref, dstages, dsamples, wind, wind_on, dt,
-              substeps, tableau, max_position, max_speed, tilt_limit, lanes, logs, first_run,
-              log_every, log_index, sensed, sense_cap, turbulent):
-    """All samples of one block; the per-lane results are left in the engine's rows. `wind`
-    (N+1, 6): the mean wind and the gusts at the samples, used where wind_on is 1. Lane l's
-    log rows, every log_every samples (none where logs has no rows), go to
-    logs[first_run + l]. sensed 1: the "sensors" measurement model, its reading ring `ring`
+              substeps, tableau, max_position, max_speed, tilt_limit, lanes, logs, lane_runs,
+              log_every, log_index, sensed, sense_cap, turbulent, k_from, k_to):
+    """Samples k_from <= k < k_to of one block (k_from 0 starts its lanes; all samples, 0 to
+    N, end them); the per-lane results are left in the engine's rows, and a block of lanes
+    that have all stopped returns at once. Every value a sample carries to the next is in the
+    block's rows and its ring, so a flight in spans gives the bits of one flight over all
+    samples. `wind` (N+1, 6): the mean wind and the gusts at the samples, used where wind_on
+    is 1. Lane l's log rows, every log_every samples (none where logs has no rows), go to
+    logs[lane_runs[l]]. sensed 1: the "sensors" measurement model, its reading ring `ring`
     sense_cap readings of the W lanes long; 0: perfect sensing (ring unused). turbulent 1:
     some lane's weather has turbulence (flown where wind_on is 1)."""
     n = ref.shape[0] - 1
     h = dt / substeps
-    for l in range(lanes):
-        eng = lane(blk, _E, l)
-        eng[R.active] = 1.0
-        eng[R.code] = float(E.STATUS_OK)
-        eng[R.k_stop] = float(n)
-        eng[R.rows] = 0.0
-    logging = logs.shape[1] > 0
     gusty = (wind_on != 0) & (turbulent != 0)
-    if gusty:
-        _turbulence_start(blk, lanes)
-    for k in range(n + 1):
+    if k_from == 0:
+        for l in range(lanes):
+            eng = lane(blk, _E, l)
+            eng[R.active] = 1.0
+            eng[R.code] = float(E.STATUS_OK)
+            eng[R.k_stop] = float(n)
+            eng[R.rows] = 0.0
+        if gusty:
+            _turbulence_start(blk, lanes)
+    flying = 0
+    for l in range(lanes):
+        flying += lane(blk, _E, l)[R.active] != 0.0
+    if flying == 0:
+        return
+    logging = logs.shape[1] > 0
+    for k in range(k_from, min(k_to, n + 1)):
         t = k * dt
         rk = ref[k]
         r = (rk[0], rk[1], rk[2], rk[3], rk[4], rk[5], rk[6], rk[7], rk[8], rk[9], rk[10],
@@ -340,7 +352,7 @@ def run_block(step_lanes, advance_lanes, blk, ring, ref, dstages, dsamples, wind
         if logging and k % log_every == 0:  # actuate, log, then the accumulators
             for l in range(lanes):
                 _actuate(blk, l)
-            _write_logs(blk, lanes, logs, first_run, t, log_index, wind_on, sensed)
+            _write_logs(blk, lanes, logs, lane_runs, t, log_index, wind_on, sensed)
             if k == n:
                 break
             for l in range(lanes):
@@ -355,6 +367,8 @@ def run_block(step_lanes, advance_lanes, blk, ring, ref, dstages, dsamples, wind
             _divergence(blk, l, max_position, max_speed, tilt_limit)
         if _any_stop(blk, lanes) and _record_stops(blk, lanes, k + 1) == 0:
             break
+    if k_to <= n:
+        return
     for l in range(lanes):  # completed lanes: their accumulators as they stand
         eng = lane(blk, _E, l)
         if eng[R.active] != 0.0:
@@ -365,17 +379,19 @@ def run_block(step_lanes, advance_lanes, blk, ring, ref, dstages, dsamples, wind
 BATCH_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[:, ::1], float64[:, ::1],
                        float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64[:, ::1],
                        int64, float64, int64, float64[:, ::1], float64, float64, float64,
-                       float64[:, :, ::1], int64, int64[::1], int64, int64, int64)
+                       float64[:, :, ::1], int64[:, ::1], int64, int64[::1], int64, int64,
+                       int64, int64, int64)
 
 
 @njit(BATCH_SIGNATURE, cache=True, error_model="numpy", parallel=True)
 def simulate_blocks(step_lanes, advance_lanes, blocks, rings, ref, dstages, dsamples, wind,
                     wind_on, dt, substeps, tableau, max_position, max_speed, tilt_limit, logs,
-                    log_every, log_index, sensed, sense_cap, turbulent):
-    """Every block in parallel (Numba threads over blocks; a block is W runs, block b's logs
-    logs[b W : (b + 1) W], padding lanes included; rings[b] its reading ring, no entries
-    without sensors)."""
+                    lane_runs, log_every, log_index, sensed, sense_cap, turbulent, k_from, k_to):
+    """Samples k_from <= k < k_to of every block in parallel (Numba threads over blocks; a
+    block is W lanes, lane l of block b writes its logs to logs[lane_runs[b, l]]; rings[b] its
+    reading ring, no entries without sensors)."""
     for b in prange(blocks.shape[0]):
         run_block(step_lanes, advance_lanes, blocks[b], rings[b], ref, dstages, dsamples, wind,
                   wind_on, dt, substeps, tableau, max_position, max_speed, tilt_limit, W, logs,
-                  b * W, log_every, log_index, sensed, sense_cap, turbulent)
+                  lane_runs[b], log_every, log_index, sensed, sense_cap, turbulent, k_from,
+                  k_to)

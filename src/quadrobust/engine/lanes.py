@@ -22,6 +22,7 @@ import numpy as np
 
 from quadrobust.engine import lane_kernel as K
 from quadrobust.engine import layout as E
+from quadrobust.engine.lane_spans import LaneFlight, span_bounds
 from quadrobust.engine.prepared import BatchSetup, RunArrays
 from quadrobust.lanes import W
 from quadrobust.model import layout as L
@@ -129,32 +130,57 @@ def pack_blocks(plant: Plant, runs: RunArrays) -> tuple[np.ndarray, np.ndarray]:
     return blocks.reshape(n_blocks, K.ROWS * W), rings
 
 
-def block_order(setup: BatchSetup, runs: RunArrays) -> np.ndarray | None:
-    """Which run each lane flies, where the plant or the controller keeps some runs apart
-    (Plant.lane_group, Controller.lane_group; runs share a group where both agree): each
-    group's runs in batch order in blocks of their own, its last block padded with copies of
-    its last run; None where one group holds every run (blocks then hold the runs in order)."""
-    keys = [np.asarray(f(a)) for f, a in ((setup.plant.lane_group, runs.plants),
-                                          (setup.controller.lane_group, runs.gains))
-            if f is not None]
+def lane_groups(setup: BatchSetup, runs: RunArrays) -> np.ndarray | None:
+    """Each run's lane group, numbered 0, 1, ... where the plant or the controller keeps some
+    runs apart (Plant.lane_group, Controller.lane_group; runs share a group where both agree);
+    None where neither does."""
+    keys = [checked_groups(f"{kind} '{part.name}'", what, part.lane_group(a), runs.n)
+            for kind, part, what, a in (("plant", setup.plant, "lane_group(plants)", runs.plants),
+                                        ("controller", setup.controller, "lane_group(gains)",
+                                         runs.gains))
+            if part.lane_group is not None]
     if not keys:
         return None
-    group = np.unique(np.stack(keys, axis=1), axis=0, return_inverse=True)[1].ravel()
-    n_groups = int(group.max()) + 1  # the inverse numbers the groups 0, 1, ...
-    if n_groups == 1:
+    return np.unique(np.stack(keys, axis=1), axis=0, return_inverse=True)[1].ravel()
+
+
+def block_order(setup: BatchSetup, runs: RunArrays) -> np.ndarray | None:
+    """Which run each lane flies, where runs of more than one lane group share the batch: each
+    group's runs in batch order in blocks of their own, its last block padded with copies of
+    its last run; None where one group holds every run (blocks then hold the runs in order)."""
+    return _grouped_order(lane_groups(setup, runs))
+
+
+def _grouped_order(group: np.ndarray | None) -> np.ndarray | None:
+    if group is None or group.size == 0 or int(group.max()) == 0:
         return None
     order = []
-    for g in range(n_groups):
+    for g in range(int(group.max()) + 1):  # the inverse of np.unique numbers them 0, 1, ...
         index = np.flatnonzero(group == g)
         order += [index, np.repeat(index[-1], -index.size % W)]
     return np.concatenate(order)
 
 
-def unpack_results(blocks: np.ndarray, n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """status (n, N_STATUS) and accumulators (n, N_ACCUMULATORS) of the first n lanes."""
-    b = blocks.reshape(blocks.shape[0], K.ROWS, W).transpose(0, 2, 1).reshape(-1, K.ROWS)[:n]
-    eng = b[:, K._E :]
-    status = np.zeros((n, E.N_STATUS))
+def checked_groups(who: str, what: str, groups: object, n: int) -> np.ndarray:
+    """A part's lane_group answer as (n,) float64, or a ValueError that names the part: a
+    plugin's function may return anything (the engine checks a part's other outputs the same
+    way, control/contract.py: check_vector)."""
+    if not isinstance(groups, np.ndarray):
+        got = f"got {type(groups).__name__}"
+    elif groups.shape != (n,) or groups.dtype.kind not in "biuf":
+        got = f"got shape {groups.shape}, dtype {groups.dtype}"
+    elif not np.all(np.isfinite(groups) & (groups == np.round(groups))):
+        got = "got a value that is not a finite whole number"
+    else:
+        return groups.astype(np.float64)
+    raise ValueError(f"{who}: {what} must return a NumPy array of {n} whole numbers, one per "
+                     f"run; {got}")
+
+
+def unpack_results(lanes: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """status (n, N_STATUS) and accumulators (n, N_ACCUMULATORS) of lanes' rows (n, ROWS)."""
+    eng = lanes[:, K._E :]
+    status = np.zeros((lanes.shape[0], E.N_STATUS))
     status[:, 0] = eng[:, K.R.code]
     status[:, 1] = eng[:, K.R.k_stop]
     status[:, 2] = eng[:, K.R.k_stop] * dt
@@ -166,13 +192,24 @@ def unpack_results(blocks: np.ndarray, n: int, dt: float) -> tuple[np.ndarray, n
 def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int,
               threads: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fly a batch that lane_refusal accepts: (status, accumulators, logs of `rows` rows) as
-    the per-vehicle batch returns them, bit for bit."""
+    the per-vehicle batch returns them, bit for bit. The blocks fly in spans and are packed
+    again between spans where many lanes have stopped (engine/lane_spans.py)."""
     comp = setup.comp
-    order = block_order(setup, runs)
+    group = lane_groups(setup, runs)
+    order = _grouped_order(group)
     flown = runs if order is None else runs.take(order)  # a copy only where groups mix
     blocks, rings = pack_blocks(setup.plant, flown)
+    n_lanes = blocks.shape[0] * W
+    # each run's first lane (the others, and the padding of the last block, are copies)
+    lane_of = np.arange(runs.n) if order is None else np.unique(order, return_index=True)[1]
+    real = np.zeros(n_lanes, dtype=bool)
+    real[lane_of] = True
+    lane_group = np.zeros(n_lanes, dtype=np.int64)
+    if order is not None:
+        lane_group[:] = group[order]
+    flight = LaneFlight(blocks, rings, real, lane_group)
     # the padding lanes' rows too (their logs are dropped with their results)
-    logs = np.zeros((blocks.shape[0] * W, rows, len(setup.columns) if rows else 0))
+    logs = np.zeros((n_lanes, rows, len(setup.columns) if rows else 0))
     tilt_limit = np.inf if setup.plant.all_attitudes else 0.5 * np.pi
     step, advance = setup.controller.step_lanes, setup.plant.advance_lanes
     # compiled here, not at import (a session that flies no lane batch compiles no lane form;
@@ -182,25 +219,30 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
     sensed = setup.sensing.name == "sensors"
     # the reading ring's length, one for the batch (engine/simulate.py: sensing_state)
     cap = (flown.sensing_state.shape[1] - SENSOR_STATE.size) // L.N_STATE if sensed else 1
+    turbulent = int(np.any(flown.weather[:, WX.turbulence_on] != 0.0))
     old = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(threads)
     try:
-        K.simulate_blocks(step, advance, blocks, rings,
-                          comp.reference, comp.disturbance_stages, comp.disturbance_samples,
-                          comp.weather.wind, int(comp.weather.wind_on), comp.control_period,
-                          comp.substeps, tableau, comp.max_position, comp.max_speed, tilt_limit,
-                          logs, max(setup.log_every, 1), lane_log_index(setup.plant), int(sensed),
-                          cap, int(np.any(flown.weather[:, WX.turbulence_on] != 0.0)))
+        spans = span_bounds(comp.reference.shape[0])
+        for i, (k_from, k_to) in enumerate(spans):
+            K.simulate_blocks(step, advance, flight.blocks, flight.rings, comp.reference,
+                              comp.disturbance_stages, comp.disturbance_samples,
+                              comp.weather.wind, int(comp.weather.wind_on), comp.control_period,
+                              comp.substeps, tableau, comp.max_position, comp.max_speed,
+                              tilt_limit, logs, flight.lane_runs, max(setup.log_every, 1),
+                              lane_log_index(setup.plant), int(sensed), cap, turbulent, k_from,
+                              k_to)
+            if i + 1 < len(spans):
+                flight.repack_if_worth_it()
+            if flight.blocks.shape[0] == 0:  # every lane has stopped
+                break
     finally:
         numba.set_num_threads(old)
-    status, acc = unpack_results(blocks, flown.n, comp.control_period)
-    if order is None:
-        return status, acc, logs[: runs.n]
-    lane_of = np.unique(order, return_index=True)[1]  # each run's first lane, not a padding copy
-    if rows:  # in place: a second copy of the logs could pass check_log_size's bound
-        gather_rows_in_place(logs, lane_of)
-    return status[lane_of], acc[lane_of], logs[: runs.n]
+    status, acc = unpack_results(flight.lane_rows()[lane_of], comp.control_period)
+    if order is not None and rows:  # in place: a second copy of the logs could pass
+        gather_rows_in_place(logs, lane_of)  # check_log_size's bound
+    return status, acc, logs[: runs.n]
 
 
 def gather_rows_in_place(a: np.ndarray, source: np.ndarray) -> None:
