@@ -370,3 +370,145 @@ def test_sampling_option_run_toml_and_resume(tmp_path):
                               "latin_hypercube"])
     assert res.exit_code == 0, res.output
     assert (cut / "runs.csv").read_text() == (tmp_path / "lhs" / "runs.csv").read_text()
+
+
+# --- the motor time constant as a sweep axis -----------------------------------------------------
+
+
+def _with_motors(loaded, tau):
+    from quadrobust.scenario.config import LoadedScenario
+
+    act = loaded.config.actuators.model_copy(update={"motor_time_constant": tau})
+    return LoadedScenario(loaded.config.model_copy(update={"actuators": act}), loaded.vehicle,
+                          loaded.source)
+
+
+def test_a_sweep_over_the_motor_time_constant_flies_each_point_with_its_own_motors(tmp_path):
+    """--param motor_time_constant: each grid point has the metrics, bit for bit, of the
+    scenario with that constant in its [actuators] (0: rotors without dynamics), points with
+    and without motors in one batch; the column carries its unit in the report."""
+    import csv
+
+    out = tmp_path / "sw"
+    res = runner.invoke(app, ["sweep", "scenario2", "--controllers", "bsc,smc", "--duration",
+                              "2", "--param", "motor_time_constant=0:0.06:4", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    with open(out / "points.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 8
+    loaded = load_scenario("scenario2", duration=2.0)
+    for row in rows:
+        tau = float(row["motor_time_constant"])
+        alone = simulate_batch(_with_motors(loaded, tau), row["controller"], n_runs=1)
+        assert float(row["rmse_pos"]) == alone.metrics(0)["rmse_pos"], row
+    by_tau = {float(r["motor_time_constant"]): float(r["rmse_pos"]) for r in rows
+              if r["controller"] == "bsc"}
+    assert np.allclose(sorted(by_tau), [0.0, 0.02, 0.04, 0.06], rtol=0, atol=1e-15)
+    assert len(set(by_tau.values())) == 4
+    assert "motor_time_constant [s]" in (out / "report.html").read_text()
+
+
+@pytest.mark.parametrize(("axis", "scenario", "says"), [
+    ("motor_time_constant=-0.01:0.02:3", "scenario2", "-0.01 s: a motor time constant is from 0"),
+    ("motor_time_constant=0:20:2", "scenario2", "20 s: a motor time constant is from 0 to 10 s"),
+    ("motor_time_constant=0.0002:0.02:2", "scenario2", "0.0002 s is shorter than the RK sub-step"),
+])
+def test_a_motor_time_constant_out_of_bounds_is_refused_before_anything_is_written(
+        tmp_path, axis, scenario, says):
+    out = tmp_path / "sw"
+    res = runner.invoke(app, ["sweep", scenario, "--controllers", "bsc", "--duration", "1",
+                              "--param", axis, "--out", str(out)])
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2, res.output
+    assert "--param" in flat and f"motor_time_constant = {says}" in flat
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_per_run_motor_time_constants_are_checked_by_the_batch_api():
+    from quadrobust.errors import ConfigError
+    from quadrobust.scenario.config import LoadedScenario
+
+    loaded = load_scenario("scenario2", duration=0.5)
+    with pytest.raises(ConfigError, match=r"motor_tau: expected one value per run, shape \(3,\), "
+                       r"got \(3, 2\)"):
+        simulate_batch(loaded, "bsc", n_runs=3, motor_tau=np.zeros((3, 2)))
+    with pytest.raises(ConfigError, match=r"motor_tau: nan s \(run 1\): a motor time constant"):
+        simulate_batch(loaded, "bsc", n_runs=2, motor_tau=np.array([0.02, np.nan]))
+    lagged = _with_motors(loaded, 0.02)
+    act = lagged.config.actuators.model_copy(update={"max_acceleration": 5000.0})
+    accel = LoadedScenario(lagged.config.model_copy(update={"actuators": act}), lagged.vehicle,
+                           lagged.source)
+    with pytest.raises(ConfigError, match=r"0 s \(run 0\): the scenario's "
+                       r"actuators.max_acceleration needs motor dynamics"):
+        simulate_batch(accel, "bsc", n_runs=2, motor_tau=np.array([0.0, 0.03]))
+    both = simulate_batch(loaded, "bsc", motor_tau=np.array([0.03, 0.0]), log_every=50)
+    for i, tau in enumerate((0.03, 0.0)):
+        alone = simulate_batch(_with_motors(loaded, tau), "bsc", n_runs=1, log_every=50)
+        assert np.array_equal(both.accumulators[i], alone.accumulators[0])
+        assert np.array_equal(both.logs[i], alone.logs[0])
+
+
+def test_the_report_flies_the_worst_run_again_with_its_own_sensor_stream(tmp_path, monkeypatch):
+    """The Monte Carlo report's worst-run trace is that run as the study flew it: on a scenario
+    with sensor noise each run has its own stream, and the run flown again for the figure has
+    the row's metrics bit for bit (it was flown with the scenario's one stream before)."""
+    from quadrobust.analysis.study_config import load_study
+    from quadrobust.experiments.montecarlo import study_plan
+    from quadrobust.report import montecarlo_report as R
+
+    loaded = load_scenario("scenario2_realistic", duration=2.0)
+    plan, base = study_plan(load_study(str(_mass_study(tmp_path))), loaded, 6, 3, None)
+    assert plan.sensors is not None
+    rows = run_plan(loaded, ["bsc"], plan, base.pack())
+    flown = []
+    real = R.simulate_batch
+    monkeypatch.setattr(R, "simulate_batch", lambda *a, **k: flown.append(real(*a, **k)) or
+                        flown[-1])
+    traces = R._worst_traces(loaded, ["bsc"], rows, plan, base.pack())
+    i = traces["bsc"][2]
+    assert flown[0].metrics(0)["rmse_pos"] == rows[i]["rmse_pos"]
+
+
+@pytest.mark.parametrize("sampling", ["random", "sobol"])
+def test_a_study_draws_each_runs_motor_time_constant_from_its_range(tmp_path, sampling):
+    """[actuators] motor_time_constant = { min, max }: each run's constant drawn uniformly in
+    the range (a column of runs.csv), and the run flown with those motors: its metrics are
+    those of the scenario with that constant in its [actuators], bit for bit."""
+    import csv
+
+    study = tmp_path / "lag.toml"
+    study.write_text("[actuators]\nmotor_time_constant = { min = 0.01, max = 0.05 }\n")
+    out = tmp_path / "mc"
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "8", "--controllers", "bsc",
+                              "--duration", "1", "--sampling", sampling, "--study", str(study),
+                              "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    with open(out / "runs.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    taus = [float(r["motor_time_constant"]) for r in rows]
+    assert all(0.01 <= t <= 0.05 for t in taus) and len(set(taus)) == 8
+    assert max(taus) - min(taus) > 0.02  # spread over the range, not bunched
+    loaded = load_scenario("scenario2", duration=1.0)
+    for r in rows[:3]:
+        alone = simulate_batch(_with_motors(loaded, float(r["motor_time_constant"])), "bsc",
+                               n_runs=1)
+        assert float(r["rmse_pos"]) == alone.metrics(0)["rmse_pos"], r
+
+
+@pytest.mark.parametrize(("text", "says"), [
+    ("{ min = 0.0, max = 0.05 }", "a range from 0 s draws time constants shorter than the RK "
+                                  "sub-step 0.001 s"),
+    ("{ min = 0.0002, max = 0.05 }", "0.0002 s is shorter than the RK sub-step 0.001 s"),
+    ("{ min = 0.05, max = 0.01 }", "max (0.01) must be >= min (0.05)"),
+    ("{ min = 0.01, max = 20.0 }", "less than or equal to 10"),
+])
+def test_a_motor_time_constant_range_out_of_bounds_is_refused(tmp_path, text, says):
+    study = tmp_path / "lag.toml"
+    study.write_text(f"[actuators]\nmotor_time_constant = {text}\n")
+    out = tmp_path / "mc"
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "4", "--study", str(study),
+                              "--out", str(out)])
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2, res.output
+    assert str(study) in flat and "motor_time_constant" in flat and says in flat, flat
+    assert not out.exists() and list(tmp_path.iterdir()) == [study]

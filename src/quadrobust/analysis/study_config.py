@@ -82,6 +82,27 @@ class LatencyRange(StrictModel):
         return self
 
 
+class MotorRange(StrictModel):
+    """A first-order motor time constant drawn per run, uniform over min..max (s), in place of
+    the scenario's [actuators] motor_time_constant (experiments/montecarlo.py: study_plan holds
+    both ends to the scenario's bounds)."""
+
+    min: float = Field(ge=0.0, le=10.0)
+    max: float = Field(ge=0.0, le=10.0)
+
+    @model_validator(mode="after")
+    def _order(self) -> MotorRange:
+        if self.max < self.min:
+            raise ValueError(f"max ({self.max}) must be >= min ({self.min})")
+        return self
+
+
+class ActuatorSpread(StrictModel):
+    """`[actuators]` of a study: what of the actuators is drawn per run."""
+
+    motor_time_constant: MotorRange | None = None
+
+
 class WeatherSpread(StrictModel):
     """`[weather]` of a study: factors on the scenario's turbulence intensities, gust amplitudes
     and sensor noise (standard deviations), and the sensor latency, drawn per run. Each run's
@@ -126,6 +147,7 @@ class Study(StrictModel):
     disturbance: DisturbanceScale = DisturbanceScale()
     rotor_limits: RotorLimitsOption = RotorLimitsOption()
     weather: WeatherSpread = WeatherSpread()
+    actuators: ActuatorSpread = ActuatorSpread()
     failure: Failure = Failure()
     statistics: StatisticsOption = StatisticsOption()
 
@@ -228,6 +250,29 @@ def _latency_from_uniform(lat: LatencyRange, u: float) -> float:
     return float(lat.min + min(int(u * span), span - 1))
 
 
+def _range_from_uniform(r: MotorRange, u: float) -> float:
+    """min + (max - min) u, kept inside [min, max] against rounding."""
+    return min(max(r.min + (r.max - r.min) * u, r.min), r.max)
+
+
+def _draw_one(rng: np.random.Generator, label: str, what: Any, nominal: float) -> float:
+    """A random-sampling draw of one quantity (one generator per run, in the fixed order)."""
+    if label == "latency":
+        return float(rng.integers(what.min, what.max + 1))
+    if label == "motor_time_constant":
+        return _range_from_uniform(what, float(rng.random()))
+    return _draw(rng, what, nominal)
+
+
+def _from_unit(label: str, what: Any, nominal: float, u: float) -> float:
+    """A design point's value of one quantity at coordinate u in [0, 1)."""
+    if label == "latency":
+        return _latency_from_uniform(what, u)
+    if label == "motor_time_constant":
+        return _range_from_uniform(what, u)
+    return from_uniform(what, nominal, u)
+
+
 def _quantities(study: Study, vehicle: Vehicle, x0: np.ndarray) -> list[tuple[str, Any, float]]:
     """(label, spread or latency range, nominal) of every sampled quantity, in the fixed
     order of the draws: vehicle, initial state (each sorted), disturbance, weather, latency."""
@@ -245,6 +290,8 @@ def _quantities(study: Study, vehicle: Vehicle, x0: np.ndarray) -> list[tuple[st
             out.append((name, f.spread, f.nominal))
     if study.weather.latency is not None:
         out.append(("latency", study.weather.latency, 0.0))
+    if study.actuators.motor_time_constant is not None:  # last: older studies draw the same
+        out.append(("motor_time_constant", study.actuators.motor_time_constant, 0.0))
     return out
 
 
@@ -274,15 +321,12 @@ def sample_runs(study: Study, vehicle: Vehicle, x0: np.ndarray, n: int, seed: in
     if method == "random":
         for child in np.random.SeedSequence(seed).spawn(n):
             rng = np.random.default_rng(child)
-            samples.append({label: (float(rng.integers(what.min, what.max + 1))
-                                    if label == "latency" else _draw(rng, what, nominal))
+            samples.append({label: _draw_one(rng, label, what, nominal)
                             for label, what, nominal in quantities})
     else:
         u = unit_points(method, n, len(quantities), seed)
         for i in range(n):
-            samples.append({label: (_latency_from_uniform(what, float(u[i, j]))
-                                    if label == "latency"
-                                    else from_uniform(what, nominal, float(u[i, j])))
+            samples.append({label: _from_unit(label, what, nominal, float(u[i, j]))
                             for j, (label, what, nominal) in enumerate(quantities)})
     for i, drawn in enumerate(samples):
         for label, v in drawn.items():

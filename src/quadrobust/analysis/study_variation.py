@@ -67,6 +67,9 @@ def what_varies(study: Study, vehicle: Vehicle, comp: CompiledScenario) -> list[
     lat = study.weather.latency
     if lat is not None and lat.max > lat.min:
         out.append("weather.latency")
+    tau = study.actuators.motor_time_constant
+    if tau is not None and tau.max > tau.min:
+        out.append("actuators.motor_time_constant")
     turbulent, noisy, walking = _random_signals(study, comp)
     if turbulent and _factor_can_be_nonzero(study, "turbulence_scale"):
         out.append("turbulence (the scenario's [wind.turbulence], new in every run)")

@@ -217,7 +217,8 @@ def sweep(
     parquet: ParquetFlag = False,
     cluster: ClusterOption = None,
 ) -> None:
-    """Grid over one or two parameters (vehicle, disturbance_scale, x0_<state>, gains.<name>)."""
+    """Grid over one or two parameters (vehicle, motor_time_constant, disturbance_scale,
+    x0_<state>, gains.<name>)."""
     from quadrobust.experiments.study import parse_controllers
     from quadrobust.experiments.sweep import parse_axis, run_sweep, sweep_plan
     from quadrobust.io.tables import require_parquet

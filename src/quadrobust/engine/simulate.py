@@ -18,9 +18,9 @@ from quadrobust.model import layout as L
 from quadrobust.model.actuators import actuate_rotors, apply_actuators
 from quadrobust.model.parts import Measurement, Plant, get_measurement, get_plant
 from quadrobust.model.sensing import MAX_EVERY, SX, reads_perfectly
-from quadrobust.model.vehicle import Vehicle
+from quadrobust.model.vehicle import Vehicle, derive
 from quadrobust.scenario.compile import CompiledScenario, compile_scenario
-from quadrobust.scenario.config import LoadedScenario, load_scenario
+from quadrobust.scenario.config import LoadedScenario, load_scenario, motor_tau_problem
 from quadrobust.scenario.weather_config import MAX_LATENCY
 
 MAX_LOG_BYTES = 4 * 1024**3  # refuse to allocate more logs than this
@@ -213,7 +213,8 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
                    log_every: int = 0, threads: int | None = None,
                    plant_model: str | Plant | None = None,
                    weather: np.ndarray | None = None,
-                   sensors: np.ndarray | None = None, lanes: bool = True) -> BatchResult:
+                   sensors: np.ndarray | None = None, lanes: bool = True,
+                   motor_tau: np.ndarray | None = None) -> BatchResult:
     """N runs of one scenario in one parallel kernel call.
 
     Per-run inputs (each optional, broadcast from the scenario's defaults): plants and nominals
@@ -222,13 +223,16 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
     weather (N, N_WEATHER) and sensors (N, SENSORS.size) packed per run (study_weather.py),
     default the scenario's single-run vectors (the same wind and noise in every run).
     log_every = 0: no logs (memory independent of the number of steps); N > 0: decimated logs.
-    The scenario's [actuators] settings apply to every plant. lanes=False flies the
+    The scenario's [actuators] settings apply to every plant; motor_tau (N,), where given, is
+    each run's first-order motor time constant in s in place of the scenario's (0: no motor
+    dynamics; scenario/config.py: motor_tau_problem has the bounds). lanes=False flies the
     per-vehicle batch even where the lane batch covers the runs (the same bits).
     """
     setup, runs = prepare_batch(scenario, controller, plants=plants, nominals=nominals,
                                 gains=gains, x0=x0, dist_scale=dist_scale, n_runs=n_runs,
                                 duration=duration, log_every=log_every,
-                                plant_model=plant_model, weather=weather, sensors=sensors)
+                                plant_model=plant_model, weather=weather, sensors=sensors,
+                                motor_tau=motor_tau)
     return run_prepared(setup, runs, threads, lanes)
 
 
@@ -255,14 +259,16 @@ def prepare_batch(scenario: str | LoadedScenario, controller: str | Controller =
                   n_runs: int | None = None, duration: float | None = None,
                   log_every: int = 0, plant_model: str | Plant | None = None,
                   weather: np.ndarray | None = None, sensors: np.ndarray | None = None,
-                  comp: CompiledScenario | None = None) -> tuple[BatchSetup, RunArrays]:
+                  comp: CompiledScenario | None = None,
+                  motor_tau: np.ndarray | None = None) -> tuple[BatchSetup, RunArrays]:
     """simulate_batch's inputs packed for the kernel (engine/prepared.py), nothing flown. `comp`
     is the scenario compiled already (a caller packing many chunks compiles it once)."""
     loaded = _scenario(scenario, duration)
     ctrl = _controller(controller)
     comp = compile_scenario(loaded) if comp is None else comp
-    sizes = [len(v) for v in (plants, nominals, gains, x0, dist_scale, weather, sensors)
-             if v is not None]
+    motor_tau = None if motor_tau is None else np.atleast_1d(np.asarray(motor_tau, dtype=float))
+    sizes = [len(v) for v in (plants, nominals, gains, x0, dist_scale, weather, sensors,
+                              motor_tau) if v is not None]
     n = n_runs if n_runs is not None else (max(sizes) if sizes else 1)
     if n <= 0:
         raise ConfigError("n_runs", "a batch needs at least one run")
@@ -289,6 +295,13 @@ def prepare_batch(scenario: str | LoadedScenario, controller: str | Controller =
     nominal_arr = plant_vehicles.copy() if nominals is None else vehicles(nominals,
                                                                           plant_vehicles[0])
     plant_arr = apply_actuators(plant_vehicles.copy(), loaded.config.actuators)
+    if motor_tau is not None:  # each run's own motors, in place of the scenario's
+        why = motor_tau_problem(motor_tau, loaded.config) if motor_tau.shape == (n,) else \
+            f"expected one value per run, shape ({n},), got {motor_tau.shape}"
+        if why is not None:
+            raise ConfigError("motor_tau", why)
+        plant_arr[:, L.P.motor_tau] = motor_tau
+        plant_arr = derive(plant_arr)
     gm0 = ctrl.default_gains
     if gains is None:
         gain_arr = _pack_rows(ctrl, [gm0] * n, nominal_arr)

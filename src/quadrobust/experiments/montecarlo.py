@@ -44,6 +44,7 @@ class BatchPlan:
     gains: dict[str, list[Any]] | None = None  # per controller, per run (sweeps over gains)
     weather: np.ndarray | None = None  # (n, N_WEATHER) per run; None: the scenario's
     sensors: np.ndarray | None = None  # (n, SENSORS.size) per run; None: the scenario's
+    motor_tau: np.ndarray | None = None  # (n,) motor time constants, s; None: the scenario's
 
     def subset(self, ids: list[int]) -> BatchPlan:
         """The plan of runs `ids` (each keeps its own streams)."""
@@ -51,7 +52,14 @@ class BatchPlan:
         return BatchPlan(self.plants[ids], self.x0[ids], self.scales[ids],
                          [self.labels[i] for i in ids], gains,
                          None if self.weather is None else self.weather[ids],
-                         None if self.sensors is None else self.sensors[ids])
+                         None if self.sensors is None else self.sensors[ids],
+                         None if self.motor_tau is None else self.motor_tau[ids])
+
+    def streams(self) -> dict[str, np.ndarray | None]:
+        """The per-run inputs beyond plants, x0, scales and gains, as simulate_batch's keywords
+        (the run's own wind and sensor streams, its motors): a run flown again alone (a
+        report's worst run) is the run the study flew."""
+        return {"weather": self.weather, "sensors": self.sensors, "motor_tau": self.motor_tau}
 
 
 def study_plan(study: Study, loaded: LoadedScenario, runs: int, seed: int,
@@ -68,8 +76,29 @@ def study_plan(study: Study, loaded: LoadedScenario, runs: int, seed: int,
     weather, sensors = study_weather(study, comp, labels, seed)
     plan = BatchPlan(plants, x0s, scales, labels,
                      {c: [g] * runs for c, g in gains.items()} if gains else None,
-                     weather, sensors)
+                     weather, sensors, _motor_taus(study, loaded, labels, source))
     return plan, base
+
+
+def _motor_taus(study: Study, loaded: LoadedScenario, labels: list[dict[str, float]],
+                source: str) -> np.ndarray | None:
+    """Each run's drawn motor time constant, where the study draws one; both ends of the
+    range held to the scenario's bounds (a range from 0 to above 0 would draw constants
+    shorter than the RK sub-step)."""
+    from quadrobust.scenario.config import motor_tau_problem
+
+    r = study.actuators.motor_time_constant
+    if r is None:
+        return None
+    why = motor_tau_problem(np.array([r.min, r.max]), loaded.config, item=None)
+    if why is None and r.min == 0.0 < r.max:
+        h = loaded.config.simulation.control_period / loaded.config.simulation.substeps
+        why = (f"a range from 0 s draws time constants shorter than the RK sub-step {h:g} s "
+               f"of scenario '{loaded.name}'; start it at {h:g} s or above (min = max = 0: "
+               "rotors without dynamics)")
+    if why is not None:
+        raise ConfigError(source, why, key="actuators.motor_time_constant")
+    return np.array([s["motor_time_constant"] for s in labels])
 
 
 def _status_ok(status: object) -> bool:
@@ -147,7 +176,8 @@ def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, no
                 loaded, name, plants=plan.plants[a:b], nominals=np.tile(nominal, (b - a, 1)),
                 x0=plan.x0[a:b], dist_scale=plan.scales[a:b], gains=gains, comp=comp,
                 weather=None if plan.weather is None else plan.weather[a:b],
-                sensors=None if plan.sensors is None else plan.sensors[a:b])
+                sensors=None if plan.sensors is None else plan.sensors[a:b],
+                motor_tau=None if plan.motor_tau is None else plan.motor_tau[a:b])
 
     def finished(key: str, res: Any) -> None:
         name, a, b = spans[key]

@@ -75,6 +75,7 @@ def sweep_plan(loaded: LoadedScenario, controllers: list[str],
     from quadrobust.analysis.study_config import MUST_BE_POSITIVE, VEHICLE_PARAMETERS
     from quadrobust.model import layout as L
     from quadrobust.model.vehicle import derive
+    from quadrobust.scenario.config import motor_tau_problem
 
     if not 1 <= len(axes) <= 2:
         raise ConfigError("--param", "give one or two --param axes")
@@ -89,6 +90,7 @@ def sweep_plan(loaded: LoadedScenario, controllers: list[str],
     plants = np.tile(loaded.vehicle.pack(), (n, 1))
     x0 = np.tile(comp.x0, (n, 1))
     scales = np.ones((n, 6))
+    motor_tau = None
     labels = [{name: float(pt[k]) for k, (name, _) in enumerate(axes)} for pt in grid]
     gains: dict[str, list[Any]] = {}
     for k, (name, _) in enumerate(axes):
@@ -101,6 +103,11 @@ def sweep_plan(loaded: LoadedScenario, controllers: list[str],
             if low < 0:
                 raise ConfigError("--param", f"{name} must not be negative, got {low:g}")
             plants[:, VEHICLE_PARAMETERS[name]] = values
+        elif name == "motor_time_constant":  # each point's motors, in place of the scenario's
+            why = motor_tau_problem(np.unique(values), loaded.config, item=None)
+            if why is not None:
+                raise ConfigError("--param", f"motor_time_constant = {why}")
+            motor_tau = np.array(values)
         elif name == "disturbance_scale":
             if low < 0:
                 raise ConfigError("--param", f"disturbance_scale must not be negative, got "
@@ -119,10 +126,11 @@ def sweep_plan(loaded: LoadedScenario, controllers: list[str],
                 gains[c] = [_apply_gain(g, path, v, c) for g, v in zip(base, values, strict=True)]
         else:
             raise ConfigError("--param", f"unknown parameter '{name}'; use a vehicle parameter "
-                              f"({', '.join(VEHICLE_PARAMETERS)}), disturbance_scale, "
+                              f"({', '.join(VEHICLE_PARAMETERS)}), motor_time_constant, "
+                              "disturbance_scale, "
                               "x0_<state>, gains.<name> or gains.<channel>.<name>")
     derive(plants)
-    return BatchPlan(plants, x0, scales, labels, gains or None)
+    return BatchPlan(plants, x0, scales, labels, gains or None, motor_tau=motor_tau)
 
 
 class SweepJob(StrictModel):

@@ -26,8 +26,8 @@ def metric_label(name: str) -> str:
 
 def axis_label(name: str) -> str:
     """A sampled or swept quantity with its unit: a vehicle parameter's, an initial state's,
-    '-' for the disturbance scale; a gain keeps its bare name (its unit depends on the
-    controller)."""
+    '-' for the disturbance scale, s for the motor time constant; a gain keeps its bare name
+    (its unit depends on the controller)."""
     from quadrobust.analysis.signal_table import SIGNALS
     from quadrobust.model.vehicle import UNITS
 
@@ -35,6 +35,8 @@ def axis_label(name: str) -> str:
         return f"{name} [{UNITS[name]}]"
     if name == "disturbance_scale":
         return f"{name} [-]"
+    if name == "motor_time_constant":
+        return f"{name} [s]"
     if name.startswith("x0_"):
         state = name[3:]
         base = SIGNALS.get(state.removeprefix("d"))

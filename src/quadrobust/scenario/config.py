@@ -13,6 +13,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from quadrobust.config import StrictModel, merge, read_toml, validate
@@ -252,6 +253,28 @@ def load_scenario(name_or_path: str, duration: float | None = None,
         vehicle = load_vehicle(cfg.scenario.vehicle, dict(cfg.vehicle_overrides) or None, source)
     check_actuators(cfg, vehicle, source)
     return LoadedScenario(cfg, vehicle, source)
+
+
+def motor_tau_problem(tau: np.ndarray, cfg: Scenario, item: str | None = "run") -> str | None:
+    """What is wrong with per-run motor time constants (s) in place of the scenario's
+    [actuators] motor_time_constant, or None: each finite, 0 (no motor dynamics) or from the RK
+    sub-step to 10 s (check_actuators' bounds), and none 0 where the scenario sets a
+    max_acceleration (which needs motor dynamics). The message names the first bad value and,
+    with `item`, its index ("run 3")."""
+    h = cfg.simulation.control_period / cfg.simulation.substeps
+    for i, t in enumerate(np.asarray(tau, dtype=np.float64).ravel()):
+        t = float(t)
+        at = f"{t:g} s" + ("" if item is None else f" ({item} {i})")
+        if not (math.isfinite(t) and 0.0 <= t <= 10.0):
+            return f"{at}: a motor time constant is from 0 to 10 s"
+        if 0.0 < t < h:
+            return (f"{at} is shorter than the RK sub-step {h:g} s (control_period / "
+                    "substeps): the explicit integrator would be unstable or inaccurate; raise "
+                    "simulation.substeps or give 0 for rotors without dynamics")
+        if t == 0.0 and cfg.actuators.max_acceleration > 0.0:
+            return (f"{at}: the scenario's actuators.max_acceleration needs motor dynamics (a "
+                    "time constant above 0)")
+    return None
 
 
 def check_actuators(cfg: Scenario, vehicle: Vehicle, source: str) -> None:
