@@ -187,8 +187,8 @@ def _part_batches(runs: int, tmp: Path) -> dict[str, tuple[LoadedScenario, dict[
 
 
 def _without_every_other_motor(runs: Any) -> None:
-    """Prepared runs 0, 2, 4, ... without motor dynamics (a scenario sets one motor time constant
-    for a whole batch, so a batch mixing the two is made by editing the prepared runs)."""
+    """Prepared runs 0, 2, 4, ... without motor dynamics (the batch a sweep over
+    motor_time_constant from 0 gives, made here by editing the prepared runs)."""
     runs.plants[::2, L.P.motor_tau] = 0.0
     runs.plants[:] = derive(runs.plants.copy())
 

@@ -138,6 +138,25 @@ def test_a_lane_group_answer_that_is_not_one_whole_number_per_run_names_the_part
     plant = replace(setup, plant=replace(setup.plant, lane_group=bad[3][0]))
     with pytest.raises(ValueError, match=r"plant 'chapter': lane_group\(plants\) .* not a finite"):
         block_order(plant, runs)
+    def broken(g):  # type: ignore[no-untyped-def]
+        raise RuntimeError("plugin bug")
+
+    with pytest.raises(ValueError, match=r"controller 'bsc': lane_group\(gains\) raised "
+                       "RuntimeError: plugin bug"):
+        block_order(replace(setup, controller=replace(setup.controller, lane_group=broken)), runs)
+
+    def scribbles(g):  # type: ignore[no-untyped-def]
+        g[:] = 0.0  # a part that writes into its argument gets a copy
+        return np.zeros(len(g), dtype=np.int64)
+
+    before = runs.gains.copy()
+    block_order(replace(setup, controller=replace(setup.controller, lane_group=scribbles)), runs)
+    assert np.array_equal(runs.gains, before)
+    # whole numbers are compared in their own dtype: 2^53 and 2^53 + 1 are two groups
+    big = np.int64(2**53) + np.arange(runs.n) % 2
+    order = block_order(replace(setup, controller=replace(setup.controller,
+                                                          lane_group=lambda g: big)), runs)
+    assert order is not None and set(big[order[:W]]) == {2**53}
     halves = np.arange(runs.n) % 2
     for answer in (halves, halves.astype(np.float64), halves.astype(bool)):
         grouped = replace(setup, controller=replace(setup.controller, lane_group=lambda g, a=answer: a))

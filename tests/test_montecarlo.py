@@ -429,9 +429,25 @@ def test_per_run_motor_time_constants_are_checked_by_the_batch_api():
     from quadrobust.scenario.config import LoadedScenario
 
     loaded = load_scenario("scenario2", duration=0.5)
-    with pytest.raises(ConfigError, match=r"motor_tau: expected one value per run, shape \(3,\), "
-                       r"got \(3, 2\)"):
-        simulate_batch(loaded, "bsc", n_runs=3, motor_tau=np.zeros((3, 2)))
+    for bad, got in ((np.zeros((3, 2)), "got shape (3, 2), dtype float64"),
+                     (["0.02", "0.03", "0.04"], "got shape (3,), dtype <U4"),
+                     ([True, False, True], "got shape (3,), dtype bool"),
+                     ([None, 0.02, 0.03], "got shape (3,), dtype object"),
+                     ([0.02 + 1j] * 3, "got shape (3,), dtype complex128"),
+                     ([[0.02], [0.03, 0.04], [0.0]], "got list")):
+        with pytest.raises(ConfigError) as refused:
+            simulate_batch(loaded, "bsc", n_runs=3, motor_tau=bad)
+        assert str(refused.value) == ("motor_tau: expected a 1-D array of motor time constants "
+                                      f"in s, one number per run; {got}")
+    for kw, says in (({"n_runs": 3, "motor_tau": 0.02}, "3 values, got 1"),
+                     ({"n_runs": 2, "motor_tau": []}, "2 values, got 0"),
+                     ({"dist_scale": np.ones((2, 6)), "motor_tau": [0.02] * 3}, "2 values, got 3")):
+        with pytest.raises(ConfigError, match=rf"motor_tau: expected one value per run, {says}"):
+            simulate_batch(loaded, "bsc", **kw)
+    with pytest.raises(ConfigError, match="motor_tau: a batch needs at least one run"):
+        simulate_batch(loaded, "bsc", motor_tau=[])
+    one = simulate_batch(loaded, "bsc", motor_tau=0.02)  # a number: one run
+    assert one.accumulators.shape[0] == 1
     with pytest.raises(ConfigError, match=r"motor_tau: nan s \(run 1\): a motor time constant"):
         simulate_batch(loaded, "bsc", n_runs=2, motor_tau=np.array([0.02, np.nan]))
     lagged = _with_motors(loaded, 0.02)

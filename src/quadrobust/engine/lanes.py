@@ -17,6 +17,8 @@ flies the per-vehicle batch and the result says which engine flew it and why
 
 from __future__ import annotations
 
+from typing import Any
+
 import numba
 import numpy as np
 
@@ -134,7 +136,7 @@ def lane_groups(setup: BatchSetup, runs: RunArrays) -> np.ndarray | None:
     """Each run's lane group, numbered 0, 1, ... where the plant or the controller keeps some
     runs apart (Plant.lane_group, Controller.lane_group; runs share a group where both agree);
     None where neither does."""
-    keys = [checked_groups(f"{kind} '{part.name}'", what, part.lane_group(a), runs.n)
+    keys = [_group_numbers(f"{kind} '{part.name}'", what, part.lane_group, a, runs.n)
             for kind, part, what, a in (("plant", setup.plant, "lane_group(plants)", runs.plants),
                                         ("controller", setup.controller, "lane_group(gains)",
                                          runs.gains))
@@ -142,6 +144,18 @@ def lane_groups(setup: BatchSetup, runs: RunArrays) -> np.ndarray | None:
     if not keys:
         return None
     return np.unique(np.stack(keys, axis=1), axis=0, return_inverse=True)[1].ravel()
+
+
+def _group_numbers(who: str, what: str, f: Any, a: np.ndarray, n: int) -> np.ndarray:
+    """A part's lane groups numbered 0, 1, ... by equality of its answer's own values (exact in
+    its dtype: whole numbers beyond 2^53 that a float64 would merge stay apart). The part gets a
+    copy of the runs' rows, so that a function that writes into them cannot change the flight;
+    an exception inside it is named with the part."""
+    try:
+        answer = f(a.copy())
+    except Exception as exc:
+        raise ValueError(f"{who}: {what} raised {type(exc).__name__}: {exc}") from exc
+    return np.unique(checked_groups(who, what, answer, n), return_inverse=True)[1].ravel()
 
 
 def block_order(setup: BatchSetup, runs: RunArrays) -> np.ndarray | None:
@@ -162,17 +176,20 @@ def _grouped_order(group: np.ndarray | None) -> np.ndarray | None:
 
 
 def checked_groups(who: str, what: str, groups: object, n: int) -> np.ndarray:
-    """A part's lane_group answer as (n,) float64, or a ValueError that names the part: a
-    plugin's function may return anything (the engine checks a part's other outputs the same
-    way, control/contract.py: check_vector)."""
-    if not isinstance(groups, np.ndarray):
+    """A part's lane_group answer as it is, where it is (n,) finite whole numbers (integers,
+    booleans or whole floats), else a ValueError that names the part: a plugin's function may
+    return anything (the engine checks a part's other outputs the same way,
+    control/contract.py: check_vector)."""
+    # a subclass's plain data (a masked array's, under its mask too)
+    g = np.asarray(groups) if isinstance(groups, np.ndarray) else None
+    if g is None:
         got = f"got {type(groups).__name__}"
-    elif groups.shape != (n,) or groups.dtype.kind not in "biuf":
-        got = f"got shape {groups.shape}, dtype {groups.dtype}"
-    elif not np.all(np.isfinite(groups) & (groups == np.round(groups))):
+    elif g.shape != (n,) or g.dtype.kind not in "biuf":
+        got = f"got shape {g.shape}, dtype {g.dtype}"
+    elif not np.all(np.isfinite(g) & (g == np.round(g))):
         got = "got a value that is not a finite whole number"
     else:
-        return groups.astype(np.float64)
+        return g
     raise ValueError(f"{who}: {what} must return a NumPy array of {n} whole numbers, one per "
                      f"run; {got}")
 

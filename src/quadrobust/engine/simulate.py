@@ -236,6 +236,20 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
     return run_prepared(setup, runs, threads, lanes)
 
 
+def _motor_tau_numbers(values: Any) -> np.ndarray:
+    """prepare_batch's motor_tau as a 1-D float64 array: real numbers (integers or floats, a
+    single number for one run), not booleans, strings, complex or nested lists."""
+    try:
+        a = np.asarray(values)
+    except (TypeError, ValueError):  # ragged nesting
+        a = None
+    if a is None or a.dtype.kind not in "iuf" or a.ndim > 1:
+        got = type(values).__name__ if a is None else f"shape {a.shape}, dtype {a.dtype}"
+        raise ConfigError("motor_tau", "expected a 1-D array of motor time constants in s, one "
+                          f"number per run; got {got}")
+    return np.atleast_1d(a).astype(np.float64)
+
+
 def _check_sensor_rows(rows: np.ndarray) -> None:
     """The sensor model counts samples in whole numbers: a reading every `every` samples
     (1 .. 2^53, where its float64 countdown is still exact; scenario/compile_weather.py holds a
@@ -266,12 +280,17 @@ def prepare_batch(scenario: str | LoadedScenario, controller: str | Controller =
     loaded = _scenario(scenario, duration)
     ctrl = _controller(controller)
     comp = compile_scenario(loaded) if comp is None else comp
-    motor_tau = None if motor_tau is None else np.atleast_1d(np.asarray(motor_tau, dtype=float))
-    sizes = [len(v) for v in (plants, nominals, gains, x0, dist_scale, weather, sensors,
-                              motor_tau) if v is not None]
-    n = n_runs if n_runs is not None else (max(sizes) if sizes else 1)
+    motor_tau = None if motor_tau is None else _motor_tau_numbers(motor_tau)
+    sizes = [len(v) for v in (plants, nominals, gains, x0, dist_scale, weather, sensors)
+             if v is not None]
+    n = n_runs if n_runs is not None else (max(sizes) if sizes else
+                                           1 if motor_tau is None else motor_tau.size)
     if n <= 0:
-        raise ConfigError("n_runs", "a batch needs at least one run")
+        raise ConfigError("n_runs" if motor_tau is None or sizes or n_runs is not None else
+                          "motor_tau", "a batch needs at least one run")
+    if motor_tau is not None and motor_tau.size != n:
+        raise ConfigError("motor_tau", f"expected one value per run, {n} values, got "
+                          f"{motor_tau.size}")
     if any(s != n for s in sizes):
         raise ValueError(f"per-run inputs must all have {n} rows, got {sizes}")
 
@@ -296,8 +315,7 @@ def prepare_batch(scenario: str | LoadedScenario, controller: str | Controller =
                                                                           plant_vehicles[0])
     plant_arr = apply_actuators(plant_vehicles.copy(), loaded.config.actuators)
     if motor_tau is not None:  # each run's own motors, in place of the scenario's
-        why = motor_tau_problem(motor_tau, loaded.config) if motor_tau.shape == (n,) else \
-            f"expected one value per run, shape ({n},), got {motor_tau.shape}"
+        why = motor_tau_problem(motor_tau, loaded.config)
         if why is not None:
             raise ConfigError("motor_tau", why)
         plant_arr[:, L.P.motor_tau] = motor_tau
