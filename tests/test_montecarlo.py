@@ -515,6 +515,7 @@ def test_a_study_draws_each_runs_motor_time_constant_from_its_range(tmp_path, sa
     ("{ min = 0.0, max = 0.05 }", "a range from 0 s draws time constants shorter than the RK "
                                   "sub-step 0.001 s"),
     ("{ min = 0.0002, max = 0.05 }", "0.0002 s is shorter than the RK sub-step 0.001 s"),
+    ("{ min = 0.0005, max = 0.0005 }", "0.0005 s is shorter than the RK sub-step 0.001 s"),
     ("{ min = 0.05, max = 0.01 }", "max (0.01) must be >= min (0.05)"),
     ("{ min = 0.01, max = 20.0 }", "less than or equal to 10"),
 ])

@@ -82,14 +82,21 @@ def study_plan(study: Study, loaded: LoadedScenario, runs: int, seed: int,
 
 def _motor_taus(study: Study, loaded: LoadedScenario, labels: list[dict[str, float]],
                 source: str) -> np.ndarray | None:
-    """Each run's drawn motor time constant, where the study draws one; both ends of the
-    range held to the scenario's bounds (a range from 0 to above 0 would draw constants
-    shorter than the RK sub-step)."""
+    """Each run's drawn motor time constant, where the study draws one."""
+    if study.actuators.motor_time_constant is None:
+        return None
+    check_motor_range(study, loaded, source)
+    return np.array([s["motor_time_constant"] for s in labels])
+
+
+def check_motor_range(study: Study, loaded: LoadedScenario, source: str) -> None:
+    """Both ends of a study's motor time constant range held to the scenario's bounds (a range
+    from 0 to above 0 would draw constants shorter than the RK sub-step)."""
     from quadrobust.scenario.config import motor_tau_problem
 
     r = study.actuators.motor_time_constant
     if r is None:
-        return None
+        return
     why = motor_tau_problem(np.array([r.min, r.max]), loaded.config, item=None)
     if why is None and r.min == 0.0 < r.max:
         h = loaded.config.simulation.control_period / loaded.config.simulation.substeps
@@ -98,7 +105,6 @@ def _motor_taus(study: Study, loaded: LoadedScenario, labels: list[dict[str, flo
                "rotors without dynamics)")
     if why is not None:
         raise ConfigError(source, why, key="actuators.motor_time_constant")
-    return np.array([s["motor_time_constant"] for s in labels])
 
 
 def _status_ok(status: object) -> bool:
@@ -258,12 +264,14 @@ class MonteCarloJob(StrictModel):
 
 def check_study(study: Study, loaded: LoadedScenario, runs: int, source: str | None) -> list[str]:
     """Everything a new Monte Carlo job checks of its study before anything is written: the
-    physical limits, the sampling method against the number of runs, and that something
-    varies between the runs (analysis/study_variation.py). Returns what varies."""
+    physical limits, a motor time constant range, the sampling method against the number of
+    runs, and that something varies between the runs (analysis/study_variation.py). Returns
+    what varies."""
     from quadrobust.analysis.sampling import check_sampling
     from quadrobust.analysis.study_variation import refuse_if_nothing_varies
 
     check_physical(study, loaded.vehicle, source or "study")
+    check_motor_range(study, loaded, source or "study")
     check_sampling(study.study.sampling, runs)
     return refuse_if_nothing_varies(study, loaded.vehicle, compile_scenario(loaded), runs,
                                     source)
