@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 from typer.testing import CliRunner
 
 from quadrobust.cli import app
@@ -38,3 +39,43 @@ def test_broken_plugins_are_refused(tmp_path):
         assert res.exit_code == 2, res.output
         assert frag in " ".join(res.output.split())
         assert not (tmp_path / "o").exists()
+
+
+BROKEN_PARTS = {
+    "lane_group": ("bsc", "lane_group=lambda g: [0] * len(g)", "montecarlo",
+                   "controller 'broken': lane_group(gains) must return a NumPy array of 8 whole "
+                   "numbers, one per run; got list"),
+    "design": ("lqr", "design=lambda g, nominal: np.array([np.nan])", "compare",
+               "controller 'broken': design(gains, nominal) must return a non-empty 1-D float64 "
+               "array of finite values"),
+}
+
+
+@pytest.mark.parametrize("part", list(BROKEN_PARTS))
+def test_a_plugin_part_that_returns_what_the_engine_cannot_use_exits_2_naming_it(tmp_path,
+                                                                              monkeypatch, part):
+    """A plugin law whose lane_group answers a list (not one whole number per run in a NumPy
+    array), or whose design gives a NaN gain, stops the job with exit 2, a message naming the
+    controller and the function, and no output folder: a plugin is the user's input, not the
+    package's fault."""
+    from quadrobust.control import contract
+
+    # the broken law stays out of the registry that later tests in this process see
+    monkeypatch.setattr(contract, "_REGISTRY", dict(contract._REGISTRY))
+    base, change, command, says = BROKEN_PARTS[part]
+    plugin = tmp_path / "broken.py"
+    plugin.write_text(
+        "from dataclasses import replace\n"
+        "import numpy as np\n"
+        "from quadrobust.control.contract import get_controller, register_controller\n"
+        f"register_controller(replace(get_controller('{base}'), name='broken', {change}))\n")
+    study = tmp_path / "mass.toml"
+    study.write_text("[vehicle]\nmass = { relative = 0.1 }\n")
+    out = tmp_path / "out"
+    args = ["--runs", "8", "--study", str(study)] if command == "montecarlo" else ["--no-figures"]
+    res = runner.invoke(app, [command, "scenario2", "--plugin", str(plugin), "--controllers",
+                              "broken", "--duration", "1", *args, "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    assert says in " ".join(res.output.split())
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == \
+        ["broken.py", "mass.toml"]

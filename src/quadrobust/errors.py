@@ -31,6 +31,12 @@ class ExpressionError(QuadrobustError):
     """An expression string is outside the whitelist or malformed (wrapped into ConfigError by loaders)."""
 
 
+class PartError(QuadrobustError, ValueError):
+    """A registered part (a plugin's controller or plant, say) gave the engine something it
+    cannot use: the message names the part, the function and what was expected. A ValueError
+    too, as these checks raised before."""
+
+
 class OutputExistsError(QuadrobustError):
     """An output folder exists and overwriting was not asked for."""
 

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numba import float64, int64, types
 
-from quadrobust.errors import ConfigError
+from quadrobust.errors import ConfigError, PartError
 from quadrobust.model.lane_block import MAX_DIAG  # diagnostics a controller may write
 
 _vec = float64[::1]
@@ -124,8 +124,8 @@ def check_controller(c: Controller) -> None:
 def check_vector(name: str, what: str, v: Any) -> None:
     if not (isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype == np.float64
             and v.size > 0 and np.all(np.isfinite(v))):
-        raise ValueError(f"controller '{name}': {what} must return a non-empty 1-D "
-                         "float64 array of finite values")
+        raise PartError(f"controller '{name}': {what} must return a non-empty 1-D "
+                        "float64 array of finite values")
 
 
 def register_controller(controller: Controller, replace: bool = False) -> Controller:

@@ -26,6 +26,7 @@ from quadrobust.engine import lane_kernel as K
 from quadrobust.engine import layout as E
 from quadrobust.engine.lane_spans import LaneFlight, span_bounds
 from quadrobust.engine.prepared import BatchSetup, RunArrays
+from quadrobust.errors import PartError
 from quadrobust.lanes import W
 from quadrobust.model import layout as L
 from quadrobust.model.lane_block import (
@@ -154,7 +155,7 @@ def _group_numbers(who: str, what: str, f: Any, a: np.ndarray, n: int) -> np.nda
     try:
         answer = f(a.copy())
     except Exception as exc:
-        raise ValueError(f"{who}: {what} raised {type(exc).__name__}: {exc}") from exc
+        raise PartError(f"{who}: {what} raised {type(exc).__name__}: {exc}") from exc
     return np.unique(checked_groups(who, what, answer, n), return_inverse=True)[1].ravel()
 
 
@@ -177,7 +178,7 @@ def _grouped_order(group: np.ndarray | None) -> np.ndarray | None:
 
 def checked_groups(who: str, what: str, groups: object, n: int) -> np.ndarray:
     """A part's lane_group answer as it is, where it is (n,) finite whole numbers (integers,
-    booleans or whole floats), else a ValueError that names the part: a plugin's function may
+    booleans or whole floats), else a PartError that names the part: a plugin's function may
     return anything (the engine checks a part's other outputs the same way,
     control/contract.py: check_vector)."""
     # a subclass's plain data (a masked array's, under its mask too)
@@ -190,8 +191,8 @@ def checked_groups(who: str, what: str, groups: object, n: int) -> np.ndarray:
         got = "got a value that is not a finite whole number"
     else:
         return g
-    raise ValueError(f"{who}: {what} must return a NumPy array of {n} whole numbers, one per "
-                     f"run; {got}")
+    raise PartError(f"{who}: {what} must return a NumPy array of {n} whole numbers, one per "
+                    f"run; {got}")
 
 
 def unpack_results(lanes: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
