@@ -174,6 +174,32 @@ def test_sweep_map_colour_scale_per_controller_and_the_diverged_note(nan_for):
         assert ("blank: diverged" in ax.get_title()) == (c == nan_for)
 
 
+def test_a_sweep_lines_diverged_marks_sit_below_every_value():
+    """The x of a diverged point is drawn in a strip at the foot of the log axis, one height per
+    controller: the axis is lowered so that no completed point's value lies in that strip (the
+    last controller's marks sat beside another line's values and read as one)."""
+    import math
+
+    rows = []
+    for i, c in enumerate(CONTROLLERS):
+        for x in range(6):  # the lowest value of the plot beside the diverged points
+            bad = c == CONTROLLERS[-1] and x >= 4
+            rows.append({"controller": c, "p": float(x), "status": "diverged" if bad else "ok",
+                         "rmse_pos": 0.3 * (1.0 + 0.01 * x) * (1.0 + 2.0 * i)})
+    fig = montecarlo.sweep_lines(rows, CONTROLLERS, "p", "rmse_pos")
+    ax = fig.axes[0]
+    lo, hi = ax.get_ylim()
+    marks = [ln for ln in ax.lines if ln.get_marker() == "x"]
+    assert len(marks) == 1 and len(marks[0].get_xdata()) == 2
+    height = float(marks[0].get_ydata()[0])  # axis fraction
+    lowest = min(r["rmse_pos"] for r in rows if r["status"] == "ok")
+    at = (math.log(lowest) - math.log(lo)) / (math.log(hi) - math.log(lo))
+    assert at > height + 0.02
+    calm = montecarlo.sweep_lines([{**r, "status": "ok"} for r in rows], CONTROLLERS, "p",
+                                  "rmse_pos")
+    assert calm.axes[0].get_ylim()[0] > lo  # lowered only where marks are drawn
+
+
 def test_parallel_writer_gives_the_serial_bytes(records, tmp_path):
     a, b = tmp_path / "serial", tmp_path / "parallel"
     a.mkdir()

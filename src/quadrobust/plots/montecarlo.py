@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -150,6 +151,22 @@ def worst_runs(traces: dict[str, tuple[np.ndarray, np.ndarray, int]]) -> Figure:
     return fig
 
 
+_FOOT, _FOOT_STEP = 0.03, 0.04  # the diverged marks' heights, as fractions of the axis
+
+
+def _clear_the_foot(ax: Any, values: list[float], n_controllers: int) -> None:
+    """Lower a log axis's bottom so that no value lies in the strip of the diverged marks
+    (below _FOOT + _FOOT_STEP n + a margin): a mark there read as a value of another line."""
+    finite = [v for v in values if np.isfinite(v) and v > 0.0]
+    if not finite:
+        return
+    lo, hi = ax.get_ylim()
+    strip = _FOOT + _FOOT_STEP * n_controllers + 0.02
+    low = math.log(min(finite))
+    if (low - math.log(lo)) / (math.log(hi) - math.log(lo)) < strip:
+        ax.set_ylim(math.exp((low - strip * math.log(hi)) / (1.0 - strip)), hi)
+
+
 @_styled
 def sweep_lines(rows: list[dict], controllers: list[str], px: str, metric: str) -> Figure:
     fig = _figure(5, 3)
@@ -160,12 +177,14 @@ def sweep_lines(rows: list[dict], controllers: list[str], px: str, metric: str) 
         ax.plot([r[px] for r in mine], [r[metric] if r["status"] == "ok" else np.nan
                                          for r in mine], **kw)
         bad = [r for r in mine if r["status"] != "ok"]
-        if bad:  # at the foot of the (log) axis, where no value can be
-            ax.plot([r[px] for r in bad], [0.03 + 0.04 * i] * len(bad), "x", color=_color(c, i),
-                    transform=ax.get_xaxis_transform(), clip_on=False)
+        if bad:  # at the foot of the (log) axis, each controller at its own height
+            ax.plot([r[px] for r in bad], [_FOOT + _FOOT_STEP * i] * len(bad), "x",
+                    color=_color(c, i), transform=ax.get_xaxis_transform(), clip_on=False)
     ax.set_xlabel(axis_label(px))
     ax.set_ylabel(metric_label(metric))
     ax.set_yscale("log")
+    if any(r["status"] != "ok" for r in rows):
+        _clear_the_foot(ax, [r[metric] for r in rows if r["status"] == "ok"], len(controllers))
     _plain_log(ax)
     ax.legend(fontsize=7)
     diverged = any(r["status"] != "ok" for r in rows)
