@@ -68,3 +68,6 @@ def test_diverged_and_oracle_runs_are_left_out_and_ranking():
     assert verdicts(rows)["PIDSMC tracks better than BsC and SMC"] == "not testable"
     rows = table({"smc": {"rmse_pos": 0.2}, "pidsmc": {"rmse_pos": 0.25}})
     assert ranking(rows)[("scenario1", "baseline")] == ["smc", "pidsmc", "bsc"]
+    # a run that diverged early has a small RMSE over the little it flew: it ranks last
+    rows = table({"smc": {"rmse_pos": 0.01, "status": "diverged: tilt"}, "pidsmc": {"rmse_pos": 0.25}})
+    assert ranking(rows)[("scenario1", "baseline")] == ["pidsmc", "bsc", "smc"]

@@ -254,3 +254,34 @@ def test_suite_paths_failures_and_weights(tmp_path):
     res = runner.invoke(app, ["league", "--controllers", "bsc", "--suite", str(suite), "--out",
                               str(tmp_path / "mine"), "--overwrite"])
     assert res.exit_code == 2 and (tmp_path / "mine" / "s.toml").is_file()
+
+
+def test_a_monte_carlo_entry_flies_its_studys_motor_time_constants(tmp_path):
+    """An entry whose study draws a motor time constant per run flies each run with it (the
+    league's plan dropped it, and every run flew the scenario's motors); a study that varies
+    only that constant varies something."""
+    from quadrobust.control.contract import get_controller
+    from quadrobust.league.run import batch_plan, prepare_flight
+    from quadrobust.model import layout as L
+
+    path = tmp_path / "suite.toml"
+    path.write_text(textwrap.dedent("""
+        [suite]
+        name = "lag"
+        version = 1
+        seed = 5
+        [[entry]]
+        name = "lag"
+        scenario = "scenario1"
+        runs = 4
+        overrides = { simulation = { duration = 0.5 } }
+        [entry.study.actuators]
+        motor_time_constant = { min = 0.01, max = 0.05 }
+    """))
+    suite, source = load_suite(path)
+    e, loaded = load_entries(suite, source)[0]
+    plan = batch_plan(e, loaded, suite.suite.seed)
+    assert plan["motor_tau"] is not None and np.unique(plan["motor_tau"]).size == 4
+    _, runs = prepare_flight(e, loaded, "bsc", get_controller("bsc").default_gains,
+                             suite.scoring, plan)
+    np.testing.assert_array_equal(runs.plants[:, L.P.motor_tau], plan["motor_tau"])

@@ -503,6 +503,9 @@ def test_a_study_draws_each_runs_motor_time_constant_from_its_range(tmp_path, sa
         rows = list(csv.DictReader(fh))
     taus = [float(r["motor_time_constant"]) for r in rows]
     assert all(0.01 <= t <= 0.05 for t in taus) and len(set(taus)) == 8
+    report = (out / "report.md").read_text()  # the report says what varied
+    assert "motor time constant: uniform from 0.01 to 0.05 s per run" in report
+    assert "nothing varies" not in report
     assert max(taus) - min(taus) > 0.02  # spread over the range, not bunched
     loaded = load_scenario("scenario2", duration=1.0)
     for r in rows[:3]:

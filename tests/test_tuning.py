@@ -129,3 +129,32 @@ def test_montecarlo_accepts_a_tuned_gains_file(tmp_path):
             rows[label] = [float(r["rmse_pos"]) for r in csv.DictReader(fh)]
     assert rows["default"] != rows["tuned"]
     assert "K_P = 4.0" not in (tmp_path / "tuned" / "run.toml").read_text()
+
+
+@pytest.mark.parametrize(("text", "key"), [
+    ("[weather]\nnoise_scale = { spread = { relative = 0.5 } }\n", "weather.noise_scale"),
+    ("[weather]\nlatency = { min = 0, max = 3 }\n", "weather.latency"),
+    ("[actuators]\nmotor_time_constant = { min = 0.01, max = 0.05 }\n",
+     "actuators.motor_time_constant"),
+])
+def test_tune_refuses_a_study_that_draws_what_tuning_does_not(tmp_path, text, key):
+    """Tuning samples plants, initial states and disturbance scales only: a study that also draws
+    weather factors, latencies or motor time constants would be tuned over something else than
+    it describes (each plant flew the scenario's own noise and motors), so it is refused before
+    anything is written, in the CLI and in the Evaluator."""
+    from quadrobust.analysis.study_config import load_study
+    from quadrobust.errors import ConfigError
+
+    study = tmp_path / "s.toml"
+    study.write_text("[vehicle]\nmass = { relative = 0.1 }\n" + text)
+    out = tmp_path / "t"
+    res = runner.invoke(app, ["tune", "bsc", "--scenario", "scenario2_realistic", "--plants", "3",
+                              "--budget", "4", "--duration", "1", "--study", str(study), "--out",
+                              str(out)])
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2, res.output
+    assert str(study) in flat and key in flat and "tune does not draw" in flat
+    assert not out.exists() and list(tmp_path.iterdir()) == [study]
+    with pytest.raises(ConfigError, match="tune does not draw"):
+        Evaluator("bsc", [load_scenario("scenario2_realistic", duration=0.1)], Objective(),
+                  load_study(str(study)), 3, 0)

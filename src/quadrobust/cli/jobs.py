@@ -290,7 +290,7 @@ def tune(
     from quadrobust.analysis.study_config import load_study
     from quadrobust.analysis.tuning import load_objective
     from quadrobust.experiments.study import parse_controllers
-    from quadrobust.experiments.tune import check_tune_options, run_tune
+    from quadrobust.experiments.tune import check_tune_options, check_tune_study, run_tune
     from quadrobust.scenario.config import load_scenario
 
     target = resume or out_dir
@@ -324,6 +324,7 @@ def tune(
                   for s in scenario]
         obj = load_objective(objective)
         st = load_study(study) if study else load_study(None)
+        check_tune_study(st, study or "study")
         inputs = G.input_files(scenario, objective, study, *G.scenario_inputs(*loaded))
         return lambda update, ex: run_tune(controller, loaded, obj, budget, seed, st, plants,
                                            out_dir, overwrite, update,

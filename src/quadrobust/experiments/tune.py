@@ -34,12 +34,30 @@ from quadrobust.scenario.compile import compile_scenario
 from quadrobust.scenario.config import LoadedScenario
 
 
+def check_tune_study(study: Study, source: str) -> None:
+    """Tuning samples the study's plants, initial states and disturbance scales; it does not
+    draw the weather factors, latencies or motor time constants of a study (each plant flies
+    the scenario's own wind, noise and motors), so a study that asks for them is refused rather
+    than tuned over something else than it describes."""
+    w = study.weather
+    drawn = [f"weather.{f}" for f in ("turbulence_scale", "gust_scale", "noise_scale")
+             if getattr(w, f).spread is not None or getattr(w, f).nominal != 1.0]
+    drawn += ["weather.latency"] if w.latency is not None else []
+    drawn += ["actuators.motor_time_constant"] if study.actuators.motor_time_constant else []
+    if drawn:
+        raise ConfigError(source, f"tune does not draw {', '.join(drawn)} per plant (each plant "
+                          "flies the scenario's own wind, sensor noise and motors); remove "
+                          "them from the study, or set them in the scenario", key=drawn[0])
+
+
 class Evaluator:
     """J(gains) averaged over scenarios x sampled plants, one batch per scenario and call."""
 
     def __init__(self, controller: str, scenarios: list[LoadedScenario], objective: Objective,
                  study: Study, plants: int, seed: int, executor: Any = None):
         from quadrobust.cluster.executor import InProcess
+
+        check_tune_study(study, "study")
 
         self.executor = executor if executor is not None else InProcess()
         self.ctrl = get_controller(controller)

@@ -61,8 +61,7 @@ def batch_plan(entry: Entry, loaded: Any, seed: int) -> dict[str, Any]:
     plan, base = study_plan(entry.study, loaded, entry.runs, seed, None,
                             source=f"entry '{entry.name}'")
     return {"plants": plan.plants, "nominals": np.tile(base.pack(), (entry.runs, 1)),
-            "x0": plan.x0, "dist_scale": plan.scales, "weather": plan.weather,
-            "sensors": plan.sensors}
+            "x0": plan.x0, "dist_scale": plan.scales, **plan.streams()}
 
 
 def prepare_flight(entry: Entry, loaded: Any, controller: str, gains: Any, scoring: Scoring,

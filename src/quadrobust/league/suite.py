@@ -73,12 +73,12 @@ class Entry(StrictModel):
 
 def study_varies(study: Study) -> bool:
     """Whether a study draws anything: a spread of a parameter, of the initial state, of the
-    disturbance scale or of a weather factor, or a latency range."""
+    disturbance scale or of a weather factor, a latency range or a motor time constant range."""
     w = study.weather
     return bool(study.vehicle or study.initial_state or study.disturbance.spread is not None
                 or any(getattr(w, f).spread is not None
                        for f in ("turbulence_scale", "gust_scale", "noise_scale"))
-                or w.latency is not None)
+                or w.latency is not None or study.actuators.motor_time_constant is not None)
 
 
 class Tuning(StrictModel):

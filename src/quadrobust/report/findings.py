@@ -162,5 +162,8 @@ def findings(rows: list[Row]) -> list[Finding]:
 
 
 def ranking(rows: list[Row], key: str = "rmse_pos") -> dict[tuple[str, str], list[str]]:
-    """Controllers ordered by `key` (best first) for each (scenario, variant)."""
-    return {k: sorted(v, key=lambda n: v[n][key]) for k, v in _groups(rows).items()}
+    """Controllers ordered by `key` (best first) for each (scenario, variant); a run that
+    diverged ranks after every run that did not, whatever its metric (the metric of a run that
+    stopped early covers only the time it flew)."""
+    return {k: sorted(v, key=lambda n: (v[n].get("status", "ok") != "ok", v[n][key]))
+            for k, v in _groups(rows).items()}

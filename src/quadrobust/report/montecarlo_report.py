@@ -128,6 +128,10 @@ def write_montecarlo_report(folder: Path, loaded, controllers: list[str], rows: 
     varied += [f"varies between the runs: {v}" for v in
                what_varies(study, loaded.vehicle, compile_scenario(loaded))
                if v.startswith(("turbulence", "sensor", "weather"))]
+    tau = study.actuators.motor_time_constant
+    if tau is not None:
+        varied.append(f"motor time constant: uniform from {tau.min:g} to {tau.max:g} s per run "
+                      "(in place of the scenario's [actuators])")
     blocks.append(("list", varied or ["nothing varies: one nominal run per controller"]))
     failure = f"diverged, or whole-run 3-D position RMSE > {study.failure.max_rmse_pos} m"
     blocks += summary_blocks(summary, failure, rows, method_note(study.statistics.confidence))
