@@ -158,6 +158,9 @@ def test_the_monte_carlo_entry_uses_common_random_numbers(tmp_path):
      "varies something"),
     ("[[entry]]\nname = \"heavy\"\nscenario = \"scenario2\"\nruns = 2\n"
      "[entry.study.vehicle]\nmass = { relative = 5.0 }", "non-positive mass"),
+    ("[[entry]]\nname = \"lag\"\nscenario = \"scenario2\"\nruns = 2\n"
+     "[entry.study.actuators]\nmotor_time_constant = { min = 0.0, max = 0.05 }",
+     "entry 'lag': study, key 'actuators.motor_time_constant': a range from 0 s"),
     ("[[entry]]\nname = \"short\"\nscenario = \"scenario2\"\n"
      "overrides = { simulation = { duration = 0.01 } }", "leaves no logged error"),
 ])

@@ -134,6 +134,7 @@ def load_entries(suite: Suite, source: str, runs: int | None = None) -> list[tup
     the run count of the entries that have a study (--runs)."""
     from quadrobust.analysis.study_config import check_physical
     from quadrobust.engine.simulate import check_log_size
+    from quadrobust.experiments.montecarlo import check_motor_range
     from quadrobust.scenario.compile import compile_scenario
     from quadrobust.scenario.config import load_scenario
 
@@ -145,6 +146,7 @@ def load_entries(suite: Suite, source: str, runs: int | None = None) -> list[tup
             loaded = load_scenario(e.scenario, overrides=e.overrides or None)
             if e.study is not None:
                 check_physical(e.study, loaded.vehicle, f"entry '{e.name}': study")
+                check_motor_range(e.study, loaded, f"entry '{e.name}': study")
         except ConfigError as exc:
             raise ConfigError(source, f"entry '{e.name}': {exc}", key=where) from None
         if runs is not None and e.study is not None:
