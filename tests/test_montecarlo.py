@@ -503,6 +503,10 @@ def test_a_study_draws_each_runs_motor_time_constant_from_its_range(tmp_path, sa
         rows = list(csv.DictReader(fh))
     taus = [float(r["motor_time_constant"]) for r in rows]
     assert all(0.01 <= t <= 0.05 for t in taus) and len(set(taus)) == 8
+    import xarray as xr
+
+    with xr.open_dataset(out / "runs.nc") as ds:  # the column's unit in the dataset
+        assert ds["motor_time_constant"].attrs["units"] == "s"
     report = (out / "report.md").read_text()  # the report says what varied
     assert "motor time constant: uniform from 0.01 to 0.05 s per run" in report
     assert "nothing varies" not in report

@@ -156,6 +156,8 @@ def describe_quantity(name: str) -> tuple[str, str]:
         return unit, f"sampled initial {long}"
     if name == "latency":
         return "1", "sampled sensor latency (whole control periods)"
+    if name == "motor_time_constant":
+        return "s", "first-order motor time constant of the run"
     if name.endswith("_scale"):
         return "1", f"sampled scale factor {name}"
     if name in SIGNALS or name in DIAGNOSTICS:
