@@ -95,6 +95,17 @@ def test_statistics_against_hand_computed_values():
     ('[vehicle]\nmass = { relative = 0.1, absolute = 0.1 }\n', "exactly one of"),
     ('[initial_state]\nphi = { absolute = 2.0 }\n', "Euler singularity"),
     ('[oops]\n', "unknown key"),
+    ("[actuators]\nmotor_time_constant = { min = 0.0, max = 0.05 }\n",
+     "key 'actuators.motor_time_constant': a range from 0 s draws time constants shorter than the "
+     "RK sub-step 0.001 s"),
+    ("[actuators]\nmotor_time_constant = { min = 0.0002, max = 0.05 }\n",
+     "key 'actuators.motor_time_constant': 0.0002 s is shorter than the RK sub-step 0.001 s"),
+    ("[actuators]\nmotor_time_constant = { min = 0.0005, max = 0.0005 }\n",
+     "key 'actuators.motor_time_constant': 0.0005 s is shorter than the RK sub-step 0.001 s"),
+    ("[actuators]\nmotor_time_constant = { min = 0.05, max = 0.01 }\n",
+     "key 'actuators.motor_time_constant': Value error, max (0.01) must be >= min (0.05)"),
+    ("[actuators]\nmotor_time_constant = { min = 0.01, max = 20.0 }\n",
+     "key 'actuators.motor_time_constant.max': Input should be less than or equal to 10"),
 ])
 def test_bad_study_files(tmp_path, text, fragment):
     study = tmp_path / "study.toml"
@@ -104,7 +115,7 @@ def test_bad_study_files(tmp_path, text, fragment):
                               "--out", str(out)])
     assert res.exit_code == 2, res.output
     assert fragment in " ".join(res.output.split()) and "study.toml" in res.output
-    assert not out.exists()
+    assert not out.exists() and list(tmp_path.iterdir()) == [study]
 
 
 def test_zero_runs_and_diverged_runs(tmp_path):
@@ -516,23 +527,3 @@ def test_a_study_draws_each_runs_motor_time_constant_from_its_range(tmp_path, sa
         alone = simulate_batch(_with_motors(loaded, float(r["motor_time_constant"])), "bsc",
                                n_runs=1)
         assert float(r["rmse_pos"]) == alone.metrics(0)["rmse_pos"], r
-
-
-@pytest.mark.parametrize(("text", "says"), [
-    ("{ min = 0.0, max = 0.05 }", "a range from 0 s draws time constants shorter than the RK "
-                                  "sub-step 0.001 s"),
-    ("{ min = 0.0002, max = 0.05 }", "0.0002 s is shorter than the RK sub-step 0.001 s"),
-    ("{ min = 0.0005, max = 0.0005 }", "0.0005 s is shorter than the RK sub-step 0.001 s"),
-    ("{ min = 0.05, max = 0.01 }", "max (0.01) must be >= min (0.05)"),
-    ("{ min = 0.01, max = 20.0 }", "less than or equal to 10"),
-])
-def test_a_motor_time_constant_range_out_of_bounds_is_refused(tmp_path, text, says):
-    study = tmp_path / "lag.toml"
-    study.write_text(f"[actuators]\nmotor_time_constant = {text}\n")
-    out = tmp_path / "mc"
-    res = runner.invoke(app, ["montecarlo", "scenario2", "--runs", "4", "--study", str(study),
-                              "--out", str(out)])
-    flat = " ".join(res.output.split())
-    assert res.exit_code == 2, res.output
-    assert str(study) in flat and "motor_time_constant" in flat and says in flat, flat
-    assert not out.exists() and list(tmp_path.iterdir()) == [study]

@@ -69,32 +69,33 @@ class DisturbanceScale(StrictModel):
     spread: Spread | None = None
 
 
-class LatencyRange(StrictModel):
+class _Range(StrictModel):
+    """A quantity drawn per run from min..max; its subclasses declare the two bounds."""
+
+    min: Any
+    max: Any
+
+    @model_validator(mode="after")
+    def _order(self) -> _Range:
+        if self.max < self.min:
+            raise ValueError(f"max ({self.max}) must be >= min ({self.min})")
+        return self
+
+
+class LatencyRange(_Range):
     """A sensor latency drawn per run, uniform over the whole numbers min..max (periods)."""
 
     min: int = Field(ge=0, le=MAX_LATENCY)
     max: int = Field(ge=0, le=MAX_LATENCY)
 
-    @model_validator(mode="after")
-    def _order(self) -> LatencyRange:
-        if self.max < self.min:
-            raise ValueError(f"max ({self.max}) must be >= min ({self.min})")
-        return self
 
-
-class MotorRange(StrictModel):
+class MotorRange(_Range):
     """A first-order motor time constant drawn per run, uniform over min..max (s), in place of
-    the scenario's [actuators] motor_time_constant (experiments/montecarlo.py: study_plan holds
-    both ends to the scenario's bounds)."""
+    the scenario's [actuators] motor_time_constant (experiments/montecarlo.py:
+    check_motor_range holds both ends to the scenario's bounds)."""
 
     min: float = Field(ge=0.0, le=10.0)
     max: float = Field(ge=0.0, le=10.0)
-
-    @model_validator(mode="after")
-    def _order(self) -> MotorRange:
-        if self.max < self.min:
-            raise ValueError(f"max ({self.max}) must be >= min ({self.min})")
-        return self
 
 
 class ActuatorSpread(StrictModel):

@@ -17,7 +17,7 @@ divergence) has its status, cause, time and accumulators recorded at that sample
 simulate_one's `break` leaves them; its registers keep computing until the block ends (a vector
 instruction has no way to skip one lane), and what they compute is never read. A block ends
 when its last lane stops. The batch flies in spans of samples (run_block's k_from, k_to), and
-between spans engine/lanes.py packs the lanes still flying into fewer blocks, where enough
+between spans engine/lane_spans.py packs the lanes still flying into fewer blocks, where enough
 have stopped.
 """
 

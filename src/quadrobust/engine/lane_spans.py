@@ -9,7 +9,7 @@ REPACK_AT of the blocks, moves every lane's rows to a per-lane store and packs t
 lanes into fewer blocks, each lane group in blocks of its own (engine/lanes.py:
 lane_groups: a plant's lane form may read one lane's rows for its whole block). A lane's
 arithmetic does not depend on its block's other lanes or its place in the block, so the
-results are the same bits however the lanes are packed (tests/test_lane_engine.py).
+results are the same bits however the lanes are packed (tests/test_lane_spans.py).
 """
 
 from __future__ import annotations

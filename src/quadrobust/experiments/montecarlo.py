@@ -50,16 +50,16 @@ class BatchPlan:
         """The plan of runs `ids` (each keeps its own streams)."""
         gains = {c: [g[i] for i in ids] for c, g in self.gains.items()} if self.gains else None
         return BatchPlan(self.plants[ids], self.x0[ids], self.scales[ids],
-                         [self.labels[i] for i in ids], gains,
-                         None if self.weather is None else self.weather[ids],
-                         None if self.sensors is None else self.sensors[ids],
-                         None if self.motor_tau is None else self.motor_tau[ids])
+                         [self.labels[i] for i in ids], gains, **self.streams(ids))
 
-    def streams(self) -> dict[str, np.ndarray | None]:
-        """The per-run inputs beyond plants, x0, scales and gains, as simulate_batch's keywords
-        (the run's own wind and sensor streams, its motors): a run flown again alone (a
-        report's worst run) is the run the study flew."""
-        return {"weather": self.weather, "sensors": self.sensors, "motor_tau": self.motor_tau}
+    def streams(self, index: Any = slice(None)) -> dict[str, np.ndarray | None]:
+        """The per-run inputs beyond plants, x0, scales and gains, of the runs at `index`, as
+        simulate_batch's keywords (each run's own wind and sensor streams, its motors; None:
+        the scenario's): every place that flies a plan's runs takes them from here, so that a
+        run flown again (a chunk, a report's worst run) is the run the study flew."""
+        return {name: None if v is None else v[index] for name, v in
+                (("weather", self.weather), ("sensors", self.sensors),
+                 ("motor_tau", self.motor_tau))}
 
 
 def study_plan(study: Study, loaded: LoadedScenario, runs: int, seed: int,
@@ -181,9 +181,7 @@ def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, no
             yield key, *prepare_batch(
                 loaded, name, plants=plan.plants[a:b], nominals=np.tile(nominal, (b - a, 1)),
                 x0=plan.x0[a:b], dist_scale=plan.scales[a:b], gains=gains, comp=comp,
-                weather=None if plan.weather is None else plan.weather[a:b],
-                sensors=None if plan.sensors is None else plan.sensors[a:b],
-                motor_tau=None if plan.motor_tau is None else plan.motor_tau[a:b])
+                **plan.streams(slice(a, b)))
 
     def finished(key: str, res: Any) -> None:
         name, a, b = spans[key]

@@ -10,7 +10,12 @@ import numpy as np
 from pydantic import Field
 
 from quadrobust import __version__
-from quadrobust.analysis.study_config import Study, check_physical, sample_runs
+from quadrobust.analysis.study_config import (
+    WEATHER_FACTORS,
+    Study,
+    check_physical,
+    sample_runs,
+)
 from quadrobust.analysis.tuning import (
     Objective,
     Space,
@@ -40,7 +45,7 @@ def check_tune_study(study: Study, source: str) -> None:
     the scenario's own wind, noise and motors), so a study that asks for them is refused rather
     than tuned over something else than it describes."""
     w = study.weather
-    drawn = [f"weather.{f}" for f in ("turbulence_scale", "gust_scale", "noise_scale")
+    drawn = [f"weather.{f}" for f in WEATHER_FACTORS
              if getattr(w, f).spread is not None or getattr(w, f).nominal != 1.0]
     drawn += ["weather.latency"] if w.latency is not None else []
     drawn += ["actuators.motor_time_constant"] if study.actuators.motor_time_constant else []

@@ -97,7 +97,7 @@ def _worst_traces(loaded, controllers, rows, plan, nominal) -> dict[str, Any]:
                              dist_scale=plan.scales[i:i + 1],
                              gains=plan.gains[c][i:i + 1] if plan.gains and c in plan.gains
                              else None, log_every=10,
-                             **plan.subset([i]).streams())
+                             **plan.streams(slice(i, i + 1)))
         log = res.logs[0][: int(res.status[0, 3])]
         col = {n: log[:, k] for k, n in enumerate(res.columns)}
         e = np.sqrt((col["x"] - col["x_ref"]) ** 2 + (col["y"] - col["y_ref"]) ** 2

@@ -267,7 +267,7 @@ def motor_tau_problem(tau: np.ndarray, cfg: Scenario, item: str | None = "run") 
         at = f"{t:g} s" + ("" if item is None else f" ({item} {i})")
         if not (math.isfinite(t) and 0.0 <= t <= 10.0):
             return f"{at}: a motor time constant is from 0 to 10 s"
-        if 0.0 < t < h:
+        if 0.0 < t < h:  # explicit RK on dOmega/dt = -Omega/tau is unstable beyond h/tau ~ 2.8
             return (f"{at} is shorter than the RK sub-step {h:g} s (control_period / "
                     "substeps): the explicit integrator would be unstable or inaccurate; raise "
                     "simulation.substeps or give 0 for rotors without dynamics")
@@ -280,14 +280,9 @@ def motor_tau_problem(tau: np.ndarray, cfg: Scenario, item: str | None = "run") 
 def check_actuators(cfg: Scenario, vehicle: Vehicle, source: str) -> None:
     """The [actuators] settings against the vehicle and the integrator step."""
     act = cfg.actuators
-    tau = act.motor_time_constant
-    h = cfg.simulation.control_period / cfg.simulation.substeps
-    if 0.0 < tau < h:  # explicit RK on dOmega/dt = -Omega/tau is unstable beyond h/tau ~ 2.8
-        raise ConfigError(
-            source, f"{tau} s is shorter than the RK sub-step {h} s (control_period / "
-            "substeps): the explicit integrator would be unstable or inaccurate; raise "
-            "simulation.substeps or give 0 for rotors without dynamics",
-            key="actuators.motor_time_constant")
+    why = motor_tau_problem(np.array([act.motor_time_constant]), cfg, item=None)
+    if why is not None:
+        raise ConfigError(source, why, key="actuators.motor_time_constant")
     lo = act.omega_min if act.omega_min is not None else vehicle.rotor_limits.omega_min
     hi = act.omega_max if act.omega_max is not None else vehicle.omega_max
     if hi <= lo:
