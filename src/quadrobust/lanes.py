@@ -1,12 +1,13 @@
 """Lane views: one vehicle of a structure-of-arrays block, indexed like a 1-D array.
 
 The lane batch (engine/lanes.py) keeps the runs of a block of W vehicles in one contiguous
-float64 buffer, quantity-major: entry i of a quantity that starts at row r is at
-buf[(r + i) * W + l] for lane l. `lane(buf, r, l)` is that column as a `LaneView`, which the
-kernels index, slice (`v[a:]`, `v[a:b]`) and assign like the 1-D arrays of a single run, so every
-part and law is written once and compiled for both: on arrays for a single run, on lane views in
-a loop over the lanes. With W a compile-time constant and r a constant of the caller's layout,
-every address is base + constant + 8 l: the loop over l runs on packed vector instructions
+float64 buffer (float32 for `--precision float32`, engine/precision.py), quantity-major:
+entry i of a quantity that starts at row r is at buf[(r + i) * W + l] for lane l.
+`lane(buf, r, l)` is that column as a `LaneView`, which the kernels index, slice (`v[a:]`,
+`v[a:b]`) and assign like the 1-D arrays of a single run, so every part and law is written
+once and compiled for both: on arrays for a single run, on lane views in a loop over the
+lanes. With W a compile-time constant and r a constant of the caller's layout, every address
+is base + constant + 8 l: the loop over l runs on packed vector instructions
 (design-notes 49). A lane view has no length and no bounds check; slicing ignores the stop.
 """
 
@@ -28,11 +29,13 @@ W = 8  # lanes per block: one 512-bit register of doubles (AVX-512), two of 256 
 
 
 class LaneViewType(types.Type):
-    """The Numba type of a lane view of a float64 buffer."""
+    """The Numba type of a lane view of a buffer of floats (float64; float32 for the lane
+    batch's float32 precision, engine/precision.py): its items are of the buffer's type."""
 
-    def __init__(self) -> None:
-        self.array_type = types.Array(types.float64, 1, "C")
-        super().__init__(name="LaneView(float64)")
+    def __init__(self, dtype: types.Float = types.float64) -> None:
+        self.dtype = dtype
+        self.array_type = types.Array(dtype, 1, "C")
+        super().__init__(name=f"LaneView({dtype})")
 
 
 LANE_VIEW = LaneViewType()
@@ -50,7 +53,7 @@ make_attribute_wrapper(LaneViewType, "start", "start")
 
 @intrinsic
 def _make(typingctx, buf, start):  # type: ignore[no-untyped-def]
-    sig = LANE_VIEW(buf, types.intp)
+    sig = LaneViewType(buf.dtype)(buf, types.intp)
 
     def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
         view = cgutils.create_struct_proxy(signature.return_type)(context, builder)
@@ -65,7 +68,7 @@ def _make(typingctx, buf, start):  # type: ignore[no-untyped-def]
 def _load(typingctx, buf, index):  # type: ignore[no-untyped-def]
     """buf[index] without the negative-index wrap-around of array indexing, which is a compare
     and a select per access that hides the address from LLVM's dependence analysis."""
-    sig = types.float64(buf, types.intp)
+    sig = buf.dtype(buf, types.intp)
 
     def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
         ary = context.make_array(signature.args[0])(context, builder, args[0])
@@ -76,11 +79,11 @@ def _load(typingctx, buf, index):  # type: ignore[no-untyped-def]
 
 @intrinsic
 def _store(typingctx, buf, index, value):  # type: ignore[no-untyped-def]
-    sig = types.void(buf, types.intp, types.float64)
+    sig = types.void(buf, types.intp, value)
 
     def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
         ary = context.make_array(signature.args[0])(context, builder, args[0])
-        value = context.cast(builder, args[2], signature.args[2], types.float64)
+        value = context.cast(builder, args[2], signature.args[2], signature.args[0].dtype)
         builder.store(value, builder.gep(ary.data, [args[1]], inbounds=True))
         return context.get_dummy_value()
 

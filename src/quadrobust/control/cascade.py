@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 from numba.extending import overload
 
@@ -32,7 +33,7 @@ VZ_CLAMP_RATIO = 0.9  # spec §1.2 safeguard: v_z >= -0.9 g
 @njit(cache=True, error_model="numpy", inline="always")
 def wrap_angle(a):
     """Wrap to (-pi, pi] (spec §3.5: yaw errors)."""
-    return a - 2.0 * math.pi * math.ceil((a - math.pi) / (2.0 * math.pi))
+    return a - 2.0 * math.pi * np.ceil((a - math.pi) / (2.0 * math.pi))  # np: a float, not an int
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import float64, int64, njit, prange, void
 
 from quadrobust.control.contract import STEP_TYPE
@@ -120,7 +121,7 @@ def _accumulate(acc, k, t, view, ref, u, u_prev, wsq, rotors, plant):
         acc[A.emax + c] = max(acc[A.emax + c], ae)
         sumsq += e * e
     e = view[V.q + L.PSI] - ref[L.R.r + 3]
-    e = e - 2.0 * math.pi * math.ceil((e - math.pi) / (2.0 * math.pi))  # wrap to (-pi, pi]
+    e = e - 2.0 * math.pi * np.ceil((e - math.pi) / (2.0 * math.pi))  # wrap to (-pi, pi]
     ae = abs(e)
     acc[A.ise + 3] += e * e
     acc[A.iae + 3] += ae

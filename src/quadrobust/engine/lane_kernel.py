@@ -309,7 +309,7 @@ def run_block(step_lanes, advance_lanes, blk, ring, ref, dstages, dsamples, wind
     sense_cap readings of the W lanes long; 0: perfect sensing (ring unused). turbulent 1:
     some lane's weather has turbulence (flown where wind_on is 1)."""
     n = ref.shape[0] - 1
-    h = dt / substeps
+    h = dt / float(substeps)  # float(): a float32 batch stays float32 (engine/precision.py)
     gusty = (wind_on != 0) & (turbulent != 0)
     if k_from == 0:
         for l in range(lanes):
@@ -327,7 +327,7 @@ def run_block(step_lanes, advance_lanes, blk, ring, ref, dstages, dsamples, wind
         return
     logging = logs.shape[1] > 0
     for k in range(k_from, min(k_to, n + 1)):
-        t = k * dt
+        t = float(k) * dt
         rk = ref[k]
         r = (rk[0], rk[1], rk[2], rk[3], rk[4], rk[5], rk[6], rk[7], rk[8], rk[9], rk[10],
              rk[11])

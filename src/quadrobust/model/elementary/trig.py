@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from quadrobust.model.elementary.bits import rint, select
@@ -93,7 +94,7 @@ def quadrant(fn, s, c):
     """(sin, cos) of r + fn pi/2 from s = sin r, c = cos r, by selects (no branch): quadrant
     q = fn mod 4 as a float (floor is an instruction); odd q swaps, q >= 2 negates. NaN fn
     leaves (s, c) as they are."""
-    q = fn - 4.0 * math.floor(0.25 * fn)
+    q = fn - 4.0 * np.floor(0.25 * fn)  # np: a float (math.floor gives an int)
     odd = (q == 1.0) | (q == 3.0)
     s1 = select(odd, c, s)
     c1 = select(odd, -s, c)

@@ -144,7 +144,7 @@ def advance(state, held, p, dstages, k, substeps, h, tableau, work):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _wrap(a):
-    return a - 2.0 * math.pi * math.ceil((a - math.pi) / (2.0 * math.pi))
+    return a - 2.0 * math.pi * np.ceil((a - math.pi) / (2.0 * math.pi))  # np: a float
 
 
 @njit(cache=True, error_model="numpy", inline="always")
