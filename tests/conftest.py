@@ -147,6 +147,26 @@ def _lane_form_jobs() -> list[tuple[str, object]]:
             for name, form, sig in forms if form is not None]
 
 
+def _float32_jobs() -> list[tuple[str, object]]:
+    """(lock name, compile) for the float32 twins (engine/precision.py) of the lane kernel and
+    of every lane form float32 covers (engine/lanes.py: FLOAT32_CONTROLLERS, FLOAT32_PLANTS)."""
+    from quadrobust.control.contract import get_controller
+    from quadrobust.engine import lane_kernel
+    from quadrobust.engine.lanes import FLOAT32_CONTROLLERS, FLOAT32_PLANTS
+    from quadrobust.engine.precision import signature32, twin32
+    from quadrobust.model.lane_block import LANE_ADVANCE_SIGNATURE, LANE_STEP_SIGNATURE
+    from quadrobust.model.parts import get_plant
+
+    forms = [(f"plant-{n}", get_plant(n).advance_lanes, LANE_ADVANCE_SIGNATURE)
+             for n in FLOAT32_PLANTS]
+    forms += [(f"controller-{n}", get_controller(n).step_lanes, LANE_STEP_SIGNATURE)
+              for n in FLOAT32_CONTROLLERS]
+    jobs = [(f"float32-{name}", lambda f=form, sig=sig: twin32(f).compile(signature32(sig)))
+            for name, form, sig in forms]
+    jobs.insert(3, ("float32-lane-kernel", lambda: twin32(lane_kernel.simulate_blocks)))
+    return jobs  # the plant, BsC, SMC, the loop, PIDSMC: the costliest early
+
+
 def _fly_a_lane_batch() -> None:
     """A two-run lane batch: compiles the lane kernel (engine/lane_kernel.py) itself."""
     from quadrobust.engine import simulate
@@ -161,5 +181,5 @@ def _lane_forms_compiled(request):
     shared out among the workers as above."""
     if os.environ.get("PYTEST_XDIST_WORKER"):
         folder = _shared_folder(request.config)
-        _share_out(folder, _lane_form_jobs())
+        _share_out(folder, _lane_form_jobs() + _float32_jobs())
         _share_out(folder, [("lane-kernel", _fly_a_lane_batch)])  # flies the forms compiled above

@@ -9,3 +9,4 @@ MAX_BUDGET = 10_000_000
 MAX_EVERY = 1_000_000_000
 MAX_GRID = 100_000  # sweep grid points
 MAX_SCENARIOS = 100  # scenarios of one tuning
+PRECISIONS = ("float64", "float32")  # the lane batch's arithmetic (engine/precision.py)

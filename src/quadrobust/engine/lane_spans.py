@@ -54,8 +54,9 @@ class LaneFlight:
     def _save(self) -> None:
         """Every real slot's rows into the per-lane store."""
         if self.store is None:
-            self.store = np.zeros((self.n_lanes, K.ROWS))
-            self.ring_store = np.zeros((self.n_lanes, self.rings.shape[1] // W))
+            self.store = np.zeros((self.n_lanes, K.ROWS), self.blocks.dtype)
+            self.ring_store = np.zeros((self.n_lanes, self.rings.shape[1] // W),
+                                       self.rings.dtype)
         ids = self.lane_runs[self.real]
         self.store[ids] = self._slots(self.blocks, K.ROWS)[self.real]
         self.ring_store[ids] = self._slots(self.rings, self.ring_store.shape[1])[self.real]

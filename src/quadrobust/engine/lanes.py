@@ -46,6 +46,11 @@ from quadrobust.model.weather import WX
 
 H = HELD.at
 LANE_ENGINE = f"lanes (W = {W})"
+# what the float32 lane batch covers: the parts whose float32 twins the tests fly
+# (tests/test_precision.py); other batches fly in float64
+FLOAT32_CONTROLLERS = ("bsc", "smc", "pidsmc")
+FLOAT32_PLANTS = ("chapter",)
+FLOAT32_MAX_SAMPLES = 2**24  # a float32 counts whole numbers exactly up to here
 
 
 def lane_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> str | None:
@@ -68,6 +73,30 @@ def lane_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> str
     if plant.view_is_state and plant.state.at.rotors != LANE_ROTORS:
         return (f"plant '{plant.name}': the lane kernel reads the Euler view and the rotor speeds "
                 f"at rows 0 and {LANE_ROTORS} of the state")
+    return None
+
+
+def float32_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> str | None:
+    """Why this batch cannot fly in float32 (engine/precision.py), or None when it can."""
+    why = lane_refusal(setup, runs, tableau)
+    if why is not None:
+        return f"float32 flies in the lane batch only, and {why}"
+    ctrl, plant = setup.controller.name, setup.plant.name
+    if ctrl not in FLOAT32_CONTROLLERS:
+        return (f"controller '{ctrl}' has no float32 lane form (float32 covers "
+                f"{', '.join(FLOAT32_CONTROLLERS)})")
+    if plant not in FLOAT32_PLANTS:
+        return (f"plant '{plant}' has no float32 lane form (float32 covers "
+                f"{', '.join(FLOAT32_PLANTS)})")
+    if np.any(runs.plants[:, L.P.lag_on] != 0.0):
+        return "float32 covers the chapter plant without motor dynamics"
+    if setup.sensing.name != "perfect":
+        return "float32 covers perfect sensing only"
+    if np.any(runs.weather[:, WX.turbulence_on] != 0.0):
+        return "float32 covers mean wind and gusts, not turbulence"
+    if setup.comp.n_steps >= FLOAT32_MAX_SAMPLES:  # counts and sample numbers stay exact
+        return (f"float32 counts up to {FLOAT32_MAX_SAMPLES} samples exactly, and this run has "
+                f"{setup.comp.n_steps}")
     return None
 
 
@@ -207,16 +236,39 @@ def unpack_results(lanes: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     return status, acc
 
 
+def _kernels(setup: BatchSetup, float32: bool) -> tuple[Any, Any, Any]:
+    """(batch kernel, lane step, lane plant), compiled here, not at import (a session that
+    flies no lane batch compiles no lane form; from the cache after the first time); a
+    plugin's given its signature is compiled already. float32: their twins."""
+    step, advance = setup.controller.step_lanes, setup.plant.advance_lanes
+    step.compile(LANE_STEP_SIGNATURE)
+    advance.compile(LANE_ADVANCE_SIGNATURE)
+    if not float32:
+        return K.simulate_blocks, step, advance
+    from quadrobust.engine.precision import signature32, twin32
+
+    step, advance = twin32(step), twin32(advance)
+    step.compile(signature32(LANE_STEP_SIGNATURE))
+    advance.compile(signature32(LANE_ADVANCE_SIGNATURE))
+    return twin32(K.simulate_blocks), step, advance
+
+
 def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int,
-              threads: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              threads: int | None = None, float32: bool = False
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fly a batch that lane_refusal accepts: (status, accumulators, logs of `rows` rows) as
     the per-vehicle batch returns them, bit for bit. The blocks fly in spans and are packed
-    again between spans where many lanes have stopped (engine/lane_spans.py)."""
+    again between spans where many lanes have stopped (engine/lane_spans.py). float32 (a
+    batch float32_refusal accepts): the blocks, the scenario's arrays and the arithmetic in
+    float32 (engine/precision.py), the results returned as float64."""
     comp = setup.comp
+    real_t = np.float32 if float32 else np.float64
     group = lane_groups(setup, runs)
     order = _grouped_order(group)
     flown = runs if order is None else runs.take(order)  # a copy only where groups mix
     blocks, rings = pack_blocks(setup.plant, flown)
+    if float32:
+        blocks, rings = blocks.astype(real_t), rings.astype(real_t)
     n_lanes = blocks.shape[0] * W
     # each run's first lane (the others, and the padding of the last block, are copies)
     lane_of = np.arange(runs.n) if order is None else np.unique(order, return_index=True)[1]
@@ -227,13 +279,13 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
         lane_group[:] = group[order]
     flight = LaneFlight(blocks, rings, real, lane_group)
     # the padding lanes' rows too (their logs are dropped with their results)
-    logs = np.zeros((n_lanes, rows, len(setup.columns) if rows else 0))
+    logs = np.zeros((n_lanes, rows, len(setup.columns) if rows else 0), real_t)
     tilt_limit = np.inf if setup.plant.all_attitudes else 0.5 * np.pi
-    step, advance = setup.controller.step_lanes, setup.plant.advance_lanes
-    # compiled here, not at import (a session that flies no lane batch compiles no lane form;
-    # from the cache after the first time); a plugin's given its signature is compiled already
-    step.compile(LANE_STEP_SIGNATURE)
-    advance.compile(LANE_ADVANCE_SIGNATURE)
+    kernel, step, advance = _kernels(setup, float32)
+    ref, dstages, dsamples, wind, tab = (
+        a.astype(real_t, copy=False) for a in (comp.reference, comp.disturbance_stages,
+                                               comp.disturbance_samples, comp.weather.wind,
+                                               tableau))
     sensed = setup.sensing.name == "sensors"
     # the reading ring's length, one for the batch (engine/simulate.py: sensing_state)
     cap = (flown.sensing_state.shape[1] - SENSOR_STATE.size) // L.N_STATE if sensed else 1
@@ -244,23 +296,22 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
     try:
         spans = span_bounds(comp.reference.shape[0])
         for i, (k_from, k_to) in enumerate(spans):
-            K.simulate_blocks(step, advance, flight.blocks, flight.rings, comp.reference,
-                              comp.disturbance_stages, comp.disturbance_samples,
-                              comp.weather.wind, int(comp.weather.wind_on), comp.control_period,
-                              comp.substeps, tableau, comp.max_position, comp.max_speed,
-                              tilt_limit, logs, flight.lane_runs, max(setup.log_every, 1),
-                              lane_log_index(setup.plant), int(sensed), cap, turbulent, k_from,
-                              k_to)
+            kernel(step, advance, flight.blocks, flight.rings, ref, dstages, dsamples, wind,
+                   int(comp.weather.wind_on), comp.control_period, comp.substeps, tab,
+                   comp.max_position, comp.max_speed, tilt_limit, logs, flight.lane_runs,
+                   max(setup.log_every, 1), lane_log_index(setup.plant), int(sensed), cap,
+                   turbulent, k_from, k_to)
             if i + 1 < len(spans):
                 flight.repack_if_worth_it()
             if flight.blocks.shape[0] == 0:  # every lane has stopped
                 break
     finally:
         numba.set_num_threads(old)
-    status, acc = unpack_results(flight.lane_rows()[lane_of], comp.control_period)
+    status, acc = unpack_results(flight.lane_rows()[lane_of].astype(np.float64),
+                                 comp.control_period)
     if order is not None and rows:  # in place: a second copy of the logs could pass
         gather_rows_in_place(logs, lane_of)  # check_log_size's bound
-    return status, acc, logs[: runs.n]
+    return status, acc, logs[: runs.n].astype(np.float64, copy=False)
 
 
 def gather_rows_in_place(a: np.ndarray, source: np.ndarray) -> None:

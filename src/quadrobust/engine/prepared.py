@@ -34,6 +34,7 @@ class BatchSetup:
     comp: CompiledScenario | None  # None only while a setup travels (cluster/executor.py)
     columns: tuple[str, ...]
     log_every: int
+    precision: str = "float64"  # the lane batch's arithmetic (engine/precision.py)
 
     def result(self, status: np.ndarray, acc: np.ndarray, logs: np.ndarray | None,
                engine: str = "") -> BatchResult:

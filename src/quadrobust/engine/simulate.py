@@ -214,7 +214,8 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
                    plant_model: str | Plant | None = None,
                    weather: np.ndarray | None = None,
                    sensors: np.ndarray | None = None, lanes: bool = True,
-                   motor_tau: np.ndarray | None = None) -> BatchResult:
+                   motor_tau: np.ndarray | None = None,
+                   precision: str = "float64") -> BatchResult:
     """N runs of one scenario in one parallel kernel call.
 
     Per-run inputs (each optional, broadcast from the scenario's defaults): plants and nominals
@@ -227,12 +228,14 @@ def simulate_batch(scenario: str | LoadedScenario, controller: str | Controller 
     each run's first-order motor time constant in s in place of the scenario's (0: no motor
     dynamics; scenario/config.py: motor_tau_problem has the bounds). lanes=False flies the
     per-vehicle batch even where the lane batch covers the runs (the same bits).
+    precision "float32" flies the lane batch in float32 arithmetic (engine/precision.py;
+    engine/lanes.py: float32_refusal says which batches it covers; a ConfigError for others).
     """
     setup, runs = prepare_batch(scenario, controller, plants=plants, nominals=nominals,
                                 gains=gains, x0=x0, dist_scale=dist_scale, n_runs=n_runs,
                                 duration=duration, log_every=log_every,
                                 plant_model=plant_model, weather=weather, sensors=sensors,
-                                motor_tau=motor_tau)
+                                motor_tau=motor_tau, precision=precision)
     return run_prepared(setup, runs, threads, lanes)
 
 
@@ -248,6 +251,14 @@ def _motor_tau_numbers(values: Any) -> np.ndarray:
         raise ConfigError("motor_tau", "expected a 1-D array of motor time constants in s, one "
                           f"number per run; got {got}")
     return np.atleast_1d(a).astype(np.float64)
+
+
+def check_precision(name: str, precision: object) -> None:
+    """A precision is one of limits.PRECISIONS (`name`: the key or option)."""
+    from quadrobust.limits import PRECISIONS
+
+    if precision not in PRECISIONS:
+        raise ConfigError(name, f"expected one of {', '.join(PRECISIONS)}; got {precision!r}")
 
 
 def _check_sensor_rows(rows: np.ndarray) -> None:
@@ -274,9 +285,11 @@ def prepare_batch(scenario: str | LoadedScenario, controller: str | Controller =
                   log_every: int = 0, plant_model: str | Plant | None = None,
                   weather: np.ndarray | None = None, sensors: np.ndarray | None = None,
                   comp: CompiledScenario | None = None,
-                  motor_tau: np.ndarray | None = None) -> tuple[BatchSetup, RunArrays]:
+                  motor_tau: np.ndarray | None = None,
+                  precision: str = "float64") -> tuple[BatchSetup, RunArrays]:
     """simulate_batch's inputs packed for the kernel (engine/prepared.py), nothing flown. `comp`
     is the scenario compiled already (a caller packing many chunks compiles it once)."""
+    check_precision("precision", precision)
     loaded = _scenario(scenario, duration)
     ctrl = _controller(controller)
     comp = compile_scenario(loaded) if comp is None else comp
@@ -344,7 +357,7 @@ def prepare_batch(scenario: str | LoadedScenario, controller: str | Controller =
     columns = log_columns(part, ctrl, cw.wind_on, measured)
     check_log_size(n, _n_rows(comp.n_steps, log_every), len(columns))
     setup = BatchSetup(loaded.name, loaded.config.simulation.duration, ctrl, part, sensing, comp,
-                       columns, log_every)
+                       columns, log_every, precision)
     runs = RunArrays(x0_arr, plant_arr, np.ascontiguousarray(nominal_arr), gain_arr,
                      np.ascontiguousarray(mem), sensor_arr, sensing_state(sensing, sensor_arr),
                      ds, weather_arr)
@@ -356,13 +369,20 @@ def run_prepared(setup: BatchSetup, runs: RunArrays, threads: int | None = None,
     """Fly a prepared batch in one parallel kernel call (Numba `threads`, default all): in the
     lane batch where it covers the batch (engine/lanes.py), else, or with lanes=False, in the
     per-vehicle batch; the same bits either way, and the result's `engine` says which."""
-    from quadrobust.engine.lanes import LANE_ENGINE, fly_lanes, lane_refusal
+    from quadrobust.engine.lanes import LANE_ENGINE, float32_refusal, fly_lanes, lane_refusal
 
     comp, part, cw, n = setup.comp, setup.plant, setup.comp.weather, runs.n
     tableau = tableau_array(comp)
-    refusal = lane_refusal(setup, runs, tableau) if lanes else "asked for"
     rows = _n_rows(comp.n_steps, setup.log_every)
     check_log_size(n, rows, len(setup.columns))
+    if setup.precision == "float32":
+        why = float32_refusal(setup, runs, tableau) if lanes else \
+            "float32 flies in the lane batch only, and the per-vehicle batch was asked for"
+        if why is not None:
+            raise ConfigError("precision", f"{why}: fly this batch in float64")
+        status, acc, logs = fly_lanes(setup, runs, tableau, rows, threads, float32=True)
+        return setup.result(status, acc, logs if rows else None, f"{LANE_ENGINE}, float32")
+    refusal = lane_refusal(setup, runs, tableau) if lanes else "asked for"
     if refusal is None:  # the lane batch: the same bits, several vehicles per instruction
         status, acc, logs = fly_lanes(setup, runs, tableau, rows, threads)
         return setup.result(status, acc, logs if rows else None, LANE_ENGINE)
