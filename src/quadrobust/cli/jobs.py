@@ -25,6 +25,13 @@ from quadrobust.cli.common import (
 )
 from quadrobust.cli.guard import out
 from quadrobust.errors import ConfigError
+from quadrobust.limits import PRECISIONS
+
+PRECISION_HELP = ("float64 (default: every run the bits of a single run) or float32: the lane "
+                  "batch in float32 arithmetic, about twice as fast, within the errors "
+                  "docs/lanes.md states (BsC, SMC and PIDSMC on the chapter plant without motor "
+                  "dynamics, perfect sensing, no turbulence)")
+PrecisionOption = Annotated[str, typer.Option(help=PRECISION_HELP)]
 
 
 @app.command()
@@ -59,6 +66,7 @@ def montecarlo(
     plugin: Annotated[list[str] | None, typer.Option(help=PLUGIN_HELP)] = None,
     parquet: ParquetFlag = False,
     cluster: ClusterOption = None,
+    precision: PrecisionOption = "float64",
 ) -> None:
     """Monte Carlo robustness study: sampled plants, common random numbers, statistics with
     confidence intervals. Refused when nothing varies between the runs (unless --runs 1)."""
@@ -86,8 +94,10 @@ def montecarlo(
                           f"the job of {resume}")
         plugins(plugin)
         G.threads(threads)
+        G.one_of("--precision", precision, PRECISIONS)
         if resume is not None:
             resume_check(ctx, "montecarlo", resume, {
+                "precision": lambda: precision,
                 "scenario": lambda: scenario, "duration": lambda: duration,
                 "controllers": lambda: parse_controllers(controllers), "runs": lambda: runs,
                 "seed": lambda: seed, "chunk": lambda: chunk, "parquet": lambda: parquet,
@@ -126,7 +136,7 @@ def montecarlo(
             loaded, names, runs, seed, st, study or "", out_dir, overwrite, threads,
             chunk=chunk, progress=update, command=command_line(portable=True),
             gains=gain_models, parquet=parquet, inputs=inputs, plugins=tuple(plugin or ()),
-            executor=ex)
+            executor=ex, precision=precision)
 
     t0 = time.perf_counter()
     rows, summary = job(target, prepare, cluster, threads, plugin)
@@ -216,6 +226,7 @@ def sweep(
              "given with it must agree with the sweep")] = None,
     parquet: ParquetFlag = False,
     cluster: ClusterOption = None,
+    precision: PrecisionOption = "float64",
 ) -> None:
     """Grid over one or two parameters (vehicle, motor_time_constant, disturbance_scale,
     x0_<state>, gains.<name>)."""
@@ -231,8 +242,10 @@ def sweep(
             raise ConfigError("--plant", "not with --resume: the job's saved scenario records its "
                               "plant model")
         G.threads(threads)
+        G.one_of("--precision", precision, PRECISIONS)
         if resume is not None:
             resume_check(ctx, "sweep", resume, {
+                "precision": lambda: precision,
                 "scenario": lambda: scenario, "duration": lambda: duration,
                 "controllers": lambda: parse_controllers(controllers),
                 "param": lambda: [(n, [float(x) for x in v]) for n, v in
@@ -254,7 +267,8 @@ def sweep(
         inputs = G.input_files(scenario, *G.scenario_inputs(loaded))
         return lambda update, ex: run_sweep(loaded, names, axes, metric, out_dir, overwrite,
                                             threads, update, command_line(portable=True),
-                                            parquet=parquet, inputs=inputs, executor=ex)
+                                            parquet=parquet, inputs=inputs, executor=ex,
+                                            precision=precision)
 
     rows = job(target, prepare, cluster, threads)
     out_dir = target

@@ -145,13 +145,14 @@ def _chunk_check(name: str, a: int, b: int, plan: BatchPlan, metrics: list[str])
 def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, nominal: np.ndarray,
              chunk: int = CHUNK, threads: int | None = None, progress: Any = None,
              job: ResumableJob | None = None, executor: Any = None,
-             engines: dict[str, str] | None = None) -> list[dict]:
+             engines: dict[str, str] | None = None, precision: str = "float64") -> list[dict]:
     """Fly every controller over every run of the plan in chunks; one row per run, in the
     order controllers x runs whatever order the chunks finish in. With a job, each finished
     chunk is saved as it arrives and chunks already saved are read back (validated), not
     re-run. `executor` (cluster/executor.py) is where the chunks fly: this process by
     default, with `threads` Numba threads. `engines` receives, per controller, which batch
-    kernel flew its chunks (engine/lanes.py: the lanes, or per-vehicle and why)."""
+    kernel flew its chunks (engine/lanes.py: the lanes, or per-vehicle and why). precision:
+    the lane batch's arithmetic (engine/precision.py; float32_plan_refusal checks a plan)."""
     from quadrobust.cluster.executor import InProcess
     from quadrobust.engine.simulate import prepare_batch
 
@@ -181,7 +182,7 @@ def run_plan(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan, no
             yield key, *prepare_batch(
                 loaded, name, plants=plan.plants[a:b], nominals=np.tile(nominal, (b - a, 1)),
                 x0=plan.x0[a:b], dist_scale=plan.scales[a:b], gains=gains, comp=comp,
-                **plan.streams(slice(a, b)))
+                precision=precision, **plan.streams(slice(a, b)))
 
     def finished(key: str, res: Any) -> None:
         name, a, b = spans[key]
@@ -253,6 +254,7 @@ class MonteCarloJob(StrictModel):
     overwrite: bool
     inputs: dict[str, str] = {}
     plugins: list[str] = []
+    precision: Literal["float64", "float32"] = "float64"  # absent in jobs from before
     # the study's [study] sampling after --sampling (what a resume's --sampling must agree with)
     sampling: Literal["random", "latin_hypercube", "sobol"] = "random"
     sealed: str = ""
@@ -287,10 +289,12 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
                    progress: Any = None, command: str = "", gains: dict[str, Any] | None = None,
                    resume: bool = False, parquet: bool = False,
                    inputs: tuple[str, ...] = (), plugins: tuple[str, ...] = (),
-                   executor: Any = None) -> tuple[list[dict], list[dict]]:
+                   executor: Any = None, precision: str = "float64"
+                   ) -> tuple[list[dict], list[dict]]:
     """The Monte Carlo job. resume=True continues the interrupted job kept next to out_dir
     (everything else is then read from its partial folder, nothing from elsewhere).
-    `executor` (cluster/executor.py): where the chunks fly (default: here)."""
+    `executor` (cluster/executor.py): where the chunks fly (default: here). precision: the
+    lane batch's arithmetic, checked against the plan before anything is written."""
     from quadrobust.config import validate
 
     if resume:
@@ -302,7 +306,11 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
         check_study(study, loaded, runs, study_source or None)
         check_memory(runs * (ROW_BYTES * len(controllers) + 8 * 64), "--runs", "runs",
                      f"{runs} runs x {len(controllers)} controllers (per-run rows and plants)")
+        if precision != "float64":
+            plan, _ = study_plan(study, loaded, runs, seed, gains, study_source or "study")
+            check_plan_precision(loaded, controllers, plan, precision)
         spec = {"kind": "montecarlo", "controllers": controllers, "runs": runs, "seed": seed,
+                "precision": precision,
                 "chunk": chunk, "study": study.model_dump(), "study_source": study_source,
                 "command": command, "parquet": parquet, "plugins": plugin_digests(plugins),
                 "sampling": study.study.sampling,
@@ -316,6 +324,7 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
             controllers, runs, seed, chunk = (spec["controllers"], spec["runs"], spec["seed"],
                                               spec["chunk"])
             study_source, command, parquet = spec["study_source"], spec["command"], spec["parquet"]
+            precision = spec.get("precision", "float64")  # jobs from before: float64
             study = validate(Study, spec["study"], where, prefix="study")
             gains = {c: validate(get_controller(c).gains_model, d, where, prefix=f"gains.{c}")
                      for c, d in spec["gains"].items()}
@@ -327,7 +336,7 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
         plan, base = study_plan(study, loaded, runs, seed, gains, study_source or "study")
         engines: dict[str, str] = {}
         rows = run_plan(loaded, controllers, plan, base.pack(), chunk, threads, progress, job,
-                        executor, engines)
+                        executor, engines, precision)
         summary = summarise(rows, controllers, study.failure.max_rmse_pos, seed=seed,
                             confidence=study.statistics.confidence, progress=progress)
         phase(progress, 1, 1, "analysis: intervals done")
@@ -345,7 +354,7 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
         _write_nominal(tmp, base)
         (tmp / "run.toml").write_text(tomlw.dumps({"run": {
             **versions(), "command": command, "seed": seed, "runs": runs,
-            "controllers": controllers, "scenario": loaded.name,
+            "controllers": controllers, "scenario": loaded.name, "precision": precision,
             "sampling": study.study.sampling, "intervals": method_note(study.statistics.confidence),
             "failure": f"diverged, or whole-run 3-D position RMSE > "
                        f"{study.failure.max_rmse_pos} m",
@@ -356,11 +365,42 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
         from quadrobust.report.montecarlo_report import write_montecarlo_report
 
         phase(progress, 0, 1, "report: figures, report.html and report.md")
-        write_montecarlo_report(tmp, loaded, controllers, rows, summary, study, plan, base, seed)
+        write_montecarlo_report(tmp, loaded, controllers, rows, summary, study, plan, base, seed,
+                                precision)
         phase(progress, 1, 1, "report: written")
         job.finish()
     return rows, summary
 
+
+
+def check_plan_precision(loaded: LoadedScenario, controllers: list[str], plan: BatchPlan,
+                         precision: str, name: str = "--precision") -> None:
+    """A ConfigError (naming `name`) where some run of the plan cannot fly in `precision`
+    (engine/lanes.py: float32_refusal): each controller on the plan's first run, then the
+    draws that vary per run (turbulence, motor time constants)."""
+    from quadrobust.engine.lanes import float32_refusal
+    from quadrobust.engine.simulate import check_precision, prepare_batch, tableau_array
+    from quadrobust.model.weather import WX
+
+    check_precision(name, precision)
+    if precision == "float64":
+        return
+    why = None
+    if plan.weather is not None and np.any(plan.weather[:, WX.turbulence_on] != 0.0):
+        why = "float32 covers mean wind and gusts, not turbulence (some run here has it)"
+    elif plan.motor_tau is not None and np.any(plan.motor_tau != 0.0):
+        why = ("float32 covers the chapter plant without motor dynamics (some run here has a "
+               "motor time constant)")
+    for c in controllers:
+        if why is not None:
+            break
+        gains = plan.gains[c][:1] if plan.gains and c in plan.gains else None
+        setup, runs = prepare_batch(loaded, c, plants=plan.plants[:1], x0=plan.x0[:1],
+                                    dist_scale=plan.scales[:1], gains=gains,
+                                    **plan.streams(slice(0, 1)))
+        why = float32_refusal(setup, runs, tableau_array(setup.comp))
+    if why is not None:
+        raise ConfigError(name, f"{why}: leave {name} out (float64)")
 
 
 def engine_table(controllers: list[str], engines: dict[str, str]) -> dict[str, str]:

@@ -105,4 +105,6 @@ def _recorded_value(kind: str, name: str, job: dict[str, Any]) -> Any:
         return job.get("controller")
     if name == "sampling":  # jobs from before sampling methods sampled at random
         return job.get("sampling", "random")
+    if name == "precision":  # jobs from before the float32 lane batch flew float64
+        return job.get("precision", "float64")
     return job.get(name)

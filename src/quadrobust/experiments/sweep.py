@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import ConfigDict, Field, model_validator
@@ -19,6 +19,7 @@ from quadrobust.experiments.montecarlo import (
     BatchPlan,
     _unique_controllers,
     _write_nominal,
+    check_plan_precision,
     engine_table,
     run_metrics_names,
     run_plan,
@@ -146,6 +147,7 @@ class SweepJob(StrictModel):
     overwrite: bool
     inputs: dict[str, str] = {}
     sealed: str = ""
+    precision: Literal["float64", "float32"] = "float64"  # absent in jobs from before
 
     _unique = model_validator(mode="after")(lambda self: _unique_controllers(self))
 
@@ -154,7 +156,8 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
               axes: list[tuple[str, np.ndarray]], metric: str, out_dir: Path,
               overwrite: bool = False, threads: int | None = None, progress: Any = None,
               command: str = "", resume: bool = False, parquet: bool = False,
-              inputs: tuple[str, ...] = (), executor: Any = None) -> list[dict]:
+              inputs: tuple[str, ...] = (), executor: Any = None,
+              precision: str = "float64") -> list[dict]:
     from quadrobust.report.montecarlo_report import write_sweep_report
 
     known = run_metrics_names()
@@ -165,7 +168,9 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
     else:
         assert loaded is not None
         plan = sweep_plan(loaded, controllers, axes)
+        check_plan_precision(loaded, controllers, plan, precision)
         spec = {"kind": "sweep", "controllers": controllers, "metric": metric,
+                "precision": precision,
                 "command": command, "axes": [(n, [float(x) for x in v]) for n, v in axes],
                 "parquet": parquet}
         job = ResumableJob(out_dir, spec, overwrite, inputs=inputs)
@@ -175,6 +180,7 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
             loaded = load_saved_scenario(job.partial)
             controllers, metric, command = spec["controllers"], spec["metric"], spec["command"]
             parquet = spec["parquet"]
+            precision = spec.get("precision", "float64")  # jobs from before: float64
             axes = [(n, np.array(v)) for n, v in spec["axes"]]
             if metric not in known:
                 raise ConfigError(str(job.partial / "job.json"), f"unknown metric '{metric}'",
@@ -186,7 +192,7 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
         assert loaded is not None
         engines: dict[str, str] = {}
         rows = run_plan(loaded, controllers, plan, loaded.vehicle.pack(), CHUNK, threads,
-                        progress, job, executor, engines)
+                        progress, job, executor, engines, precision)
         tmp = job.result_folder()
         write_rows(tmp / "points.csv", rows)
         from quadrobust.io.runs_dataset import write_runs_dataset
@@ -199,6 +205,7 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
         (tmp / "run.toml").write_text(tomlw.dumps({"run": {
             **versions(), "command": command, "controllers": controllers,
             "axes": [f"{n}={v[0]}:{v[-1]}:{v.size}" for n, v in axes], "metric": metric,
+            "precision": precision,
             "nominal": "nominal.toml: the scenario's vehicle (every grid point's controller "
                        "keeps this nominal model)",
             "engine": engine_table(controllers, engines)}}), encoding="utf-8")

@@ -84,7 +84,7 @@ def summary_blocks(summary: list[dict], failure: str, rows: list[dict] | None = 
     return blocks
 
 
-def _worst_traces(loaded, controllers, rows, plan, nominal) -> dict[str, Any]:
+def _worst_traces(loaded, controllers, rows, plan, nominal, precision="float64") -> dict[str, Any]:
     traces = {}
     for c in controllers:
         mine = [r for r in rows if r["controller"] == c]
@@ -96,7 +96,7 @@ def _worst_traces(loaded, controllers, rows, plan, nominal) -> dict[str, Any]:
                              nominals=nominal[None, :], x0=plan.x0[i:i + 1],
                              dist_scale=plan.scales[i:i + 1],
                              gains=plan.gains[c][i:i + 1] if plan.gains and c in plan.gains
-                             else None, log_every=10,
+                             else None, log_every=10, precision=precision,
                              **plan.streams(slice(i, i + 1)))
         log = res.logs[0][: int(res.status[0, 3])]
         col = {n: log[:, k] for k, n in enumerate(res.columns)}
@@ -107,7 +107,8 @@ def _worst_traces(loaded, controllers, rows, plan, nominal) -> dict[str, Any]:
 
 
 def write_montecarlo_report(folder: Path, loaded, controllers: list[str], rows: list[dict],
-                            summary: list[dict], study, plan, base, seed: int) -> None:
+                            summary: list[dict], study, plan, base, seed: int,
+                            precision: str = "float64") -> None:
     figs = folder / "figures"
     figs.mkdir()
     blocks: list[Block] = [("h", 1, f"Monte Carlo study '{study.study.name}' on {loaded.name}")]
@@ -116,6 +117,10 @@ def write_montecarlo_report(folder: Path, loaded, controllers: list[str], rows: 
                    f"{study.study.sampling.replace('_', ' ')} sampling; every controller flies "
                    "the same plants and the same wind and sensor noise (common random "
                    "numbers) and keeps the nominal model of the scenario's vehicle."))
+    if precision != "float64":
+        blocks.append(("p", f"The runs flew in {precision} arithmetic (--precision): faster, "
+                       "and within the errors against float64 that docs/lanes.md states, not "
+                       "the bits of a float64 study."))
     from quadrobust.analysis.intervals import method_note
     from quadrobust.analysis.study_variation import what_varies
     from quadrobust.scenario.compile import compile_scenario
@@ -142,7 +147,7 @@ def write_montecarlo_report(folder: Path, loaded, controllers: list[str], rows: 
                       figs / "robustness_map")
     else:
         blocks.append(("p", "Robustness map: needs at least two varied quantities."))
-    traces = _worst_traces(loaded, controllers, rows, plan, base.pack())
+    traces = _worst_traces(loaded, controllers, rows, plan, base.pack(), precision)
     paths += save(mcplots.worst_runs(traces), figs / "worst_runs")
     blocks.append(("h", 2, "Figures"))
     blocks += [("img", p, caption(kind_of(p.stem), loaded.name, controllers)

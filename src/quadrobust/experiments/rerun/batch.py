@@ -86,15 +86,27 @@ def _subplan(plan: Any, ids: list[int]) -> Any:
     return plan.subset(ids)
 
 
+def _precision(run: dict[str, Any], src: str) -> str:
+    """run.toml's precision: the arithmetic the study's runs flew in (float64 where a folder
+    from before does not say), flown again in the same."""
+    from quadrobust.limits import PRECISIONS
+
+    precision = run.get("precision", "float64")
+    if precision not in PRECISIONS:
+        raise ConfigError(src, f"expected one of {', '.join(PRECISIONS)}, got {precision!r}",
+                          key="run.precision")
+    return precision
+
+
 def _fly(loaded: Any, controllers: list[str], plan: Any, nominal: np.ndarray,
-         ids: list[int], progress: Any) -> Table:
+         ids: list[int], progress: Any, precision: str = "float64") -> Table:
     """The rows `run_plan` writes for the runs `ids`, as the CSV writer writes them."""
     from quadrobust.experiments.montecarlo import run_plan
     from quadrobust.io.tables import write_rows
 
     if progress is not None:
         progress(0, 1, f"re-running {len(ids)} x {len(controllers)} runs")
-    rows = run_plan(loaded, controllers, _subplan(plan, ids), nominal)
+    rows = run_plan(loaded, controllers, _subplan(plan, ids), nominal, precision=precision)
     for r in rows:
         r["run"] = ids[r["run"]]
     with tempfile.TemporaryDirectory(prefix="quadrobust-rerun-") as tmp:
@@ -234,7 +246,7 @@ def rerun_montecarlo(folder: Path, report: Report, wanted: int, changed: set[str
     plan, base = study_plan(study, loaded, n, seed, gains, str(folder / "study.toml"))
     ids = sample_ids(n, wanted)
     fresh = _fly(loaded, controllers, plan, base.pack() if nominal is None else nominal, ids,
-                 progress)
+                 progress, _precision(run, src))
     stored = _rows(folder, report, "runs.csv", fresh, n, controllers, ids, changed)
     _parquet(folder, report, "runs.parquet", stored)
     _runs_dataset(folder, report, "runs.nc", stored)
@@ -316,7 +328,8 @@ def rerun_sweep(folder: Path, report: Report, wanted: int, changed: set[str],
     n = plan.plants.shape[0]
     ids = sample_ids(n, wanted)
     fresh = _fly(loaded, controllers, plan,
-                 loaded.vehicle.pack() if nominal is None else nominal, ids, progress)
+                 loaded.vehicle.pack() if nominal is None else nominal, ids, progress,
+                 _precision(run, src))
     stored = _rows(folder, report, "points.csv", fresh, n, controllers, ids, changed,
                    "grid points")
     _parquet(folder, report, "points.parquet", stored)

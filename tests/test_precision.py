@@ -1,0 +1,270 @@
+"""The float32 lane batch (engine/precision.py): the chapter runs within stated tolerances of
+float64, the same bits whatever the block, batch or thread count, lanes that diverge stopped
+as in float64, refusals that name what float32 does not cover, and a study that records it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_lane_engine import _varied
+
+from quadrobust.engine.lanes import FLOAT32_CONTROLLERS, LANE_ENGINE
+from quadrobust.engine.simulate import simulate_batch
+from quadrobust.errors import ConfigError
+from quadrobust.scenario.config import load_scenario
+
+# float32 against float64 on the chapter runs (docs/lanes.md states the measured errors; these
+# bounds are a few times the largest seen): the position RMSE relative to itself; every metric
+# relative to itself or to a thousandth of its family's largest (itae_psi against itae_x: a
+# float32 angle near 1 rad resolves 6e-8, so an error metric of a small yaw error is coarse).
+# SMC's sign law chatters, and its input metrics follow the chatter.
+RMSE_TOLERANCE = 2e-3
+METRIC_TOLERANCE = {"bsc": 5e-2, "pidsmc": 1e-1, "smc": 5e-1}  # of each metric family's largest
+
+
+@pytest.mark.parametrize("scenario", ["scenario1", "scenario2"])
+@pytest.mark.parametrize("controller", FLOAT32_CONTROLLERS)
+def test_float32_flies_the_chapter_runs_within_tolerance_of_float64(scenario, controller):
+    loaded = load_scenario(scenario, duration=20.0)
+    args = _varied(loaded, 10, seed=1)
+    r64 = simulate_batch(loaded, controller, **args)
+    r32 = simulate_batch(loaded, controller, precision="float32", **args)
+    assert r64.engine == LANE_ENGINE
+    assert r32.engine == f"{LANE_ENGINE}, float32"
+    np.testing.assert_array_equal(r32.status[:, 0], r64.status[:, 0])
+    assert not np.array_equal(r32.accumulators, r64.accumulators)  # float32 did fly
+    for i in range(10):
+        m64, m32 = r64.metrics(i), r32.metrics(i)
+        assert m32["rmse_pos"] == pytest.approx(m64["rmse_pos"], rel=RMSE_TOLERANCE)
+        for k, v in m64.items():  # relative to the value, or to its family's largest / 1000
+            floor = 1e-3 * max(abs(m64[j]) for j in m64 if j.split("_")[0] == k.split("_")[0])
+            scale = max(abs(v), floor, 1e-12)
+            assert abs(m32[k] - v) <= METRIC_TOLERANCE[controller] * scale, \
+                (k, m32[k], v, abs(m32[k] - v) / scale)
+
+
+def test_float32_bits_do_not_depend_on_blocks_batches_or_threads():
+    loaded = load_scenario("scenario1", duration=5.0)
+    args = _varied(loaded, 21, seed=3)
+    whole = simulate_batch(loaded, "bsc", precision="float32", **args)
+    one = simulate_batch(loaded, "bsc", precision="float32", threads=1, **args)
+    np.testing.assert_array_equal(one.accumulators, whole.accumulators)
+    # runs 5..16 alone: other blocks, other places in a block, a padded last block
+    part = simulate_batch(loaded, "bsc", precision="float32",
+                          **{k: v[5:17] for k, v in args.items()})
+    np.testing.assert_array_equal(part.accumulators, whole.accumulators[5:17])
+    np.testing.assert_array_equal(part.status, whole.status[5:17])
+
+
+def test_float32_logs_match_its_metrics_run_and_the_float64_trace():
+    loaded = load_scenario("scenario2", duration=5.0)
+    r64 = simulate_batch(loaded, "smc", n_runs=2, log_every=10)
+    r32 = simulate_batch(loaded, "smc", n_runs=2, log_every=10, precision="float32")
+    assert r32.logs.dtype == np.float64 and r32.logs.shape == r64.logs.shape
+    x = r32.columns.index("x")
+    np.testing.assert_allclose(r32.logs[:, :, x], r64.logs[:, :, x], atol=1e-3)  # m, SMC at 5 s
+    assert not np.array_equal(r32.logs, r64.logs)
+
+
+def test_a_diverging_float32_lane_stops_as_in_float64_while_the_others_fly_on():
+    loaded = load_scenario("scenario1", duration=10.0)
+    ds = np.ones((9, 6))
+    ds[4] = 400.0  # one run pushed far out
+    r64 = simulate_batch(loaded, "pidsmc", n_runs=9, dist_scale=ds)
+    r32 = simulate_batch(loaded, "pidsmc", n_runs=9, dist_scale=ds, precision="float32")
+    assert r64.status[4, 0] != 0 and np.all(np.delete(r64.status[:, 0], 4) == 0)
+    np.testing.assert_array_equal(r32.status[:, 0], r64.status[:, 0])
+    assert r32.status[4, 2] == pytest.approx(r64.status[4, 2], abs=0.05)
+    np.testing.assert_allclose(r32.accumulators[0], r64.accumulators[0], rtol=1e-2, atol=1e-6)
+
+
+@pytest.mark.parametrize(("kwargs", "expected"), [
+    ({"controller": "lqr"}, "controller 'lqr' has no float32 lane form (float32 covers bsc, "
+                            "smc, pidsmc)"),
+    ({"plant_model": "rigid_body"}, "plant 'rigid_body' has no float32 lane form"),
+    ({"scenario": "scenario1_realistic"}, "float32 covers"),
+    ({"scenario": "helix_turbulence"}, "float32 covers"),
+    ({"motor_tau": np.full(2, 0.02)}, "without motor dynamics"),
+    ({"lanes": False}, "the per-vehicle batch was asked for"),
+])
+def test_float32_refuses_what_it_does_not_cover_with_the_reason(kwargs, expected):
+    args = {"scenario": "scenario1", "controller": "bsc", "n_runs": 2, "duration": 0.5,
+            "precision": "float32", **kwargs}
+    with pytest.raises(ConfigError) as err:
+        simulate_batch(args.pop("scenario"), args.pop("controller"), **args)
+    assert err.value.source == "precision"
+    assert expected in str(err.value) and "float64" in str(err.value)
+
+
+@pytest.mark.parametrize("bad", ["float16", "f32", "", None, 32])
+def test_an_unknown_precision_is_refused_by_name(bad):
+    with pytest.raises(ConfigError, match="precision: expected one of float64, float32"):
+        simulate_batch("scenario1", "bsc", n_runs=1, duration=0.1, precision=bad)
+
+
+# --- studies: --precision on montecarlo and sweep -------------------------------------------
+
+def _study(folder):
+    path = folder / "study.toml"
+    path.write_text("[vehicle]\nmass = { relative = 0.2 }\n")
+    return str(path)
+
+
+def test_a_float32_study_records_its_precision_and_reruns_in_it_bit_for_bit(tmp_path):
+    import tomllib
+
+    from typer.testing import CliRunner
+
+    from quadrobust.cli import app
+
+    runner = CliRunner()
+    out = tmp_path / "mc"
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--controllers", "bsc,smc", "--runs",
+                              "12", "--duration", "2", "--chunk", "5", "--study",
+                              _study(tmp_path), "--precision", "float32", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    run = tomllib.loads((out / "run.toml").read_text())["run"]
+    assert run["precision"] == "float32"
+    assert run["engine"] == {"bsc": f"{LANE_ENGINE}, float32", "smc": f"{LANE_ENGINE}, float32"}
+    assert "float32 arithmetic" in (out / "report.md").read_text()
+    res = runner.invoke(app, ["rerun", str(out), "--runs", "12"])
+    assert res.exit_code == 0, res.output  # identical: rerun flew float32 again
+    # the same study in float64 differs (float32 did fly), within the tolerances above
+    ref = tmp_path / "ref"
+    res = runner.invoke(app, ["montecarlo", "scenario2", "--controllers", "bsc,smc", "--runs",
+                              "12", "--duration", "2", "--study", _study(tmp_path), "--out",
+                              str(ref)])
+    assert res.exit_code == 0, res.output
+    a, b = ((p / "runs.csv").read_text().splitlines() for p in (out, ref))
+    assert a[0] == b[0] and a != b
+
+
+def test_a_resume_must_agree_with_the_precision_the_study_started_with(tmp_path):
+    from typer.testing import CliRunner
+
+    from quadrobust.analysis.study_config import Study
+    from quadrobust.cli import app
+    from quadrobust.config import validate
+    from quadrobust.experiments.montecarlo import run_montecarlo
+    from quadrobust.io.resumable import partial_folder
+
+    study = validate(Study, {"vehicle": {"mass": {"relative": 0.2}}}, "test")
+    loaded = load_scenario("scenario2", duration=1.0)
+    calls = [0]
+
+    def stop(done, total, what):
+        calls[0] += 1
+        if calls[0] == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_montecarlo(loaded, ["bsc"], 6, 1, study, "study", tmp_path / "cut", chunk=2,
+                       progress=stop, precision="float32")
+    runner = CliRunner()
+    res = runner.invoke(app, ["montecarlo", "--resume", str(tmp_path / "cut"), "--precision",
+                              "float64"])
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2, res.output
+    assert "--precision" in flat and "'float64' given" in flat and "'float32'" in flat
+    assert partial_folder(tmp_path / "cut").is_dir()  # the finished chunks are kept
+    res = runner.invoke(app, ["montecarlo", "--resume", str(tmp_path / "cut")])
+    assert res.exit_code == 0, res.output
+    assert "float32" in (tmp_path / "cut" / "run.toml").read_text()
+
+
+@pytest.mark.parametrize(("command", "extra", "expected"), [
+    ("montecarlo", ["--controllers", "lqr"], "controller 'lqr' has no float32 lane form"),
+    ("montecarlo", ["--plant", "rigid_body"], "plant 'rigid_body' has no float32 lane form"),
+    ("sweep", ["--controllers", "se3"], "controller 'se3' has no float32 lane form"),
+    ("sweep", ["--param", "motor_time_constant=0.01:0.03:3"], "without motor dynamics"),
+])
+def test_a_study_float32_does_not_cover_is_refused_before_anything_is_written(
+        tmp_path, command, extra, expected):
+    from typer.testing import CliRunner
+
+    from quadrobust.cli import app
+
+    out = tmp_path / "out"
+    args = [command, "scenario1", "--duration", "1", "--precision", "float32", "--out", str(out)]
+    if command == "montecarlo":
+        args += ["--runs", "4", "--study", _study(tmp_path)]
+    elif "--param" not in extra:
+        args += ["--param", "mass=0.4:0.5:3"]
+    res = CliRunner().invoke(app, args + extra)
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2, res.output
+    assert "--precision" in flat and expected in flat and "float64" in flat
+    assert not out.exists() and not any(tmp_path.glob(".*out*"))
+
+
+@pytest.mark.parametrize("command", ["montecarlo", "sweep"])
+def test_an_unknown_precision_on_the_command_line_is_refused(tmp_path, command):
+    from typer.testing import CliRunner
+
+    from quadrobust.cli import app
+
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, [command, "scenario1", "--precision", "float16", "--param",
+                                   "mass=0.4:0.5:3", "--out", str(out)]
+                             if command == "sweep" else
+                             [command, "scenario1", "--precision", "float16", "--out", str(out)])
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2, res.output
+    assert "--precision: expected one of float64, float32; got 'float16'" in flat
+    assert not out.exists()
+
+
+# --- the elementary kernels as the float32 twins run them -----------------------------------
+
+def _float32_kernels():
+    from numba import njit
+
+    from quadrobust.engine.precision import twin32
+    from quadrobust.model.elementary import asin, atan2, sincos
+
+    s32, a32, t32 = twin32(sincos), twin32(asin), twin32(atan2)
+
+    @njit
+    def fly(x, y):
+        out = np.empty((4, x.size), np.float32)
+        for i in range(x.size):
+            out[0, i], out[1, i] = s32(x[i])
+            out[2, i] = a32(max(np.float32(-1.0), min(np.float32(1.0), x[i])))
+            out[3, i] = t32(y[i], x[i])
+        return out
+    return fly
+
+
+def _ulps(got, exact):
+    return np.abs(got.astype(np.float64) - exact) / np.spacing(np.abs(exact.astype(np.float32)))
+
+
+def test_float32_sin_cos_asin_atan2_against_libm_on_dense_grids_and_edges():
+    """docs/lanes.md's errors: sin and cos within 0.75 ulp on |x| <= pi/4, and beyond within
+    1.24 ulp of the argument or of the value, the larger (the float32 reduction by pi/2 costs
+    about an ulp of the argument); asin within 2.4 ulp, atan2 within 1.6."""
+    fly = _float32_kernels()
+    x = np.linspace(-np.pi / 4, np.pi / 4, 200_001).astype(np.float32)
+    out = fly(x, x[::-1].copy())
+    xd = x.astype(np.float64)
+    assert _ulps(out[0], np.sin(xd)).max() <= 1.0 and _ulps(out[1], np.cos(xd)).max() <= 1.0
+    for half_width in (10.0, 1000.0, 1e5):
+        x = np.linspace(-half_width, half_width, 200_001).astype(np.float32)
+        out = fly(x, x)
+        for got, exact in ((out[0], np.sin(x.astype(np.float64))),
+                           (out[1], np.cos(x.astype(np.float64)))):
+            room = 1.5 * np.maximum(np.spacing(np.abs(x)), np.spacing(np.abs(got)))
+            assert np.all(np.abs(got - exact) <= room.astype(np.float64)), half_width
+    x = np.linspace(-1.0, 1.0, 200_001).astype(np.float32)
+    rng = np.random.default_rng(2)
+    y = rng.uniform(-10.0, 10.0, x.size).astype(np.float32)
+    xs = rng.uniform(-10.0, 10.0, x.size).astype(np.float32)
+    out_a = fly(x, y)
+    assert _ulps(out_a[2], np.arcsin(x.astype(np.float64))).max() <= 3.0
+    out_t = fly(xs, y)
+    assert _ulps(out_t[3], np.arctan2(y.astype(np.float64), xs.astype(np.float64))).max() <= 2.0
+    edges = np.array([1.0, -1.0, 0.0, -0.0], np.float32)  # asin at +-1 and 0; atan2 quadrants
+    out = fly(edges, np.array([0.0, 0.0, 1.0, -1.0], np.float32))
+    np.testing.assert_array_equal(out[2], np.float32([np.pi / 2, -np.pi / 2, 0.0, -0.0]))
+    np.testing.assert_array_equal(out[3], np.float32([0.0, np.pi, np.pi / 2, -np.pi / 2]))
+    assert np.signbit(out[2, 3]) and not np.signbit(out[2, 2])
