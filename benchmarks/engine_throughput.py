@@ -247,22 +247,23 @@ def parts_side_by_side(runs: int, rounds: int, only: list[str] | None = None) ->
                       + f"); engine '{res[True].engine}'; bit-identical: {same}", flush=True)
 
 
-def ten_thousand(name: str = "bsc", runs: int = 10_000) -> None:
+def ten_thousand(name: str = "bsc", runs: int = 10_000, precision: str = "float64") -> None:
     """10,000 runs of scenario 1 (80 s each), one controller, metrics only: wall time from the
-    packed inputs to the metrics, and this process's peak resident memory."""
+    packed inputs to the metrics, and this process's peak resident memory (in `precision`,
+    engine/precision.py)."""
     loaded = load_scenario("scenario1")
     rng = np.random.default_rng(0)
     p = np.tile(loaded.vehicle.pack(), (runs, 1))
     p[:, L.P.mass] = rng.uniform(0.44, 0.53, runs)
     p = derive(p)
-    simulate_batch(loaded, name, plants=p[:8])  # warm
+    simulate_batch(loaded, name, plants=p[:8], precision=precision)  # warm
     t0 = time.perf_counter()
-    res = simulate_batch(loaded, name, plants=p)
+    res = simulate_batch(loaded, name, plants=p, precision=precision)
     wall = time.perf_counter() - t0
     metrics = [res.metrics(i) for i in range(runs)]
     total = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"{runs} runs of scenario 1, {name}, metrics only: {wall:.1f} s in the kernel, "
+    print(f"{runs} runs of scenario 1, {name}, {precision}, metrics only: {wall:.1f} s in the kernel, "
           f"{total:.1f} s with the metrics of every run; engine '{res.engine}'; "
           f"{sum(m['rmse_pos'] > 0 for m in metrics)} runs with metrics; peak resident memory "
           f"{peak:.0f} MiB")
