@@ -11,6 +11,7 @@ from test_lane_engine import _varied
 from quadrobust.engine.lanes import FLOAT32_CONTROLLERS, LANE_ENGINE
 from quadrobust.engine.simulate import simulate_batch
 from quadrobust.errors import ConfigError
+from quadrobust.scenario.compile import compile_scenario
 from quadrobust.scenario.config import load_scenario
 
 # float32 against float64 on the chapter runs (docs/lanes.md states the measured errors; these
@@ -82,12 +83,14 @@ def test_a_diverging_float32_lane_stops_as_in_float64_while_the_others_fly_on():
     ({"controller": "lqr"}, "controller 'lqr' has no float32 lane form (float32 covers bsc, "
                             "smc, pidsmc)"),
     ({"plant_model": "rigid_body"}, "plant 'rigid_body' has no float32 lane form"),
-    ({"scenario": "scenario1_realistic"}, "float32 covers"),
-    ({"scenario": "helix_turbulence"}, "float32 covers"),
+    ({"scenario": "scenario1_realistic"}, "plant 'rigid_body' has no float32 lane form"),
+    ({"scenario": "helix_turbulence"}, "float32 covers mean wind and gusts, not turbulence"),
+    ({"duration": 1100.0, "n_runs": 1}, "float32 flies runs of fewer than 1048576 samples"),
     ({"motor_tau": np.full(2, 0.02)}, "without motor dynamics"),
     ({"lanes": False}, "the per-vehicle batch was asked for"),
 ])
 def test_float32_refuses_what_it_does_not_cover_with_the_reason(kwargs, expected):
+    """Each refusal with its own reason (a sensed scenario below)."""
     args = {"scenario": "scenario1", "controller": "bsc", "n_runs": 2, "duration": 0.5,
             "precision": "float32", **kwargs}
     with pytest.raises(ConfigError) as err:
@@ -95,6 +98,85 @@ def test_float32_refuses_what_it_does_not_cover_with_the_reason(kwargs, expected
     assert err.value.source == "precision"
     assert expected in str(err.value) and "float64" in str(err.value)
 
+
+def test_float32_refuses_the_sensor_model(tmp_path):
+    from importlib.resources import files
+
+    text = (files("quadrobust.scenario.builtin") / "scenario1.toml").read_text()
+    path = tmp_path / "sensed.toml"
+    path.write_text(text + "\n[sensors]\nlatency = 2\nposition = { noise = 0.002 }\n")
+    with pytest.raises(ConfigError, match="float32 covers perfect sensing only"):
+        simulate_batch(load_scenario(str(path), duration=0.5), "bsc", n_runs=2,
+                       precision="float32")
+
+
+def test_a_batch_setup_with_an_unknown_precision_is_refused_not_flown_in_float64():
+    from dataclasses import replace
+
+    from quadrobust.engine.simulate import prepare_batch, run_prepared
+
+    setup, runs = prepare_batch("scenario1", "bsc", n_runs=2, duration=0.1)
+    with pytest.raises(ConfigError, match="precision: expected one of float64, float32"):
+        run_prepared(replace(setup, precision="float16"), runs)
+
+
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_float32_flies_gusts_and_other_tableaux_within_tolerance(integrator):
+    from test_lane_engine import _integrated
+
+    loaded = _integrated(load_scenario("scenario1_gusts", duration=10.0), integrator)
+    args = _varied(loaded, 9, seed=4)
+    r64 = simulate_batch(loaded, "bsc", **args)
+    r32 = simulate_batch(loaded, "bsc", precision="float32", **args)
+    assert r32.engine == f"{LANE_ENGINE}, float32" and r64.engine == LANE_ENGINE
+    assert setup_wind_on(loaded)
+    np.testing.assert_array_equal(r32.status[:, 0], r64.status[:, 0])
+    for i in range(9):
+        assert r32.metrics(i)["rmse_pos"] == pytest.approx(r64.metrics(i)["rmse_pos"],
+                                                          rel=RMSE_TOLERANCE)
+    assert not np.array_equal(r32.accumulators, r64.accumulators)
+
+
+def setup_wind_on(loaded) -> bool:
+    return bool(compile_scenario(loaded).weather.wind_on)
+
+
+def test_float32_twins_compute_in_float32(monkeypatch):
+    """Kernels of a law, the cascade, the plant and the metrics compiled afresh as float32
+    twins hold no double arithmetic: a float constant or an integer operand left in the
+    source would promote a float32 (benchmarks/float32_lanes.py --audit counts the whole)."""
+    import re
+
+    from numba import float32, types
+
+    from quadrobust.control import bsc, cascade
+    from quadrobust.engine import kernel, precision
+    from quadrobust.lanes import LaneViewType
+    from quadrobust.model import layout as L
+    from quadrobust.model import plant
+
+    monkeypatch.setattr(precision, "CACHE", False)
+    monkeypatch.setattr(precision, "_twins", {})  # fresh twins, so their code can be read
+    monkeypatch.setattr(precision, "_modules", {})
+    view = LaneViewType(float32)
+    params = types.UniTuple(float32, L.N_PARAMS)
+    wind = types.UniTuple(float32, 3)
+    cases = [
+        (bsc.feedback, (view, types.int64, types.int64, float32, float32, view,
+                        types.int64)),
+        (cascade.attitude_from_virtual, (float32, float32, float32, float32, view)),
+        (cascade.wrap_angle, (float32,)),
+        (plant.drift_air, (view, wind, float32, view, view)),
+        (kernel._accumulate, (view, types.int64, float32, view, view, view, view, view, view,
+                              params)),
+    ]
+    double = re.compile(r"= (fadd|fsub|fmul|fdiv)(?: \w+)* (<\d+ x )?double")
+    for d, sig in cases:
+        twin = precision.twin32(d)
+        twin.compile(sig)
+        code = twin.inspect_llvm(twin.signatures[-1])
+        assert re.search(r"= fmul(?: \w+)* float", code), d.py_func.__name__  # float32 math
+        assert not double.findall(code), d.py_func.__name__
 
 @pytest.mark.parametrize("bad", ["float16", "f32", "", None, 32])
 def test_an_unknown_precision_is_refused_by_name(bad):
@@ -139,6 +221,26 @@ def test_a_float32_study_records_its_precision_and_reruns_in_it_bit_for_bit(tmp_
     assert a[0] == b[0] and a != b
 
 
+def test_a_float32_sweep_records_its_precision_and_reruns_in_it(tmp_path):
+    import tomllib
+
+    from typer.testing import CliRunner
+
+    from quadrobust.cli import app
+
+    runner = CliRunner()
+    out = tmp_path / "sw"
+    res = runner.invoke(app, ["sweep", "scenario2", "--controllers", "pidsmc", "--param",
+                              "mass=0.4:0.6:5", "--duration", "2", "--precision", "float32",
+                              "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    run = tomllib.loads((out / "run.toml").read_text())["run"]
+    assert run["precision"] == "float32" and run["engine"]["pidsmc"].endswith(", float32")
+    assert "float32 arithmetic" in (out / "report.md").read_text()
+    res = runner.invoke(app, ["rerun", str(out), "--runs", "5"])
+    assert res.exit_code == 0, res.output
+
+
 def test_a_resume_must_agree_with_the_precision_the_study_started_with(tmp_path):
     from typer.testing import CliRunner
 
@@ -169,7 +271,10 @@ def test_a_resume_must_agree_with_the_precision_the_study_started_with(tmp_path)
     assert partial_folder(tmp_path / "cut").is_dir()  # the finished chunks are kept
     res = runner.invoke(app, ["montecarlo", "--resume", str(tmp_path / "cut")])
     assert res.exit_code == 0, res.output
-    assert "float32" in (tmp_path / "cut" / "run.toml").read_text()
+    run_montecarlo(loaded, ["bsc"], 6, 1, study, "study", tmp_path / "full", chunk=2,
+                   precision="float32")
+    assert ((tmp_path / "cut" / "runs.csv").read_text()
+            == (tmp_path / "full" / "runs.csv").read_text())  # float32 after the resume too
 
 
 @pytest.mark.parametrize(("command", "extra", "expected"), [

@@ -124,7 +124,10 @@ def test_sigterm_ends_cleanly_with_a_message(tmp_path):
            "bsc", "--runs", "400", "--chunk", "2", "--duration", "20", "--threads", "1",
            "--study", _study_file(tmp_path), "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    chunks = wait_for_chunks(proc, out, 1, timeout=120)
+    # the first chunk, also on a loaded VM where the import alone takes minutes (a SIGTERM
+    # before any chunk is saved would test something else)
+    chunks = wait_for_chunks(proc, out, 1, timeout=400)
+    assert any(chunks.glob("*.json")), "no chunk saved before the deadline"
     proc.send_signal(signal.SIGTERM)
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 143  # 128 + SIGTERM, documented in the README

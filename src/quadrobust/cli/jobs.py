@@ -28,7 +28,7 @@ from quadrobust.errors import ConfigError
 from quadrobust.limits import PRECISIONS
 
 PRECISION_HELP = ("float64 (default: every run the bits of a single run) or float32: the lane "
-                  "batch in float32 arithmetic, about twice as fast, within the errors "
+                  "batch in float32 arithmetic, 1.5-1.8x as fast, within the errors "
                   "docs/lanes.md states (BsC, SMC and PIDSMC on the chapter plant without motor "
                   "dynamics, perfect sensing, no turbulence)")
 PrecisionOption = Annotated[str, typer.Option(help=PRECISION_HELP)]
@@ -130,6 +130,11 @@ def montecarlo(
             check_sampling(st.study.sampling, runs, f"--runs (with [study] sampling = "
                            f"\"{st.study.sampling}\" of {study})")
         varied.extend(check_study(st, loaded, runs, study))
+        if precision != "float64":  # before a cluster starts (run_montecarlo checks it too)
+            from quadrobust.experiments.montecarlo import check_plan_precision, study_plan
+
+            check_plan_precision(loaded, names, study_plan(st, loaded, runs, seed, gain_models,
+                                                           study or "study")[0], precision)
         sampled.append(st.study.sampling)
         inputs = G.input_files(scenario, study, gains, plugin, *G.scenario_inputs(loaded))
         return lambda update, ex: run_montecarlo(
@@ -263,7 +268,10 @@ def sweep(
             require_parquet()
         loaded = load_scenario(scenario, duration=duration,
                                overrides=plant_overrides(plant_model))
-        sweep_plan(loaded, names, axes)  # validate before anything is written
+        plan = sweep_plan(loaded, names, axes)  # validate before anything is written
+        from quadrobust.experiments.montecarlo import check_plan_precision
+
+        check_plan_precision(loaded, names, plan, precision)
         inputs = G.input_files(scenario, *G.scenario_inputs(loaded))
         return lambda update, ex: run_sweep(loaded, names, axes, metric, out_dir, overwrite,
                                             threads, update, command_line(portable=True),

@@ -50,7 +50,9 @@ LANE_ENGINE = f"lanes (W = {W})"
 # (tests/test_precision.py); other batches fly in float64
 FLOAT32_CONTROLLERS = ("bsc", "smc", "pidsmc")
 FLOAT32_PLANTS = ("chapter",)
-FLOAT32_MAX_SAMPLES = 2**24  # a float32 counts whole numbers exactly up to here
+# samples a float32 run may have: its metric sums add one float32 term per sample, so their
+# rounding grows about n 2^-25 relative (1.2e-3 measured at 80 s, 2.4e-3 bound), 3 % here
+FLOAT32_MAX_SAMPLES = 2**20
 
 
 def lane_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> str | None:
@@ -95,8 +97,8 @@ def float32_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> 
     if np.any(runs.weather[:, WX.turbulence_on] != 0.0):
         return "float32 covers mean wind and gusts, not turbulence"
     if setup.comp.n_steps >= FLOAT32_MAX_SAMPLES:  # counts and sample numbers stay exact
-        return (f"float32 counts up to {FLOAT32_MAX_SAMPLES} samples exactly, and this run has "
-                f"{setup.comp.n_steps}")
+        return (f"float32 flies runs of fewer than {FLOAT32_MAX_SAMPLES} samples (its metric "
+                f"sums would drift by more than 3 %), and this run has {setup.comp.n_steps}")
     return None
 
 

@@ -9,8 +9,9 @@ twins of the kernels it calls (a dispatcher, or one reached as a module's attrib
 lane view of a float32 block loads and stores float32 (quadrobust/lanes.py), so with the block,
 the scenario's arrays and the scalars in float32 the whole step is float32, provided the source
 writes its constants as floats: an integer operand (`2 * x`, `math.floor(x)`) would promote a
-float32 to float64 (Numba follows NumPy's rules), and tests/test_precision.py reads every
-twin's compiled code for float64 arithmetic.
+float32 to float64 (Numba follows NumPy's rules). tests/test_precision.py compiles kernels of the
+law, the cascade and the plant afresh and reads their code for float64 arithmetic;
+`benchmarks/float32_lanes.py --audit` counts it in the whole twins.
 
 The elementary kernels of model/elementary/trig.py and inverse.py run in float32 like the rest
 (their float64 polynomials, rounded to float32: errors stated in docs/lanes.md);

@@ -375,6 +375,7 @@ def run_prepared(setup: BatchSetup, runs: RunArrays, threads: int | None = None,
     tableau = tableau_array(comp)
     rows = _n_rows(comp.n_steps, setup.log_every)
     check_log_size(n, rows, len(setup.columns))
+    check_precision("precision", setup.precision)  # a BatchSetup built by hand, too
     if setup.precision == "float32":
         why = float32_refusal(setup, runs, tableau) if lanes else \
             "float32 flies in the lane batch only, and the per-vehicle batch was asked for"

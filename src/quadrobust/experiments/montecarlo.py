@@ -296,6 +296,7 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
     `executor` (cluster/executor.py): where the chunks fly (default: here). precision: the
     lane batch's arithmetic, checked against the plan before anything is written."""
     from quadrobust.config import validate
+    from quadrobust.engine.simulate import check_precision
 
     if resume:
         job = ResumableJob(out_dir, None, resume=True, kind="montecarlo", schema=MonteCarloJob)
@@ -306,6 +307,7 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
         check_study(study, loaded, runs, study_source or None)
         check_memory(runs * (ROW_BYTES * len(controllers) + 8 * 64), "--runs", "runs",
                      f"{runs} runs x {len(controllers)} controllers (per-run rows and plants)")
+        check_precision("precision", precision)
         if precision != "float64":
             plan, _ = study_plan(study, loaded, runs, seed, gains, study_source or "study")
             check_plan_precision(loaded, controllers, plan, precision)

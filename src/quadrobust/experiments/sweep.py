@@ -210,7 +210,8 @@ def run_sweep(loaded: LoadedScenario | None, controllers: list[str],
                        "keeps this nominal model)",
             "engine": engine_table(controllers, engines)}}), encoding="utf-8")
         phase(progress, 0, 1, "report: figures, report.html and report.md")
-        write_sweep_report(tmp, loaded, controllers, rows, [n for n, _ in axes], metric)
+        write_sweep_report(tmp, loaded, controllers, rows, [n for n, _ in axes], metric,
+                           precision)
         phase(progress, 1, 1, "report: written")
         job.finish()
     return rows

@@ -84,6 +84,11 @@ def summary_blocks(summary: list[dict], failure: str, rows: list[dict] | None = 
     return blocks
 
 
+def _precision_line(precision: str) -> str:
+    return (f"The runs flew in {precision} arithmetic (--precision): faster, and within the "
+            "errors against float64 that docs/lanes.md states, not the bits of a float64 study.")
+
+
 def _worst_traces(loaded, controllers, rows, plan, nominal, precision="float64") -> dict[str, Any]:
     traces = {}
     for c in controllers:
@@ -118,9 +123,7 @@ def write_montecarlo_report(folder: Path, loaded, controllers: list[str], rows: 
                    "the same plants and the same wind and sensor noise (common random "
                    "numbers) and keeps the nominal model of the scenario's vehicle."))
     if precision != "float64":
-        blocks.append(("p", f"The runs flew in {precision} arithmetic (--precision): faster, "
-                       "and within the errors against float64 that docs/lanes.md states, not "
-                       "the bits of a float64 study."))
+        blocks.append(("p", _precision_line(precision)))
     from quadrobust.analysis.intervals import method_note
     from quadrobust.analysis.study_variation import what_varies
     from quadrobust.scenario.compile import compile_scenario
@@ -163,10 +166,12 @@ def axis_header(name: str) -> str:
 
 
 def write_sweep_report(folder: Path, loaded, controllers: list[str], rows: list[dict],
-                       axes: list[str], metric: str) -> None:
+                       axes: list[str], metric: str, precision: str = "float64") -> None:
     figs = folder / "figures"
     figs.mkdir()
     blocks: list[Block] = [("h", 1, f"Sweep over {' x '.join(axes)} on {loaded.name}")]
+    if precision != "float64":
+        blocks.append(("p", _precision_line(precision)))
     if len(axes) == 1:
         paths = save(mcplots.sweep_lines(rows, controllers, axes[0], metric), figs / "sweep")
     else:
