@@ -138,12 +138,6 @@ def whole(option: str, value: int, low: int, high: int) -> int:
     return value
 
 
-def one_of(option: str, value: str, choices: tuple[str, ...]) -> str:
-    if value not in choices:
-        raise ConfigError(option, f"expected one of {', '.join(choices)}; got {value!r}")
-    return value
-
-
 def seed(option: str, value: int) -> int:
     return whole(option, value, 0, MAX_SEED)
 

@@ -25,13 +25,18 @@ from quadrobust.cli.common import (
 )
 from quadrobust.cli.guard import out
 from quadrobust.errors import ConfigError
-from quadrobust.limits import PRECISIONS
 
 PRECISION_HELP = ("float64 (default: every run the bits of a single run) or float32: the lane "
                   "batch in float32 arithmetic, 1.5-1.8x as fast, within the errors "
                   "docs/lanes.md states (BsC, SMC and PIDSMC on the chapter plant without motor "
                   "dynamics, perfect sensing, no turbulence)")
 PrecisionOption = Annotated[str, typer.Option(help=PRECISION_HELP)]
+
+
+def check_precision(option: str, precision: str) -> None:
+    from quadrobust.engine.simulate import check_precision as check
+
+    check(option, precision)
 
 
 @app.command()
@@ -94,7 +99,7 @@ def montecarlo(
                           f"the job of {resume}")
         plugins(plugin)
         G.threads(threads)
-        G.one_of("--precision", precision, PRECISIONS)
+        check_precision("--precision", precision)
         if resume is not None:
             resume_check(ctx, "montecarlo", resume, {
                 "precision": lambda: precision,
@@ -247,7 +252,7 @@ def sweep(
             raise ConfigError("--plant", "not with --resume: the job's saved scenario records its "
                               "plant model")
         G.threads(threads)
-        G.one_of("--precision", precision, PRECISIONS)
+        check_precision("--precision", precision)
         if resume is not None:
             resume_check(ctx, "sweep", resume, {
                 "precision": lambda: precision,

@@ -298,6 +298,7 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
     from quadrobust.config import validate
     from quadrobust.engine.simulate import check_precision
 
+    planned = None
     if resume:
         job = ResumableJob(out_dir, None, resume=True, kind="montecarlo", schema=MonteCarloJob)
     else:
@@ -308,9 +309,9 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
         check_memory(runs * (ROW_BYTES * len(controllers) + 8 * 64), "--runs", "runs",
                      f"{runs} runs x {len(controllers)} controllers (per-run rows and plants)")
         check_precision("precision", precision)
-        if precision != "float64":
-            plan, _ = study_plan(study, loaded, runs, seed, gains, study_source or "study")
-            check_plan_precision(loaded, controllers, plan, precision)
+        if precision != "float64":  # the plan checked here is the one flown below
+            planned = study_plan(study, loaded, runs, seed, gains, study_source or "study")
+            check_plan_precision(loaded, controllers, planned[0], precision)
         spec = {"kind": "montecarlo", "controllers": controllers, "runs": runs, "seed": seed,
                 "precision": precision,
                 "chunk": chunk, "study": study.model_dump(), "study_source": study_source,
@@ -335,7 +336,8 @@ def run_montecarlo(loaded: LoadedScenario | None, controllers: list[str], runs: 
             save_scenario(job.partial, loaded)
             job.record_inputs(["scenario.toml", "vehicle.toml"])
         assert loaded is not None and study is not None
-        plan, base = study_plan(study, loaded, runs, seed, gains, study_source or "study")
+        plan, base = planned or study_plan(study, loaded, runs, seed, gains,
+                                           study_source or "study")
         engines: dict[str, str] = {}
         rows = run_plan(loaded, controllers, plan, base.pack(), chunk, threads, progress, job,
                         executor, engines, precision)
