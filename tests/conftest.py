@@ -183,3 +183,47 @@ def _lane_forms_compiled(request):
         folder = _shared_folder(request.config)
         _share_out(folder, _lane_form_jobs() + _float32_jobs())
         _share_out(folder, [("lane-kernel", _fly_a_lane_batch)])  # flies the forms compiled above
+
+
+# --- a plugin that compiles in about a second ------------------------------------------------
+#
+# The example plugin (examples/pd_controller.py) builds its step on the package's cascade, whose
+# compile takes 15-25 s in each process that loads it (a plugin's step is not cached). Tests
+# about carrying a plugin (to cluster workers, into a resumed job's checks) use this one: its
+# own compiled step, a PD about hover on height and attitude; the rest is BsC's registration.
+HOVER_PLUGIN = '''"""A test plugin: a PD law about hover with its own compiled step."""
+from dataclasses import replace
+
+import numpy as np
+from numba import njit
+
+from quadrobust.control.contract import STEP_SIGNATURE, get_controller, register_controller
+from quadrobust.model import layout as L
+
+MASS, GRAVITY, INERTIA = L.P.mass, L.P.gravity, L.P.inertia
+Q, DQ, Z, PHI, REF_Z = L.V.q, L.V.dq, L.Z, L.PHI, L.R.r + 2
+KP = 4.0  # 1/s^2, height
+
+
+@njit(STEP_SIGNATURE, cache=False)
+def step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
+    ez = state[Q + Z] - ref[REF_Z]
+    u[0] = nominal[MASS] * (nominal[GRAVITY] - KP * ez - 3.0 * state[DQ + Z])
+    for i in range(3):
+        a = PHI + i
+        u[1 + i] = -nominal[INERTIA + i] * (25.0 * state[Q + a] + 10.0 * state[DQ + a])
+    cmd[0] = np.nan
+    cmd[1] = np.nan
+    return 0
+
+
+register_controller(replace(get_controller("bsc"), name="hover", title="PD about hover (a test "
+                            "plugin)", step=step, step_lanes=None, lane_group=None),
+                    replace=True)
+'''
+
+
+def hover_plugin(path: Path, kp: str = "4.0") -> Path:
+    """Write the hover plugin (controller 'hover') to path, its height gain as given."""
+    path.write_text(HOVER_PLUGIN.replace("KP = 4.0", f"KP = {kp}"), encoding="utf-8")
+    return path

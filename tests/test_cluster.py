@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import wait_for_chunks
+from conftest import hover_plugin, wait_for_chunks
 from typer.testing import CliRunner
 
 from quadrobust.analysis.study_config import Study
@@ -22,7 +22,6 @@ from quadrobust.cli import app
 from quadrobust.cluster.connect import open_executor
 from quadrobust.cluster.spec import parse_cluster
 from quadrobust.config import validate
-from quadrobust.examples import FOLDER as EXAMPLES
 from quadrobust.experiments.montecarlo import run_montecarlo
 from quadrobust.experiments.sweep import run_sweep
 from quadrobust.experiments.tune import run_tune
@@ -213,8 +212,9 @@ def test_the_client_killed_then_resumed_on_the_cluster(tmp_path, study_file):
 
 
 def test_a_plugin_controller_flies_on_the_workers(tmp_path, study_file):
-    plugin = str(EXAMPLES / "pd_controller.py")
-    base = ["montecarlo", "scenario2", "--controllers", "pd,bsc", "--runs", "6", "--duration",
+    """The workers load the plugin file and compile its step (conftest.py: the hover plugin)."""
+    plugin = str(hover_plugin(tmp_path / "hover.py"))
+    base = ["montecarlo", "scenario2", "--controllers", "hover,bsc", "--runs", "6", "--duration",
             "2", "--plugin", plugin, "--study", study_file]
     res = runner.invoke(app, [*base, "--cluster", "local:2", "--out", str(tmp_path / "there")])
     assert res.exit_code == 0, res.output

@@ -140,7 +140,14 @@ def test_figures_need_no_display_and_no_pyplot(tmp_path):
     assert res.stdout.strip() == str(2 * len(FIG_KINDS))  # PNG and PDF of each kind
 
 
-def test_reproduce_tuned_puts_both_comparisons_side_by_side(tmp_path):
+def test_reproduce_tuned_puts_both_comparisons_side_by_side(tmp_path, monkeypatch):
+    from dataclasses import replace
+
+    from quadrobust.experiments import reproduce
+
+    # the shipped tuned cases as they are, flown for 2 s (their 80 s and figures took a minute)
+    monkeypatch.setattr(reproduce, "TUNED_CASES",
+                        [replace(c, duration=2.0) for c in reproduce.TUNED_CASES])
     out = tmp_path / "rt"
     records = run_reproduce(out, cases=[Case("baseline", "scenario2", "short", duration=2.0)],
                             tuned=True, export_every=50)

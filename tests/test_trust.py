@@ -13,11 +13,10 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import wait_for_chunks
+from conftest import hover_plugin, wait_for_chunks
 from typer.testing import CliRunner
 
 from quadrobust.cli import app
-from quadrobust.examples import FOLDER as EXAMPLES
 from quadrobust.io.resumable import partial_folder
 
 runner = CliRunner()
@@ -499,14 +498,12 @@ def test_an_edited_input_of_a_partial_job_is_refused(tmp_path):
 
 
 def test_resume_needs_the_same_plugin_code(tmp_path):
-    example = EXAMPLES / "pd_controller.py"
-    plugin = tmp_path / "pd.py"
-    plugin.write_text(example.read_text())
+    plugin = hover_plugin(tmp_path / "hover.py")
     _interrupted_plugin_mc(tmp_path / "cut", plugin)
-    plugin.write_text(example.read_text().replace("4.0", "9.0"))
+    hover_plugin(plugin, kp="9.0")
     res = _run(["montecarlo", "--resume", str(tmp_path / "cut"), "--plugin", str(plugin)])
     assert res.exit_code == 2 and "--plugin" in _flat(res) and "same" in _flat(res)
-    plugin.write_text(example.read_text())  # the same code again: the job goes on
+    hover_plugin(plugin)  # the same code again: the job goes on
     res = _run(["montecarlo", "--resume", str(tmp_path / "cut"), "--plugin", str(plugin)])
     assert res.exit_code == 0, res.output
 
@@ -524,7 +521,7 @@ def _interrupted_plugin_mc(out: Path, plugin: Path) -> None:
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_montecarlo(load_scenario("scenario2", duration=0.2), ["pd"], 4, 0,
+        run_montecarlo(load_scenario("scenario2", duration=0.2), ["hover"], 4, 0,
                        validate(Study, {"vehicle": {"mass": {"relative": 0.1}}}, "test"),
                        "study", out, chunk=2, progress=stop, plugins=(str(plugin),))
 
