@@ -96,7 +96,7 @@ def float32_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> 
         return "float32 covers perfect sensing only"
     if np.any(runs.weather[:, WX.turbulence_on] != 0.0):
         return "float32 covers mean wind and gusts, not turbulence"
-    if setup.comp.n_steps >= FLOAT32_MAX_SAMPLES:  # counts and sample numbers stay exact
+    if setup.comp.n_steps >= FLOAT32_MAX_SAMPLES:  # the sums' drift; counts stay exact too
         return (f"float32 flies runs of fewer than {FLOAT32_MAX_SAMPLES} samples (its metric "
                 f"sums would drift by more than 3 %), and this run has {setup.comp.n_steps}")
     return None

@@ -168,7 +168,8 @@ def twin32(d: Dispatcher) -> Dispatcher:
     g.__qualname__ = f.__qualname__ + SUFFIX
     g.__doc__ = f.__doc__
     cached = CACHE and type(d._cache).__name__ != "NullCache"  # not a target option
-    twin = njit(cache=cached, **d.targetoptions)(g)
+    options = {k: v for k, v in d.targetoptions.items() if k != "nopython"}  # njit's own
+    twin = njit(cache=cached, **options)(g)  # (passing it again warns on every twin)
     _twins[id(d)] = (d, twin)  # registered before the globals: a cycle finds it
     scope["float"] = np.float32
     for name in _global_names(f.__code__):
