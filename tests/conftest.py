@@ -223,6 +223,16 @@ register_controller(replace(get_controller("bsc"), name="hover", title="PD about
 '''
 
 
+@pytest.fixture
+def isolated_registry(monkeypatch):
+    """The controller registry as it is, restored after the test: a plugin the test loads
+    (the hover plugin) stays out of the lists later tests in this process see."""
+    from quadrobust.control import contract
+
+    contract.controller_names()  # the built-in laws registered first (they load lazily)
+    monkeypatch.setattr(contract, "_REGISTRY", dict(contract._REGISTRY))
+
+
 def hover_plugin(path: Path, kp: str = "4.0") -> Path:
     """Write the hover plugin (controller 'hover') to path, its height gain as given."""
     path.write_text(HOVER_PLUGIN.replace("KP = 4.0", f"KP = {kp}"), encoding="utf-8")

@@ -52,16 +52,13 @@ BROKEN_PARTS = {
 
 
 @pytest.mark.parametrize("part", list(BROKEN_PARTS))
-def test_a_plugin_part_that_returns_what_the_engine_cannot_use_exits_2_naming_it(tmp_path,
-                                                                              monkeypatch, part):
+def test_a_plugin_part_that_returns_what_the_engine_cannot_use_exits_2_naming_it(
+        tmp_path, isolated_registry, part):
     """A plugin law whose lane_group answers a list (not one whole number per run in a NumPy
     array), or whose design gives a NaN gain, stops the job with exit 2, a message naming the
     controller and the function, and no output folder: a plugin is the user's input, not the
     package's fault."""
-    from quadrobust.control import contract
-
-    # the broken law stays out of the registry that later tests in this process see
-    monkeypatch.setattr(contract, "_REGISTRY", dict(contract._REGISTRY))
+    # the broken law stays out of the registry later tests see (conftest: isolated_registry)
     base, change, command, says = BROKEN_PARTS[part]
     plugin = tmp_path / "broken.py"
     plugin.write_text(

@@ -145,12 +145,13 @@ def test_reproduce_tuned_puts_both_comparisons_side_by_side(tmp_path, monkeypatc
 
     from quadrobust.experiments import reproduce
 
-    # the shipped tuned cases as they are, flown for 2 s (their 80 s and figures took a minute)
+    # the shipped tuned cases as they are, flown for 2 s and without figures (80 s of each and
+    # their figures took a minute; tests/test_figures.py draws the tuned variant's figures)
     monkeypatch.setattr(reproduce, "TUNED_CASES",
                         [replace(c, duration=2.0) for c in reproduce.TUNED_CASES])
     out = tmp_path / "rt"
     records = run_reproduce(out, cases=[Case("baseline", "scenario2", "short", duration=2.0)],
-                            tuned=True, export_every=50)
+                            tuned=True, export_every=50, with_figures=False)
     variants = {(r.scenario, r.variant) for r in records}
     assert ("scenario1", "tuned") in variants and ("scenario2", "tuned") in variants
     md = (out / "report.md").read_text()

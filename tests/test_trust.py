@@ -497,7 +497,7 @@ def test_an_edited_input_of_a_partial_job_is_refused(tmp_path):
     assert res.exit_code == 2 and "records no inputs" in _flat(res)
 
 
-def test_resume_needs_the_same_plugin_code(tmp_path):
+def test_resume_needs_the_same_plugin_code(tmp_path, isolated_registry):
     plugin = hover_plugin(tmp_path / "hover.py")
     _interrupted_plugin_mc(tmp_path / "cut", plugin)
     hover_plugin(plugin, kp="9.0")

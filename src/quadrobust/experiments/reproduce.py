@@ -95,14 +95,16 @@ def run_reproduce(out_dir: Path, overwrite: bool = False, formats: tuple[str, ..
                   controllers: list[str] | None = None,
                   export_every: int = 10, tuned: bool = False,
                   gains: dict[str, Any] | None = None,
-                  inputs: tuple[str, ...] = ()) -> list[RunRecord]:
+                  inputs: tuple[str, ...] = (), with_figures: bool = True) -> list[RunRecord]:
+    """The reproduction into out_dir; with_figures=False leaves the figures out (as `compare
+    --no-figures` does; the report then has none)."""
     cases = list(cases or CHAPTER_CASES + REAL_PLANT_CASES + WEATHER_CASES) + (
         TUNED_CASES if tuned else [])
     controllers = controllers or CONTROLLERS
     with atomic_folder(out_dir, overwrite, inputs) as tmp:
         records = run_cases(cases, controllers, gains, progress=progress)
         write_study(records, cases, tmp, formats, "Reproduction of the chapter: BsC, SMC, PIDSMC",
-                    export_every, progress=progress)
+                    export_every, progress=progress, with_figures=with_figures)
     return records
 
 
