@@ -4,6 +4,7 @@ Run:  python benchmarks/float32_lanes.py [--runs 1000] [--rounds 3] [--controlle
       python benchmarks/float32_lanes.py --errors
       python benchmarks/float32_lanes.py --ten-thousand
       python benchmarks/float32_lanes.py --audit
+      python benchmarks/float32_lanes.py --tune [--budget 60] [--plants 8] [--rounds 2]
 The default alternates float32 lanes, float64 lanes and the per-vehicle batch in this process
 (1,000 x 80 s of scenario 1, sampled masses, metrics only), `--rounds` times, and prints the
 medians' ratios and the largest relative difference of the whole-run metrics between float32
@@ -11,8 +12,10 @@ and float64. --errors: the chapter runs (scenario 1 and 2, each chapter law, 80 
 plant), every metric of float32 against float64. --ten-thousand: 10,000 such runs, BsC, in
 float32: wall time and peak resident memory. --audit: the twins compiled afresh (not from
 Numba's cache) and their LLVM code counted: float operations against double ones (a double
-left in a float32 twin is a constant or an integer operand that promoted it). Not part of the
-test suite.
+left in a float32 twin is a constant or an integer operand that promoted it). --tune: `tune`
+of each law on scenario 1 (80 s, sampled masses, the default objective) with --precision
+float32 and float64 alternated: wall time, and the objectives (both evaluated in float64) of
+the gains each handed back. Not part of the test suite.
 """
 
 from __future__ import annotations
@@ -133,6 +136,44 @@ def audit(controllers: list[str]) -> None:
               f"in its LLVM code (compiled in {time.perf_counter() - t0:.0f} s)", flush=True)
 
 
+def tune_side_by_side(controllers: list[str], budget: int, plants: int, rounds: int) -> None:
+    """`tune` in float32 and in float64, alternated in this process, `rounds` times each."""
+    import json
+    import tempfile
+    from pathlib import Path
+
+    from quadrobust.analysis.study_config import Study
+    from quadrobust.analysis.tuning import Objective
+    from quadrobust.config import validate
+    from quadrobust.experiments.tune import run_tune
+
+    study = validate(Study, {"vehicle": {"mass": {"relative": 0.2}}}, "benchmark")
+    scen = [load_scenario("scenario1")]
+    with tempfile.TemporaryDirectory() as tmp:
+        for c in controllers:
+            times: dict[str, list[float]] = {"float32": [], "float64": []}
+            found: dict[str, dict] = {}
+            for r in range(rounds + 1):  # round 0 warms the kernels and is not counted
+                for precision in ("float32", "float64"):
+                    out = Path(tmp) / f"{c}-{precision}-{r}"
+                    t0 = time.perf_counter()
+                    summary = run_tune(c, scen, Objective(), budget, 0, study, plants, out,
+                                       precision=precision)
+                    if r:
+                        times[precision].append(time.perf_counter() - t0)
+                    found[precision] = summary
+                    found[precision]["gains"] = (out / "tuned_gains.toml").read_text() \
+                        .partition("\n[")[2]
+            t32, t64 = (statistics.median(times[p]) for p in ("float32", "float64"))
+            same = found["float32"]["gains"] == found["float64"]["gains"]
+            print(f"tune {c}: budget {budget}, {plants} plants of scenario 1 (80 s): float32 "
+                  f"{t32:.1f} s, float64 {t64:.1f} s, float64 / float32 {t64 / t32:.2f}; "
+                  f"objective (float64) default {found['float64']['objective_default']:.4g}, "
+                  f"tuned {found['float32']['objective_tuned']:.4g} (float32 search) and "
+                  f"{found['float64']['objective_tuned']:.4g} (float64 search); the same gains: "
+                  f"{same}; engines {json.dumps(found['float32']['engine'])}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=1000)
@@ -141,6 +182,9 @@ def main() -> None:
     ap.add_argument("--errors", action="store_true")
     ap.add_argument("--ten-thousand", action="store_true")
     ap.add_argument("--audit", action="store_true")
+    ap.add_argument("--tune", action="store_true")
+    ap.add_argument("--budget", type=int, default=60)
+    ap.add_argument("--plants", type=int, default=8)
     args = ap.parse_args()
     names = [c for c in args.controllers.split(",") if c]
     if args.errors:
@@ -149,6 +193,8 @@ def main() -> None:
         ten_thousand(precision="float32")
     elif args.audit:
         audit(names)
+    elif args.tune:
+        tune_side_by_side(names, args.budget, args.plants, args.rounds)
     else:
         side_by_side(args.runs, args.rounds, names)
 

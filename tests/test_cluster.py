@@ -90,6 +90,23 @@ def test_tune_on_the_cluster_gives_the_same_gains_and_history(tmp_path, cluster)
     same_folders(tmp_path / "here", tmp_path / "there")
 
 
+def test_float32_studies_on_the_cluster_are_the_in_process_folders(tmp_path, cluster):
+    """The workers fly a float32 Monte Carlo study's chunks and a float32 tuning's batches in
+    float32 (the setup carries its precision): the same bytes as in this process."""
+    loaded = load_scenario("scenario2", duration=1.5)
+    args = (["bsc", "smc"], 12, 4, STUDY, "study")
+    run_montecarlo(loaded, *args, tmp_path / "mc_here", chunk=5, precision="float32")
+    run_montecarlo(loaded, *args, tmp_path / "mc_there", chunk=3, executor=cluster,
+                   precision="float32")
+    same_folders(tmp_path / "mc_here", tmp_path / "mc_there")
+    assert 'precision = "float32"' in (tmp_path / "mc_there" / "run.toml").read_text()
+    targs = ("pidsmc", [loaded], Objective(), 12, 3, STUDY, 3)
+    run_tune(*targs, tmp_path / "tune_here", precision="float32")
+    run_tune(*targs, tmp_path / "tune_there", executor=cluster, precision="float32")
+    same_folders(tmp_path / "tune_here", tmp_path / "tune_there")
+    assert 'precision = "float32"' in (tmp_path / "tune_there" / "run.toml").read_text()
+
+
 LEAGUE = """
 [suite]
 name = "tiny"
@@ -211,7 +228,7 @@ def test_the_client_killed_then_resumed_on_the_cluster(tmp_path, study_file):
     same_folders(out, tmp_path / "ref")  # run.toml's command included (docs/cluster.md)
 
 
-def test_a_plugin_controller_flies_on_the_workers(tmp_path, study_file):
+def test_a_plugin_controller_flies_on_the_workers(tmp_path, study_file, isolated_registry):
     """The workers load the plugin file and compile its step (conftest.py: the hover plugin)."""
     plugin = str(hover_plugin(tmp_path / "hover.py"))
     base = ["montecarlo", "scenario2", "--controllers", "hover,bsc", "--runs", "6", "--duration",

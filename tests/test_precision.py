@@ -319,6 +319,111 @@ def test_an_unknown_precision_on_the_command_line_is_refused(tmp_path, command):
     assert not out.exists()
 
 
+# --- tune --precision: the search in float32, the reported objectives in float64 -------------
+
+def _tune_args(tmp_path, out, *extra):
+    return ["tune", "bsc", "--scenario", "scenario2", "--duration", "3", "--budget", "12",
+            "--plants", "2", "--study", _study(tmp_path), "--seed", "3", "--out", str(out),
+            *extra]
+
+
+def test_a_float32_tune_searches_in_float32_and_reports_float64_objectives(tmp_path):
+    import csv
+    import json
+    import tomllib
+
+    from typer.testing import CliRunner
+
+    from quadrobust.cli import app
+
+    runner = CliRunner()
+    res = runner.invoke(app, _tune_args(tmp_path, tmp_path / "t32", "--precision", "float32"))
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, _tune_args(tmp_path, tmp_path / "t64"))
+    assert res.exit_code == 0, res.output
+    b32, b64 = (json.loads((tmp_path / t / "breakdown.json").read_text()) for t in ("t32", "t64"))
+    assert b32["precision"] == "float32" and b64["precision"] == "float64"
+    assert b32["engine"] == f"{LANE_ENGINE}, float32; {LANE_ENGINE}"  # the search; the report
+    assert b64["engine"] == LANE_ENGINE
+    run = tomllib.loads((tmp_path / "t32" / "run.toml").read_text())["run"]
+    assert run["precision"] == "float32"
+    gains32, gains64 = ((tmp_path / t / "tuned_gains.toml").read_text() for t in ("t32", "t64"))
+    assert "search flew its batches in float32" in gains32
+    assert "evaluated in float64" in (tmp_path / "t32" / "report.md").read_text()
+    # each generation's objectives: float32's close to float64's, not the same bits
+    h32, h64 = (list(csv.DictReader(open(tmp_path / t / "history.csv", encoding="utf-8")))
+                for t in ("t32", "t64"))
+    best32 = [float(r["generation_best"]) for r in h32]
+    best64 = [float(r["generation_best"]) for r in h64]
+    assert len(best32) == len(best64) == 2 and best32 != best64
+    np.testing.assert_allclose(best32, best64, rtol=5e-3)
+    # both searches chose the same gains here; the float32 tune reports their objective in
+    # float64: float64's number to the bit, not the float32 search's
+    assert gains32.partition("\n[")[2] == gains64.partition("\n[")[2]
+    assert b32["objective_tuned"] == b64["objective_tuned"] == float(h64[-1]["best_so_far"])
+    assert b32["objective_tuned"] != float(h32[-1]["best_so_far"])
+    assert b32["breakdown_tuned"] == b64["breakdown_tuned"]
+    assert b32["objective_tuned"] <= b32["objective_default"]
+    res = runner.invoke(app, _tune_args(tmp_path, tmp_path / "again", "--precision", "float32"))
+    assert res.exit_code == 0, res.output
+    for name in ("history.csv", "tuned_gains.toml"):  # a float32 tune is deterministic
+        assert (tmp_path / "again" / name).read_bytes() == (tmp_path / "t32" / name).read_bytes()
+
+
+@pytest.mark.parametrize(("extra", "expected"), [
+    (["--precision", "float32", "--plant", "rigid_body"],
+     "plant 'rigid_body' has no float32 lane form"),
+    (["--precision", "float16"], "--precision: expected one of float64, float32; got 'float16'"),
+])
+def test_a_tune_float32_does_not_cover_is_refused_before_anything_is_written(tmp_path, extra,
+                                                                            expected):
+    from typer.testing import CliRunner
+
+    from quadrobust.cli import app
+
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, _tune_args(tmp_path, out, *extra))
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2, res.output
+    assert expected in flat
+    assert not out.exists() and not any(tmp_path.glob(".*out*"))
+    res = CliRunner().invoke(app, ["tune", "lqr", "--scenario", "scenario2", "--precision",
+                                   "float32", "--out", str(out)])
+    assert res.exit_code == 2 and "controller 'lqr' has no float32 lane form" in \
+        " ".join(res.output.split())
+    assert not out.exists()
+
+
+def test_a_tune_resume_must_agree_with_its_precision(tmp_path):
+    from typer.testing import CliRunner
+
+    from quadrobust.analysis.study_config import Study
+    from quadrobust.analysis.tuning import Objective
+    from quadrobust.cli import app
+    from quadrobust.experiments.tune import run_tune
+
+    args = ("bsc", [load_scenario("scenario2", duration=1.0)], Objective(), 16, 2, Study(), 1)
+    calls = [0]
+
+    def stop(*_):
+        calls[0] += 1
+        if calls[0] == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_tune(*args, tmp_path / "cut", progress=stop, precision="float32")
+    runner = CliRunner()
+    res = runner.invoke(app, ["tune", "--resume", str(tmp_path / "cut"), "--precision",
+                              "float64"])
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2 and "--precision" in flat and "'float32'" in flat, res.output
+    res = runner.invoke(app, ["tune", "--resume", str(tmp_path / "cut")])
+    assert res.exit_code == 0, res.output
+    run_tune(*args, tmp_path / "full", precision="float32")
+    assert ((tmp_path / "cut" / "history.csv").read_text()
+            == (tmp_path / "full" / "history.csv").read_text())  # float32 after the resume too
+
+
 # --- the elementary kernels as the float32 twins run them -----------------------------------
 
 def _float32_kernels():

@@ -312,12 +312,20 @@ def tune(
         help="continue the interrupted tuning whose output folder this is; any other option "
              "given with it must agree with the tuning")] = None,
     cluster: ClusterOption = None,
+    precision: Annotated[str, typer.Option(help=PRECISION_HELP + "; the search's batches only: "
+                                           "the objectives reported stay float64")] = "float64",
 ) -> None:
     """Tune a controller's gains by CMA-ES on a weighted objective; writes a gains file."""
     from quadrobust.analysis.study_config import load_study
     from quadrobust.analysis.tuning import load_objective
     from quadrobust.experiments.study import parse_controllers
-    from quadrobust.experiments.tune import check_tune_options, check_tune_study, run_tune
+    from quadrobust.experiments.tune import (
+        check_tune_options,
+        check_tune_precision,
+        check_tune_study,
+        run_tune,
+        tune_cases,
+    )
     from quadrobust.scenario.config import load_scenario
 
     target = resume or out_dir
@@ -333,7 +341,8 @@ def tune(
                 "objective": lambda: load_objective(objective).model_dump(),
                 "budget": lambda: budget, "seed": lambda: seed, "plants": lambda: plants,
                 "study": lambda: load_study(study).model_dump(), "popsize": lambda: popsize,
-                "overwrite": lambda: overwrite, "out_dir": lambda: out_dir})
+                "overwrite": lambda: overwrite, "out_dir": lambda: out_dir,
+                "precision": lambda: precision})
             return lambda update, ex: run_tune("", [], load_objective(None), 2, 0,
                                                load_study(None), 1, resume, progress=update,
                                                resume=True, executor=ex)
@@ -344,6 +353,7 @@ def tune(
         G.whole("--plants", plants, 1, G.MAX_PLANTS)
         G.seed("--seed", seed)
         G.positive_duration(duration)
+        check_precision("--precision", precision)
         check_tune_options(controller, budget, popsize, plants)
         if plants == 1 and study:
             raise ConfigError("--study", "a study needs --plants > 1 (robust tuning)")
@@ -352,11 +362,13 @@ def tune(
         obj = load_objective(objective)
         st = load_study(study) if study else load_study(None)
         check_tune_study(st, study or "study")
+        if precision != "float64":  # before a cluster starts (run_tune checks it too)
+            check_tune_precision(controller, tune_cases(loaded, st, plants, seed), precision)
         inputs = G.input_files(scenario, objective, study, *G.scenario_inputs(*loaded))
         return lambda update, ex: run_tune(controller, loaded, obj, budget, seed, st, plants,
                                            out_dir, overwrite, update,
                                            command_line(portable=True), popsize,
-                                           inputs=inputs, executor=ex)
+                                           inputs=inputs, executor=ex, precision=precision)
 
     summary = job(target, prepare, cluster)
     out_dir = target

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -55,26 +55,61 @@ def check_tune_study(study: Study, source: str) -> None:
                           "them from the study, or set them in the scenario", key=drawn[0])
 
 
+def tune_cases(scenarios: list[LoadedScenario], study: Study, plants: int,
+               seed: int) -> list[tuple[Any, ...]]:
+    """(scenario, plants, x0, disturbance scales, packed nominal, compiled scenario) of each
+    scenario: the plants every evaluation flies, sampled once (seed + the scenario's index)."""
+    check_tune_study(study, "study")
+    cases = []
+    for k, loaded in enumerate(scenarios):
+        check_physical(study, loaded.vehicle, "study")
+        comp = compile_scenario(loaded)
+        p, x0, scales, _, base = sample_runs(study, loaded.vehicle, comp.x0, plants, seed + k)
+        cases.append((loaded, p, x0, scales, base.pack(), comp))
+    return cases
+
+
+def check_tune_precision(controller: str, cases: list[tuple[Any, ...]], precision: str,
+                         name: str = "--precision") -> None:
+    """A ConfigError (naming `name`) where the tuning's batches cannot fly in `precision`
+    (engine/lanes.py: float32_refusal), checked on each scenario's first plant at the default
+    gains before anything is written."""
+    from quadrobust.engine.lanes import float32_refusal
+    from quadrobust.engine.simulate import check_precision, tableau_array
+
+    check_precision(name, precision)
+    if precision == "float64":
+        return
+    ctrl = get_controller(controller)
+    for loaded, p, x0, scales, nominal, comp in cases:
+        setup, runs = prepare_batch(loaded, ctrl, plants=p[:1], nominals=nominal[None],
+                                    x0=x0[:1], dist_scale=scales[:1],
+                                    gains=ctrl.pack_for(ctrl.default_gains, nominal)[None],
+                                    comp=comp, precision=precision)
+        why = float32_refusal(setup, runs, tableau_array(comp))
+        if why is not None:
+            raise ConfigError(name, f"{why} (scenario {loaded.name}): leave {name} out "
+                              "(float64)")
+
+
 class Evaluator:
-    """J(gains) averaged over scenarios x sampled plants, one batch per scenario and call."""
+    """J(gains) averaged over scenarios x sampled plants, one batch per scenario and call.
+    precision: the arithmetic of the batches (engine/precision.py)."""
 
     def __init__(self, controller: str, scenarios: list[LoadedScenario], objective: Objective,
-                 study: Study, plants: int, seed: int, executor: Any = None):
+                 study: Study, plants: int, seed: int, executor: Any = None,
+                 precision: str = "float64"):
         from quadrobust.cluster.executor import InProcess
-
-        check_tune_study(study, "study")
 
         self.executor = executor if executor is not None else InProcess()
         self.ctrl = get_controller(controller)
         self.default = self.ctrl.default_gains
         self.objective = objective
-        self.cases = []
+        self.precision = precision
+        self.cases = tune_cases(scenarios, study, plants, seed)
+        check_tune_precision(controller, self.cases, precision, "precision")
         bound = dict.fromkeys(L.CHANNELS, 0.0)
-        for k, loaded in enumerate(scenarios):
-            check_physical(study, loaded.vehicle, "study")
-            comp = compile_scenario(loaded)
-            p, x0, scales, _, base = sample_runs(study, loaded.vehicle, comp.x0, plants, seed + k)
-            self.cases.append((loaded, p, x0, scales, base.pack(), comp))
+        for _, _, _, scales, _, comp in self.cases:
             dmax = np.max(np.abs(comp.disturbance_stages), axis=(0, 1)) * float(scales.max())
             for j, c in enumerate(L.CHANNELS):
                 bound[c] = max(bound[c], float(dmax[j]))
@@ -92,7 +127,8 @@ class Evaluator:
                                     nominals=np.tile(nominal, (len(models) * m, 1)),
                                     x0=np.tile(x0, (len(models), 1)),
                                     dist_scale=np.tile(scales, (len(models), 1)),
-                                    gains=np.repeat(packed, m, axis=0), comp=comp)
+                                    gains=np.repeat(packed, m, axis=0), comp=comp,
+                                    precision=self.precision)
         res = self.executor.fly(setup, runs)  # one batch, split across a cluster's workers
         if res.engine and res.engine not in self.engines:
             self.engines.append(res.engine)
@@ -158,6 +194,7 @@ class TuneJob(StrictModel):
     overwrite: bool
     inputs: dict[str, str] = {}
     sealed: str = ""
+    precision: Literal["float64", "float32"] = "float64"  # absent in jobs from before
 
 
 def check_tune_options(controller: str, budget: int, popsize: int | None, plants: int) -> None:
@@ -180,19 +217,24 @@ def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Object
              budget: int, seed: int, study: Study, plants: int, out_dir: Path,
              overwrite: bool = False, progress: Any = None, command: str = "",
              popsize: int | None = None, resume: bool = False,
-             inputs: tuple[str, ...] = (), executor: Any = None) -> dict[str, Any]:
+             inputs: tuple[str, ...] = (), executor: Any = None,
+             precision: str = "float64") -> dict[str, Any]:
     """The tuning job; resume=True continues the interrupted one kept next to out_dir.
-    `executor` (cluster/executor.py): where each generation's batches fly."""
+    `executor` (cluster/executor.py): where each generation's batches fly. precision: the
+    arithmetic of the search's batches (float32: the lane batch's, engine/precision.py); the
+    objectives reported at the default and the tuned gains, and the choice between them, are
+    evaluated in float64 either way."""
     from quadrobust.config import validate
 
     if resume:
         job = ResumableJob(out_dir, None, resume=True, kind="tune", schema=TuneJob)
     else:
         check_tune_options(controller, budget, popsize, plants)
+        check_tune_precision(controller, tune_cases(scenarios, study, plants, seed), precision)
         spec = {"kind": "tune", "controller": controller, "budget": budget, "seed": seed,
                 "plants": plants, "popsize": popsize, "command": command,
                 "objective": objective.model_dump(), "study": study.model_dump(),
-                "n_scenarios": len(scenarios)}
+                "n_scenarios": len(scenarios), "precision": precision}
         job = ResumableJob(out_dir, spec, overwrite, inputs=inputs)
     with job:
         if resume:
@@ -201,6 +243,7 @@ def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Object
             controller, budget, seed, plants, popsize, command = (
                 spec["controller"], spec["budget"], spec["seed"], spec["plants"],
                 spec["popsize"], spec["command"])
+            precision = spec.get("precision", "float64")  # jobs from before: float64
             check_tune_options(controller, budget, popsize, plants)
             objective = validate(Objective, spec["objective"], where, prefix="objective")
             study = validate(Study, spec["study"], where, prefix="study")
@@ -212,23 +255,26 @@ def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Object
             job.record_inputs([f"case{k}_{f}" for k in range(len(scenarios))
                                for f in ("scenario.toml", "vehicle.toml")])
         summary = _tune(job, controller, scenarios, objective, budget, seed, study, plants,
-                        progress, command, popsize, executor)
+                        progress, command, popsize, executor, precision)
         job.finish()
     return summary
 
 
 def _tune(job: ResumableJob, controller: str, scenarios: list[LoadedScenario],
           objective: Objective, budget: int, seed: int, study: Study, plants: int,
-          progress: Any, command: str, popsize: int | None, executor: Any = None
-          ) -> dict[str, Any]:
-    ev = Evaluator(controller, scenarios, objective, study, plants, seed, executor)
+          progress: Any, command: str, popsize: int | None, executor: Any = None,
+          precision: str = "float64") -> dict[str, Any]:
+    ev = Evaluator(controller, scenarios, objective, study, plants, seed, executor, precision)
     space = ev.space
     result = cmaes(ev, space.x0, space.lower, space.upper, budget, seed, popsize=popsize,
                    progress=progress, checkpoint=job.chunks / "cma_state.pkl")
-    j0, parts0 = ev.breakdown(ev.default)
+    # the reported objectives, and whether the tuned gains beat the defaults, in float64
+    exact = ev if precision == "float64" else Evaluator(controller, scenarios, objective, study,
+                                                        plants, seed, executor)
+    j0, parts0 = exact.breakdown(exact.default)
     try:
         tuned = gains_at(space, ev.default, result.best_x)
-        j1, parts1 = ev.breakdown(tuned)
+        j1, parts1 = exact.breakdown(tuned)
     except ValueError:  # every candidate broke a condition of the gains: keep the defaults
         tuned, j1, parts1 = ev.default, j0, parts0
     if j1 > j0:  # never hand back gains worse than the start
@@ -238,13 +284,14 @@ def _tune(job: ResumableJob, controller: str, scenarios: list[LoadedScenario],
                "plants": plants, "objective_default": j0, "objective_tuned": j1,
                "breakdown_default": parts0, "breakdown_tuned": parts1,
                "constraints": space.notes, "command": command,
-               "engine": "; ".join(ev.engines)}
+               "engine": "; ".join(dict.fromkeys(ev.engines + exact.engines)),
+               "precision": precision}
     tmp = job.result_folder()
     header = (f"# tuned by: {command or 'quadrobust tune'}\n# quadrobust {__version__}, seed "
               f"{seed}, budget {budget} ({result.evaluations} evaluations), scenarios "
               f"{', '.join(s.name for s in scenarios)}, plants {plants}\n# objective: "
               f"{objective.model_dump()}\n# objective at the default gains {j0:.6g}, tuned "
-              f"{j1:.6g}\n")
+              f"{j1:.6g}{_searched(precision)}\n")
     (tmp / "tuned_gains.toml").write_text(header + tomlw.dumps(tuned.model_dump()),
                                           encoding="utf-8")
     _write_history(tmp / "history.csv", result.history, space)
@@ -252,7 +299,8 @@ def _tune(job: ResumableJob, controller: str, scenarios: list[LoadedScenario],
     (tmp / "run.toml").write_text(tomlw.dumps({"run": {
         **versions(), "command": command, "seed": seed,
         "budget": budget, "controller": controller, "plants": plants,
-        "scenarios": [s.name for s in scenarios], "engine": "; ".join(ev.engines)}}),
+        "scenarios": [s.name for s in scenarios], "engine": summary["engine"],
+        "precision": precision}}),
         encoding="utf-8")
     for k, s in enumerate(scenarios):
         save_scenario(tmp, s, f"case{k}_")
@@ -260,6 +308,14 @@ def _tune(job: ResumableJob, controller: str, scenarios: list[LoadedScenario],
 
     write_tune_report(tmp, summary, result.history, space, ev.default, tuned)
     return summary
+
+
+def _searched(precision: str) -> str:
+    """The gains file's note of a search flown in another precision than the objectives."""
+    if precision == "float64":
+        return ""
+    return (f" (both in float64; the search flew its batches in {precision}, history.csv's "
+            "objectives are those)")
 
 
 def _write_history(path: Path, history: list[dict], space: Space) -> None:

@@ -58,6 +58,11 @@ def write_tune_report(folder: Path, summary: dict[str, Any], history: list[dict]
                    f"({summary['evaluations']} evaluations), {summary['plants']} plant(s) per "
                    f"scenario. Objective: default gains {summary['objective_default']:.4g}, tuned "
                    f"{summary['objective_tuned']:.4g}."))
+    if summary.get("precision", "float64") != "float64":
+        blocks.append(("p", f"The search flew its batches in {summary['precision']} (the lane "
+                       "batch's float32 arithmetic; the convergence figure and history.csv show "
+                       "those objectives). The objectives above and below, and the check that "
+                       "the tuned gains beat the defaults, were evaluated in float64."))
     keys = list(summary["breakdown_default"])
     blocks.append(("table", ["term", "default gains", "tuned gains"],
                    [(k, summary["breakdown_default"][k], summary["breakdown_tuned"][k])
