@@ -417,6 +417,10 @@ def test_a_tune_resume_must_agree_with_its_precision(tmp_path):
                               "float64"])
     flat = " ".join(res.output.split())
     assert res.exit_code == 2 and "--precision" in flat and "'float32'" in flat, res.output
+    res = runner.invoke(app, ["tune", "--resume", str(tmp_path / "cut"), "--precision",
+                              "FLOAT32"])  # not a precision at all: named as such
+    assert res.exit_code == 2 and "--precision: expected one of float64, float32; got " \
+        "'FLOAT32'" in " ".join(res.output.split()), res.output
     res = runner.invoke(app, ["tune", "--resume", str(tmp_path / "cut")])
     assert res.exit_code == 0, res.output
     run_tune(*args, tmp_path / "full", precision="float32")

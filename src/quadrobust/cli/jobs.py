@@ -334,6 +334,7 @@ def tune(
         if resume is not None and plant_model is not None:
             raise ConfigError("--plant", "not with --resume: the job's saved scenario records its "
                               "plant model")
+        check_precision("--precision", precision)  # a bad value is named as such, resume or not
         if resume is not None:
             resume_check(ctx, "tune", resume, {
                 "controller": lambda: controller, "scenario": lambda: list(scenario or []),
@@ -353,7 +354,6 @@ def tune(
         G.whole("--plants", plants, 1, G.MAX_PLANTS)
         G.seed("--seed", seed)
         G.positive_duration(duration)
-        check_precision("--precision", precision)
         check_tune_options(controller, budget, popsize, plants)
         if plants == 1 and study:
             raise ConfigError("--study", "a study needs --plants > 1 (robust tuning)")
