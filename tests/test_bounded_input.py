@@ -261,11 +261,15 @@ def test_truncated_normal_is_bounded_work():
     nominal = float(vehicle.mass)
     sigma = 0.1 * nominal
     x0 = np.zeros(12)
-    # truncate = 1e-12 hung forever by rejection (one accepted draw in ~1e12)
-    t0 = time.perf_counter()
+    # truncate = 1e-12 hung forever by rejection (one accepted draw in ~1e12); now each draw
+    # reads one uniform, whatever the truncation (bounded work, checked by what it reads, not by
+    # a clock: the generator right after it gives the next quantity's draw)
     _, _, _, drawn, _ = sample_runs(_study({"relative": 0.1, "distribution": "normal",
                                             "truncate": 1e-12}), vehicle, x0, 500, 3)
-    assert time.perf_counter() - t0 < 0.5
+    for i, child in enumerate(np.random.SeedSequence(3).spawn(500)[:20]):
+        rng = np.random.default_rng(child)
+        assert drawn[i]["mass"] == nominal + sigma * truncated_normal(rng.random(), 1e-12)
+        assert drawn[i]["x0_x"] == 0.1 * (2.0 * rng.random() - 1.0)
     dev = np.array([d["mass"] for d in drawn]) - nominal
     assert np.all(np.abs(dev) <= 1e-12 * sigma + math.ulp(nominal))
     assert np.std(dev) > 0.3e-12 * sigma  # spread over the interval, not collapsed onto nominal
