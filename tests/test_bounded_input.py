@@ -7,6 +7,7 @@ of the grid, unreadable or hostile TOML files, and truncated normals drawn by in
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -62,6 +63,23 @@ def _pow_chains(chains: int, levels: int) -> str:
     return "+".join(terms)
 
 
+@contextlib.contextmanager
+def _counted(module, name):
+    """The calls of module.name made inside the block, each as its argument tuple."""
+    calls = []
+    real = getattr(module, name)
+
+    def counting(*args):
+        calls.append(args)
+        return real(*args)
+
+    setattr(module, name, counting)
+    try:
+        yield calls
+    finally:
+        setattr(module, name, real)
+
+
 def test_expression_cost_is_bounded(tmp_path, make_scenario):
     # an integer literal without a float is an ExpressionError, and a message through the CLI
     with pytest.raises(ExpressionError, match="beyond the floating-point range"):
@@ -76,9 +94,13 @@ def test_expression_cost_is_bounded(tmp_path, make_scenario):
     d2 = ex.diff(d1)
     assert ex.size(d2) < 1000 and ex.size(node, d1, d2) < 1000
     path = make_scenario(duration=80.0, reference=_reference(NESTED_SIN))
-    t0 = time.perf_counter()
-    comp = C.compile_scenario(load_scenario(str(path)))
-    assert time.perf_counter() - t0 < 1.0
+    with _counted(ex, "_eval_block") as blocks:
+        comp = C.compile_scenario(load_scenario(str(path)))
+    # bounded work, counted rather than timed: each block of samples evaluates the shared DAG
+    # (under 1,000 distinct parts, not the 2^100 of its tree), and each sample of each signal,
+    # derivative and stage time once (34 x 80,001 samples measured: 34 signals)
+    assert max(len(order) for order, _, _ in blocks) < 1000
+    assert sum(t.size for _, _, t in blocks) <= 40 * comp.t.size
     # exact values: r = sin^100(t), r' = prod cos(sin^k(t)), r'' by the chain rule
     t = comp.t[[0, 12345, 80000]]
     f = [t]
@@ -102,10 +124,12 @@ def test_expression_cost_is_bounded(tmp_path, make_scenario):
     # one chain of powers 95 deep passes; three chains exceed the cap: refused, and quickly
     assert ex.size(ex.diff(ex.diff(ex.parse(_pow_chains(1, 95))))) <= ex.MAX_DERIVED_NODES
     big = _pow_chains(3, 40)
-    t0 = time.perf_counter()
-    with pytest.raises(ExpressionError, match="derivative of this expression is too large"):
+    with _counted(ex, "_diff_rule") as rules, \
+            pytest.raises(ExpressionError, match="derivative of this expression is too large"):
         ex.diff(ex.diff(ex.parse(big)))
-    assert time.perf_counter() - t0 < 0.5
+    # refused quickly: each distinct part differentiated once per derivative (129 + 729 parts
+    # measured), never the derivative's tree
+    assert len(rules) <= 2 * ex.MAX_DERIVED_NODES
     path = make_scenario(reference=_reference(big))
     _cli_refuses(tmp_path, path, "hover.toml", "reference.x[0].expr",
                  "derivative of this expression is too large", "simplify it")
@@ -162,10 +186,9 @@ def test_compile_groups_pieces_and_caps_work(tmp_path, make_scenario):
     # nested sin and its derivatives exceed MAX_EXPRESSION_WORK: refused before allocating
     path = make_scenario(name="long", duration=40000.0,
                           reference=_reference(NESTED_SIN))
-    t0 = time.perf_counter()
-    with pytest.raises(ConfigError) as info:
+    with _counted(ex, "_eval_block") as blocks, pytest.raises(ConfigError) as info:
         C.compile_scenario(load_scenario(str(path)))
-    assert time.perf_counter() - t0 < 2.0
+    assert blocks == []  # refused before any sample was evaluated (or memory allocated)
     err = info.value
     assert err.key == "simulation" and "long.toml" in str(err)
     assert "node-samples" in str(err) and "reference.x" in str(err)
