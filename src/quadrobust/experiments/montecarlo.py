@@ -25,9 +25,11 @@ from quadrobust.io.names import safe_name
 from quadrobust.io.resumable import ResumableJob
 from quadrobust.io.run_folder import load_saved_scenario, save_scenario, versions
 from quadrobust.io.tables import write_rows, write_rows_parquet
-from quadrobust.limits import MAX_CHUNK, MAX_RUNS, MAX_SEED
+from quadrobust.limits import MAX_CHUNK, MAX_RUNS, MAX_SEED, PRECISIONS
 from quadrobust.scenario.compile import check_memory, compile_scenario
 from quadrobust.scenario.config import LoadedScenario
+
+JobPrecision = Literal[PRECISIONS]  # a job file's precision: one of limits.PRECISIONS
 
 CHUNK = 256
 ROW_BYTES = 8192  # generous size of one run's row of metrics in memory
@@ -254,7 +256,7 @@ class MonteCarloJob(StrictModel):
     overwrite: bool
     inputs: dict[str, str] = {}
     plugins: list[str] = []
-    precision: Literal["float64", "float32"] = "float64"  # absent in jobs from before
+    precision: JobPrecision = "float64"  # absent in jobs from before
     # the study's [study] sampling after --sampling (what a resume's --sampling must agree with)
     sampling: Literal["random", "latin_hypercube", "sobol"] = "random"
     sealed: str = ""
@@ -382,8 +384,7 @@ def check_plan_precision(loaded: LoadedScenario, controllers: list[str], plan: B
     """A ConfigError (naming `name`) where some run of the plan cannot fly in `precision`
     (engine/lanes.py: float32_refusal): each controller on the plan's first run, then the
     draws that vary per run (turbulence, motor time constants)."""
-    from quadrobust.engine.lanes import float32_refusal
-    from quadrobust.engine.simulate import check_precision, prepare_batch, tableau_array
+    from quadrobust.engine.simulate import check_precision, prepare_batch
     from quadrobust.model.weather import WX
 
     check_precision(name, precision)
@@ -395,16 +396,24 @@ def check_plan_precision(loaded: LoadedScenario, controllers: list[str], plan: B
     elif plan.motor_tau is not None and np.any(plan.motor_tau != 0.0):
         why = ("float32 covers the chapter plant without motor dynamics (some run here has a "
                "motor time constant)")
-    for c in controllers:
-        if why is not None:
-            break
-        gains = plan.gains[c][:1] if plan.gains and c in plan.gains else None
-        setup, runs = prepare_batch(loaded, c, plants=plan.plants[:1], x0=plan.x0[:1],
-                                    dist_scale=plan.scales[:1], gains=gains,
-                                    **plan.streams(slice(0, 1)))
-        why = float32_refusal(setup, runs, tableau_array(setup.comp))
     if why is not None:
         raise ConfigError(name, f"{why}: leave {name} out (float64)")
+    for c in controllers:
+        gains = plan.gains[c][:1] if plan.gains and c in plan.gains else None
+        check_batch_float32(*prepare_batch(loaded, c, plants=plan.plants[:1], x0=plan.x0[:1],
+                                           dist_scale=plan.scales[:1], gains=gains,
+                                           **plan.streams(slice(0, 1))), name)
+
+
+def check_batch_float32(setup: Any, runs: Any, name: str, where: str = "") -> None:
+    """A ConfigError (naming `name`, the batch's origin `where` in its message) where the
+    prepared batch cannot fly in float32 (engine/lanes.py: float32_refusal)."""
+    from quadrobust.engine.lanes import float32_refusal
+    from quadrobust.engine.simulate import tableau_array
+
+    why = float32_refusal(setup, runs, tableau_array(setup.comp))
+    if why is not None:
+        raise ConfigError(name, f"{why}{where}: leave {name} out (float64)")
 
 
 def engine_table(controllers: list[str], engines: dict[str, str]) -> dict[str, str]:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from pydantic import ConfigDict, Field, model_validator
@@ -17,6 +17,7 @@ from quadrobust.errors import ConfigError
 from quadrobust.experiments.montecarlo import (
     CHUNK,
     BatchPlan,
+    JobPrecision,
     _unique_controllers,
     _write_nominal,
     check_plan_precision,
@@ -147,7 +148,7 @@ class SweepJob(StrictModel):
     overwrite: bool
     inputs: dict[str, str] = {}
     sealed: str = ""
-    precision: Literal["float64", "float32"] = "float64"  # absent in jobs from before
+    precision: JobPrecision = "float64"  # absent in jobs from before
 
     _unique = model_validator(mode="after")(lambda self: _unique_controllers(self))
 

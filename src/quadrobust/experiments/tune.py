@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from pydantic import Field
@@ -29,6 +29,7 @@ from quadrobust.config import StrictModel
 from quadrobust.control.contract import get_controller
 from quadrobust.engine.simulate import prepare_batch
 from quadrobust.errors import ConfigError
+from quadrobust.experiments.montecarlo import JobPrecision
 from quadrobust.io import tomlw
 from quadrobust.io.folder import write_json
 from quadrobust.io.resumable import ResumableJob
@@ -74,22 +75,18 @@ def check_tune_precision(controller: str, cases: list[tuple[Any, ...]], precisio
     """A ConfigError (naming `name`) where the tuning's batches cannot fly in `precision`
     (engine/lanes.py: float32_refusal), checked on each scenario's first plant at the default
     gains before anything is written."""
-    from quadrobust.engine.lanes import float32_refusal
-    from quadrobust.engine.simulate import check_precision, tableau_array
+    from quadrobust.engine.simulate import check_precision
+    from quadrobust.experiments.montecarlo import check_batch_float32
 
     check_precision(name, precision)
     if precision == "float64":
         return
     ctrl = get_controller(controller)
     for loaded, p, x0, scales, nominal, comp in cases:
-        setup, runs = prepare_batch(loaded, ctrl, plants=p[:1], nominals=nominal[None],
-                                    x0=x0[:1], dist_scale=scales[:1],
-                                    gains=ctrl.pack_for(ctrl.default_gains, nominal)[None],
-                                    comp=comp, precision=precision)
-        why = float32_refusal(setup, runs, tableau_array(comp))
-        if why is not None:
-            raise ConfigError(name, f"{why} (scenario {loaded.name}): leave {name} out "
-                              "(float64)")
+        check_batch_float32(*prepare_batch(
+            loaded, ctrl, plants=p[:1], nominals=nominal[None], x0=x0[:1],
+            dist_scale=scales[:1], gains=ctrl.pack_for(ctrl.default_gains, nominal)[None],
+            comp=comp), name, f" (scenario {loaded.name})")
 
 
 class Evaluator:
@@ -194,7 +191,7 @@ class TuneJob(StrictModel):
     overwrite: bool
     inputs: dict[str, str] = {}
     sealed: str = ""
-    precision: Literal["float64", "float32"] = "float64"  # absent in jobs from before
+    precision: JobPrecision = "float64"  # absent in jobs from before
 
 
 def check_tune_options(controller: str, budget: int, popsize: int | None, plants: int) -> None:
@@ -230,7 +227,9 @@ def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Object
         job = ResumableJob(out_dir, None, resume=True, kind="tune", schema=TuneJob)
     else:
         check_tune_options(controller, budget, popsize, plants)
-        check_tune_precision(controller, tune_cases(scenarios, study, plants, seed), precision)
+        if precision != "float64":  # before the job's folder exists (the Evaluator checks too)
+            check_tune_precision(controller, tune_cases(scenarios, study, plants, seed),
+                                 precision)
         spec = {"kind": "tune", "controller": controller, "budget": budget, "seed": seed,
                 "plants": plants, "popsize": popsize, "command": command,
                 "objective": objective.model_dump(), "study": study.model_dump(),
