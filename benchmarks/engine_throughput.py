@@ -4,6 +4,7 @@ Run:  python benchmarks/engine_throughput.py [--runs 1000] [--plant chapter|rigi
       python benchmarks/engine_throughput.py --lanes [--runs 1000] [--rounds 3] [--repeats 1]
       python benchmarks/engine_throughput.py --ten-thousand
       python benchmarks/engine_throughput.py --parts [--runs 1000] [--rounds 3] [--only PART ...]
+      python benchmarks/engine_throughput.py --openloop [--runs 1000] [--rounds 3]
       python benchmarks/engine_throughput.py --compare-with ../v020 [--rounds 3] [--runs 200]
 Prints steps per second (single run, best of 20) and vehicle-steps per second (batch, best of
 --repeats) and the batch's peak resident memory, for each of the three chapter controllers.
@@ -101,7 +102,9 @@ def lanes_side_by_side(runs: int, repeats: int, rounds: int = 3) -> None:
     print(f"lane batch (W = {W}) against the per-vehicle batch: {runs} x 80 s scenario-1 runs, "
           f"metrics only, {numba.get_num_threads()} threads; best of {repeats} per round, "
           f"{rounds} rounds")
-    for name in [n for n in controller_names() if get_controller(n).step_lanes is not None]:
+    # the feedback laws (the open-loop player drifts off on these plants: --openloop)
+    for name in [n for n in controller_names() if get_controller(n).step_lanes is not None
+                 and get_controller(n).schedule_columns == 0]:
         got: dict[bool, list[float]] = {True: [], False: []}
         for _ in range(rounds):
             for lanes in (True, False):
@@ -247,6 +250,30 @@ def parts_side_by_side(runs: int, rounds: int, only: list[str] | None = None) ->
                       + f"); engine '{res[True].engine}'; bit-identical: {same}", flush=True)
 
 
+def openloop_side_by_side(runs: int, rounds: int) -> None:
+    """The open-loop player's default schedule (the hover thrust of vehicle set A) on `runs`
+    vehicles whose masses differ by up to 2 %, 20 s of scenario 1 without its disturbances, one
+    prepared batch flown by both engines alternately (the lanes find its one schedule in the
+    runs' memory, the per-vehicle batch copies that memory: each engine's own cost)."""
+    loaded = load_scenario("scenario1", duration=20.0)
+    rng = np.random.default_rng(0)
+    plants = [load_vehicle("A", {"mass": float(m)}) for m in rng.uniform(0.476, 0.496, runs)]
+    setup, prepared = prepare_batch(loaded, "openloop", plants=plants,
+                                    nominals=[loaded.vehicle] * runs,
+                                    dist_scale=np.zeros((runs, 6)))
+    few = prepared.take(slice(0, W))
+    run_prepared(setup, few)  # warm
+    run_prepared(setup, few, lanes=False)
+    med, got, same, res = lanes_against_per_vehicle(
+        lambda lanes: run_prepared(setup, prepared, lanes=lanes), rounds, runs * 20_000)
+    flown = int(np.sum(res[True].status[:, 0] == 0))
+    print(f"openloop {runs} x 20 s ({flown} flew the whole run): lanes {med[True] / 1e6:6.2f} M "
+          f"vehicle-steps/s, per-vehicle {med[False] / 1e6:6.2f} M, ratio "
+          f"{med[True] / med[False]:5.2f} (rounds: " + ", ".join(
+              f"{x / y:.2f}" for x, y in zip(got[True], got[False], strict=True))
+          + f"); engine '{res[True].engine}'; bit-identical: {same}", flush=True)
+
+
 def ten_thousand(name: str = "bsc", runs: int = 10_000, precision: str = "float64") -> None:
     """10,000 runs of scenario 1 (80 s each), one controller, metrics only: wall time from the
     packed inputs to the metrics, and this process's peak resident memory (in `precision`,
@@ -325,12 +352,16 @@ def main() -> None:
                     help="the lane batch against the per-vehicle batch, side by side")
     ap.add_argument("--ten-thousand", action="store_true",
                     help="10,000 runs of scenario 1, one controller, metrics only")
+    ap.add_argument("--openloop", action="store_true",
+                    help="the open-loop player, lanes against the per-vehicle batch")
     ap.add_argument("--parts", action="store_true",
                     help="lanes against per-vehicle with motors, turbulence and sensors")
     ap.add_argument("--only", nargs="+", default=None, metavar="PART", choices=PARTS,
                     help="with --parts: these parts alone (" + " ".join(PARTS) + ")")
     args = ap.parse_args()
-    if args.parts:
+    if args.openloop:
+        openloop_side_by_side(args.runs, args.rounds)
+    elif args.parts:
         parts_side_by_side(args.runs, args.rounds, args.only)
     elif args.lanes:
         lanes_side_by_side(args.runs, args.repeats, args.rounds)

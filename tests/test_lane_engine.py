@@ -25,11 +25,11 @@ from quadrobust.scenario.config import LoadedScenario, load_scenario
 LANE_CONTROLLERS = [n for n in controller_names() if get_controller(n).step_lanes is not None]
 
 
-def test_every_built_in_feedback_law_has_a_lane_form():
+def test_every_built_in_controller_has_a_lane_form():
     """The matrices below run over LANE_CONTROLLERS: pinned here, so that a law losing its lane
-    form fails instead of leaving the matrices quietly."""
-    assert set(LANE_CONTROLLERS) == {"adrc", "bsc", "lqr", "pid", "pidsmc", "se3", "smc",
-                                     "stsmc"}
+    form fails instead of leaving the matrices quietly. The open-loop player is among them."""
+    assert set(LANE_CONTROLLERS) == {"adrc", "bsc", "lqr", "openloop", "pid", "pidsmc", "se3",
+                                     "smc", "stsmc"}
 LANE_PLANTS = [n for n in plant_names() if get_plant(n).advance_lanes is not None]
 
 
@@ -56,13 +56,17 @@ def _both(scenario: str, controller: str, duration: float, n: int, **kw):
 
 def _flown_alike(setup, runs):
     """The batch flown in lanes, after checking that it did fly in lanes and gave the
-    per-vehicle batch's status, accumulators and logs bit for bit."""
+    per-vehicle batch's status, accumulators and logs bit for bit (the open-loop player logs
+    no attitude command: NaN, compared by its bits too)."""
     lanes = run_prepared(setup, runs)
     single = run_prepared(setup, runs, lanes=False)
     assert lanes.engine == LANE_ENGINE
     assert np.array_equal(lanes.status, single.status)
     assert np.array_equal(lanes.accumulators, single.accumulators)
-    assert np.array_equal(lanes.logs, single.logs)
+    assert (lanes.logs is None) == (single.logs is None)
+    if single.logs is not None:
+        assert lanes.logs.shape == single.logs.shape
+        assert np.array_equal(lanes.logs.view(np.uint64), single.logs.view(np.uint64))
     return lanes
 
 
@@ -607,3 +611,69 @@ def test_sensor_rows_that_are_not_whole_sample_counts_are_refused(key, value):
     sensors[1, getattr(SENSORS.at, key)] = value
     with pytest.raises(ConfigError, match=f"'{key}' must be a whole number in .*run 1 "):
         prepare_batch(loaded, "bsc", n_runs=3, sensors=sensors)
+
+
+def _openloop(tmp_path, name: str, u_m: str, u_phi: str = "0", u_theta: str = "0"):
+    path = tmp_path / f"{name}.toml"
+    path.write_text(f'[controller]\nname = "openloop"\n[inputs]\nu_m = "{u_m}"\nu_phi = '
+                    f'"{u_phi}"\nu_theta = "{u_theta}"\nu_psi = "0"\n')
+    return get_controller("openloop").load_gains(str(path))
+
+
+def test_open_loop_schedules_fly_in_lanes_each_kept_once_with_the_per_vehicle_bits(tmp_path):
+    """Runs with three different schedules, interleaved, and a schedule that differs from
+    another only by the sign of a zero (its bits differ, and a sign reaches the plant through
+    the rotor mix): each lane replays its own run's inputs, logs included, bit for bit."""
+    from quadrobust.engine.lanes import schedules
+
+    loaded = load_scenario("scenario1", duration=2.0)
+    hover = _openloop(tmp_path, "hover", "0.486*9.81")
+    wobble = _openloop(tmp_path, "wobble", "4.9 + 0.5*sin(3*t)", u_phi="2e-3*cos(2*t)")
+    tilt = _openloop(tmp_path, "tilt", "4.77", u_theta="1e-3")
+    signed = _openloop(tmp_path, "signed", "0.486*9.81", u_theta="-0.0")
+    kinds = [hover, wobble, tilt, signed]
+    n = 2 * W + 3
+    gains = [kinds[i % 4] for i in range(n)]
+    args = _varied(loaded, n, seed=5)
+    setup, runs = prepare_batch(loaded, "openloop", gains=gains, log_every=5, **args)
+    table, lane_memory = schedules(4, runs.memory, setup.comp.reference.shape[0])
+    assert table.shape == (4, setup.comp.reference.shape[0], 4)
+    assert np.array_equal(lane_memory[:, 0], np.arange(n) % 4)
+    assert np.array_equal(np.signbit(table[:, :, 2]).any(axis=1), [False, False, False, True])
+    lanes = _flown_alike(setup, runs)
+    x = lanes.logs[:, -1, lanes.columns.index("x")]
+    assert len(set(np.round(x, 9))) > 4  # the plants and the schedules differ
+    for i in range(4):  # a run of each schedule alone: its bits in the mixed batch
+        alone = run_prepared(setup, runs.take(slice(i, i + 1)))
+        assert alone.engine == LANE_ENGINE
+        assert np.array_equal(alone.accumulators, lanes.accumulators[i : i + 1])
+        assert np.array_equal(alone.logs.view(np.uint64), lanes.logs[i : i + 1].view(np.uint64))
+
+
+def test_a_schedule_that_does_not_span_the_run_is_refused_by_the_lanes_and_says_why():
+    """A memory built by hand (a BatchSetup's RunArrays) that is one sample short."""
+    from quadrobust.engine.lanes import lane_refusal
+    from quadrobust.engine.simulate import tableau_array
+
+    setup, runs = prepare_batch("scenario1", "openloop", n_runs=3, duration=0.5)
+    short = replace(runs, memory=np.ascontiguousarray(runs.memory[:, :-4]))
+    why = lane_refusal(setup, short, tableau_array(setup.comp))
+    assert why == (f"controller 'openloop': a memory of {short.memory.shape[1]} entries is not its "
+                   f"count and a schedule of 4 entries per sample over the run's "
+                   f"{setup.comp.reference.shape[0]} samples")
+
+
+@pytest.mark.parametrize("columns, why", [
+    (-1, "schedule_columns must be a whole number from 0 to 127"),
+    (True, "schedule_columns must be a whole number from 0 to 127"),
+    (2.0, "schedule_columns must be a whole number from 0 to 127"),
+    (128, "schedule_columns must be a whole number from 0 to 127"),
+    (3, "a scheduled controller's init_memory over 3 samples must hold 1 + 3 x 3 entries"),
+])
+def test_a_controller_with_a_schedule_that_the_engine_cannot_hold_is_refused(columns, why):
+    from quadrobust.control.contract import check_controller
+
+    with pytest.raises(ValueError, match="controller 'openloop2': ") as err:
+        check_controller(replace(get_controller("openloop"), name="openloop2",
+                                 schedule_columns=columns))
+    assert why in str(err.value)

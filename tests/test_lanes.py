@@ -54,7 +54,10 @@ def test_lane_step_equals_the_single_step_bit_for_bit_on_every_lane(name):
     gm = ctrl.default_gains
     gains = ctrl.pack_for(gm, nominal)
     mem0 = ctrl.init_memory(gm, comp.t)
-    assert gains.size <= MAX_GAINS and mem0.size <= MAX_MEMORY
+    columns = ctrl.schedule_columns  # a scheduled controller (the open-loop player): its
+    # lanes hold the schedule's number and the sample's row, which the engine puts there
+    lane_mem0 = np.zeros(1 + columns) if columns else mem0
+    assert gains.size <= MAX_GAINS and lane_mem0.size <= MAX_MEMORY
     blk = np.zeros(BLOCK.size * W)
     b = blk.reshape(BLOCK.size, W)
     singles = []
@@ -62,7 +65,7 @@ def test_lane_step_equals_the_single_step_bit_for_bit_on_every_lane(name):
         view = comp.x0 + rng.normal(0.0, 0.3, L.N_STATE)
         mem = mem0.copy()
         b[B.measured : B.measured + L.N_STATE, l] = view
-        b[B.memory : B.memory + mem.size, l] = mem
+        b[B.memory : B.memory + lane_mem0.size, l] = lane_mem0
         b[B.gains : B.gains + gains.size, l] = gains
         b[B.nominal : B.nominal + nominal.size, l] = nominal
         b[B.omega_r, l] = rng.normal(0.0, 50.0)
@@ -72,13 +75,18 @@ def test_lane_step_equals_the_single_step_bit_for_bit_on_every_lane(name):
         ref = comp.reference[k]
         b[B.ref : B.ref + L.N_REF, :] = ref[:, None]
         b[B.dist : B.dist + 6, :] = comp.disturbance_samples[k][:, None]
+        if columns:  # engine/lane_kernel.py: _schedule_rows
+            b[B.memory + 1 : B.memory + 1 + columns, :] = \
+                mem0[1 + columns * k : 1 + columns * (k + 1), None]
         ctrl.step_lanes(t, comp.control_period, blk, W)
         for l, (view, mem) in enumerate(singles):
             u, cmd, diag = np.zeros(4), np.zeros(2), np.zeros(64)
             ctrl.step(t, comp.control_period, view, ref, comp.disturbance_samples[k].copy(),
                       b[B.omega_r, l], mem, gains, nominal, u, cmd, diag)
             assert np.array_equal(_column(blk, B.u, 4, l), u), (name, k, l)
-            assert np.array_equal(_column(blk, B.cmd, 2, l), cmd)
+            # by the bits: the open-loop player commands no attitude (NaN)
+            assert np.array_equal(_column(blk, B.cmd, 2, l).view(np.uint64), cmd.view(np.uint64))
             assert np.array_equal(_column(blk, B.diag, len(ctrl.diagnostics), l),
                                   diag[: len(ctrl.diagnostics)])
-            assert np.array_equal(_column(blk, B.memory, mem.size, l), mem)
+            if not columns:
+                assert np.array_equal(_column(blk, B.memory, mem.size, l), mem)

@@ -8,13 +8,12 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from numba import njit
 from pydantic import AfterValidator, Field, create_model, field_validator, model_validator
 
 from quadrobust.config import StrictModel, merge, read_toml, validate
 from quadrobust.control import chapter as ch
 from quadrobust.control.cascade import SWITCH_NAMES, filter_discretise
-from quadrobust.control.contract import STEP_SIGNATURE, Controller, Tunable, register_controller
+from quadrobust.control.contract import Controller, Tunable, register_controller
 from quadrobust.control.tunables import channel_tunables, reaching_floor
 from quadrobust.errors import ConfigError
 from quadrobust.model import layout as L
@@ -178,31 +177,6 @@ def cascade_memory(law: Any) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     return memory
 
 
-@njit(STEP_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def openloop_step(t, dt, state, ref, dist, omega_r_prev, mem, gains, nominal, u, cmd, diag):
-    """Open loop: replays the input schedule stored in memory (memory[0] counts samples)."""
-    k = int(mem[0])
-    for i in range(4):
-        u[i] = mem[1 + 4 * k + i]
-    mem[0] += 1.0
-    cmd[0] = np.nan
-    cmd[1] = np.nan
-    return 0
-
-
-def _openloop_memory(gains: OpenLoopGains, t: np.ndarray) -> np.ndarray:
-    from quadrobust.scenario.compile import evaluate_pieces
-
-    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
-    mem = np.zeros(1 + 4 * t.size)
-    sched = mem[1:].reshape(t.size, 4)
-    for i, name in enumerate(L.INPUT_NAMES):
-        sched[:, i] = evaluate_pieces(getattr(gains.inputs, name), t, t, dt)
-    if not np.all(np.isfinite(sched)):
-        raise ConfigError("openloop inputs", "an input expression is not finite on the grid")
-    return mem
-
-
 def cascade_controller(name: str, title: str, law: Any, gains_model: type, default_gains: Any,
                        options: Callable[[Any], tuple[str, bool]],
                        load_gains: Callable[[str | None], Any] | None = None,
@@ -233,7 +207,7 @@ def cascade_controller(name: str, title: str, law: Any, gains_model: type, defau
 
 
 def _register() -> None:
-    from quadrobust.control import bsc, pidsmc, smc
+    from quadrobust.control import bsc, openloop, pidsmc, smc
 
     specs = [
         ("bsc", "Backstepping (spec §3.2)", BscGains, bsc, lambda gm: ("sign", True),
@@ -251,9 +225,10 @@ def _register() -> None:
                                                tunable))
     load = gains_loader("openloop", OpenLoopGains)
     register_controller(Controller(
-        name="openloop", title="Open loop: inputs as functions of time", step=openloop_step,
+        name="openloop", title="Open loop: inputs as functions of time", step=openloop.step,
         gains_model=OpenLoopGains, default_gains=load(None), pack=lambda gm: np.zeros(1),
-        init_memory=_openloop_memory, diagnostics=(), load_gains=load,
+        init_memory=openloop.memory, diagnostics=(), load_gains=load,
+        step_lanes=openloop.step_lanes, schedule_columns=openloop.COLUMNS,
     ))
 
 

@@ -33,7 +33,7 @@ import numpy as np
 from numba import float64, int64, types
 
 from quadrobust.errors import ConfigError, PartError
-from quadrobust.model.lane_block import MAX_DIAG  # diagnostics a controller may write
+from quadrobust.model.lane_block import MAX_DIAG, MAX_MEMORY  # a controller's diag, a lane's memory
 
 _vec = float64[::1]
 STEP_SIGNATURE = int64(float64, float64, _vec, _vec, _vec, float64, _vec, _vec, _vec, _vec, _vec,
@@ -85,6 +85,12 @@ class Controller:
     # of their own (SMC's and PIDSMC's: one lane loop per switching kind); None: any runs may
     # share a block (engine/lanes.py: block_order)
     lane_group: Callable[[np.ndarray], np.ndarray] | None = None
+    # > 0: a scheduled controller (the open-loop player): memory[0] counts the samples and
+    # memory[1:] is a schedule of this many entries per sample of t, which step reads at the
+    # sample's row. The lane batch keeps each distinct schedule once beside the blocks and puts
+    # the row of sample k into memory[1 : 1 + schedule_columns] before step_lanes (memory[0]
+    # then numbers the lane's schedule; engine/lanes.py: schedules)
+    schedule_columns: int = 0
     design: Callable[[Any, np.ndarray], np.ndarray] | None = None
     tunable: tuple[Tunable, ...] = ()
 
@@ -119,6 +125,15 @@ def check_controller(c: Controller) -> None:
         checks.append(("pack(default_gains)", c.pack(c.default_gains)))
     for what, v in checks:
         check_vector(c.name, what, v)
+    if not (type(c.schedule_columns) is int and 0 <= c.schedule_columns <= MAX_MEMORY - 1):
+        raise ValueError(f"controller '{c.name}': schedule_columns must be a whole number from 0 "
+                         f"to {MAX_MEMORY - 1} (a lane's memory holds the sample's row), got "
+                         f"{c.schedule_columns!r}")
+    size = checks[0][1].size
+    if c.schedule_columns and size != 1 + 3 * c.schedule_columns:
+        raise ValueError(f"controller '{c.name}': a scheduled controller's init_memory over 3 "
+                         f"samples must hold 1 + 3 x {c.schedule_columns} entries (the count, "
+                         f"then a row per sample), got {size}")
 
 
 def check_vector(name: str, what: str, v: Any) -> None:

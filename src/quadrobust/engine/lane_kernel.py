@@ -113,6 +113,17 @@ def _sense(blk, ring, lanes, cap):
                     lane(blk, B.measured, l))
 
 
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _schedule_rows(blk, schedules, k, lanes, columns):
+    """A scheduled controller's inputs of sample k (control/contract.py: schedule_columns):
+    row k of the lane's schedule (its number at memory[0]) into memory[1 : 1 + columns]."""
+    for l in range(lanes):
+        mem = lane(blk, B.memory, l)
+        row = schedules[int(mem[0]), k]
+        for i in range(columns):
+            mem[1 + i] = row[i]
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _control_check(blk, l):
     """STATUS_CONTROL_NONFINITE where an active lane's controller output is not finite."""
@@ -289,16 +300,16 @@ def _wind(blk, l, w):
 
 
 BLOCK_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[::1], float64[::1],
-                       float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64[:, ::1],
-                       int64, float64, int64, float64[:, ::1], float64, float64, float64, int64,
-                       float64[:, :, ::1], int64[::1], int64, int64[::1], int64, int64, int64,
-                       int64, int64)
+                       float64[:, :, ::1], int64, float64[:, ::1], float64[:, :, ::1],
+                       float64[:, ::1], float64[:, ::1], int64, float64, int64, float64[:, ::1],
+                       float64, float64, float64, int64, float64[:, :, ::1], int64[::1], int64,
+                       int64[::1], int64, int64, int64, int64, int64)
 
 
 @njit(BLOCK_SIGNATURE, cache=True, error_model="numpy", _nrt=False)
-def run_block(step_lanes, advance_lanes, blk, ring, ref, dstages, dsamples, wind, wind_on, dt,
-              substeps, tableau, max_position, max_speed, tilt_limit, lanes, logs, lane_runs,
-              log_every, log_index, sensed, sense_cap, turbulent, k_from, k_to):
+def run_block(step_lanes, advance_lanes, blk, ring, schedules, columns, ref, dstages, dsamples,
+              wind, wind_on, dt, substeps, tableau, max_position, max_speed, tilt_limit, lanes,
+              logs, lane_runs, log_every, log_index, sensed, sense_cap, turbulent, k_from, k_to):
     """Samples k_from <= k < k_to of one block (k_from 0 starts its lanes; all samples, 0 to
     N, end them); the per-lane results are left in the engine's rows, and a block of lanes
     that have all stopped returns at once. Every value a sample carries to the next is in the
@@ -307,7 +318,9 @@ def run_block(step_lanes, advance_lanes, blk, ring, ref, dstages, dsamples, wind
     is 1. Lane l's log rows, every log_every samples (none where logs has no rows), go to
     logs[lane_runs[l]]. sensed 1: the "sensors" measurement model, its reading ring `ring`
     sense_cap readings of the W lanes long; 0: perfect sensing (ring unused). turbulent 1:
-    some lane's weather has turbulence (flown where wind_on is 1)."""
+    some lane's weather has turbulence (flown where wind_on is 1). columns > 0: a scheduled
+    controller, `schedules` (S, N+1, columns) its batch's distinct schedules, each lane's row
+    of sample k put into its memory before the step (_schedule_rows)."""
     n = ref.shape[0] - 1
     h = dt / float(substeps)  # float(): a float32 batch stays float32 (engine/precision.py)
     gusty = (wind_on != 0) & (turbulent != 0)
@@ -344,6 +357,8 @@ def run_block(step_lanes, advance_lanes, blk, ring, ref, dstages, dsamples, wind
             _measure(blk, l, r, d)
         if sensed != 0:
             _sense(blk, ring, lanes, sense_cap)
+        if columns != 0:
+            _schedule_rows(blk, schedules, k, lanes, columns)
         step_lanes(t, dt, blk, lanes)
         for l in range(lanes):
             _control_check(blk, l)
@@ -377,21 +392,22 @@ def run_block(step_lanes, advance_lanes, blk, ring, ref, dstages, dsamples, wind
 
 
 BATCH_SIGNATURE = void(LANE_STEP_TYPE, LANE_ADVANCE_TYPE, float64[:, ::1], float64[:, ::1],
-                       float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64[:, ::1],
-                       int64, float64, int64, float64[:, ::1], float64, float64, float64,
-                       float64[:, :, ::1], int64[:, ::1], int64, int64[::1], int64, int64,
-                       int64, int64, int64)
+                       float64[:, :, ::1], int64, float64[:, ::1], float64[:, :, ::1],
+                       float64[:, ::1], float64[:, ::1], int64, float64, int64, float64[:, ::1],
+                       float64, float64, float64, float64[:, :, ::1], int64[:, ::1], int64,
+                       int64[::1], int64, int64, int64, int64, int64)
 
 
 @njit(BATCH_SIGNATURE, cache=True, error_model="numpy", parallel=True)
-def simulate_blocks(step_lanes, advance_lanes, blocks, rings, ref, dstages, dsamples, wind,
-                    wind_on, dt, substeps, tableau, max_position, max_speed, tilt_limit, logs,
-                    lane_runs, log_every, log_index, sensed, sense_cap, turbulent, k_from, k_to):
+def simulate_blocks(step_lanes, advance_lanes, blocks, rings, schedules, columns, ref, dstages,
+                    dsamples, wind, wind_on, dt, substeps, tableau, max_position, max_speed,
+                    tilt_limit, logs, lane_runs, log_every, log_index, sensed, sense_cap,
+                    turbulent, k_from, k_to):
     """Samples k_from <= k < k_to of every block in parallel (Numba threads over blocks; a
     block is W lanes, lane l of block b writes its logs to logs[lane_runs[b, l]]; rings[b] its
-    reading ring, no entries without sensors)."""
+    reading ring, no entries without sensors; schedules and columns as run_block's)."""
     for b in prange(blocks.shape[0]):
-        run_block(step_lanes, advance_lanes, blocks[b], rings[b], ref, dstages, dsamples, wind,
-                  wind_on, dt, substeps, tableau, max_position, max_speed, tilt_limit, W, logs,
-                  lane_runs[b], log_every, log_index, sensed, sense_cap, turbulent, k_from,
-                  k_to)
+        run_block(step_lanes, advance_lanes, blocks[b], rings[b], schedules, columns, ref,
+                  dstages, dsamples, wind, wind_on, dt, substeps, tableau, max_position,
+                  max_speed, tilt_limit, W, logs, lane_runs[b], log_every, log_index, sensed,
+                  sense_cap, turbulent, k_from, k_to)

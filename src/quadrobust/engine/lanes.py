@@ -9,7 +9,9 @@ memory, a plant's state). A plant or a controller may keep some runs in blocks o
 Controller.lane_group: SMC's and PIDSMC's switching kinds); `block_order` then sorts the runs
 into such blocks and the results go back to each run's place. The sensor model's
 reading ring is a buffer beside each block, as long as the batch's longest latency needs, so
-every latency a scenario or study may set flies in lanes. Logs are written by the lane
+every latency a scenario or study may set flies in lanes; so is a scheduled controller's
+schedule (the open-loop player's inputs, `schedules`: each distinct one once, the lanes'
+memory holding its number and the sample's row). Logs are written by the lane
 kernel too (every log_every samples, lane by lane). engine/simulate.py: run_prepared then
 flies the per-vehicle batch and the result says which engine flew it and why
 (BatchResult.engine).
@@ -17,6 +19,7 @@ flies the per-vehicle batch and the result says which engine flew it and why
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numba
@@ -67,7 +70,13 @@ def lane_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> str
         return f"plant '{plant.name}': {why}"
     if setup.sensing.name not in ("perfect", "sensors"):
         return f"measurement model '{setup.sensing.name}' has no lane form"
-    if runs.gains.shape[1] > MAX_GAINS or runs.memory.shape[1] > MAX_MEMORY:
+    columns = ctrl.schedule_columns
+    if columns and runs.memory.shape[1] != 1 + columns * comp.reference.shape[0]:
+        return (f"controller '{ctrl.name}': a memory of {runs.memory.shape[1]} entries is not "
+                f"its count and a schedule of {columns} entries per sample over the run's "
+                f"{comp.reference.shape[0]} samples")
+    lane_memory = 1 + columns if columns else runs.memory.shape[1]
+    if runs.gains.shape[1] > MAX_GAINS or lane_memory > MAX_MEMORY:
         return f"controller '{ctrl.name}': gains or memory beyond a lane block's rows"
     if lane_state_size(plant, runs.x0.shape[1]) > MAX_STATE or \
             plant.work_size(comp.tableau.b.size) > MAX_WORK:
@@ -162,6 +171,31 @@ def pack_blocks(plant: Plant, runs: RunArrays) -> tuple[np.ndarray, np.ndarray]:
     rings = np.zeros((n_blocks, ring * W))
     put(rings.reshape(n_blocks, ring, W), runs.sensing_state[:, head:])
     return blocks.reshape(n_blocks, K.ROWS * W), rings
+
+
+def schedules(columns: int, memory: np.ndarray, n_samples: int
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """A scheduled controller's runs (control/contract.py: schedule_columns; memory (n, 1 +
+    columns x n_samples)) as the lane batch holds them: the batch's distinct schedules (S,
+    n_samples, columns), each once, and each run's lane memory (n, 1 + columns): the number of
+    its schedule, then the rows the engine fills with the sample's inputs. Schedules are the
+    same where their bits are (a -0.0 stays apart from a 0.0), found by a fingerprint of a
+    few entries and then compared whole, so a batch of one schedule costs one pass over it."""
+    rows = memory[:, 1:].view(np.uint64)  # the bits (each row contiguous)
+    probe = np.linspace(0, rows.shape[1] - 1, min(rows.shape[1], 64)).astype(np.int64)
+    found: dict[bytes, list[int]] = {}
+    firsts: list[int] = []
+    lane_memory = np.zeros((memory.shape[0], 1 + columns))
+    for i in range(memory.shape[0]):
+        candidates = found.setdefault(rows[i, probe].tobytes(), [])
+        number = next((j for j in candidates if np.array_equal(rows[i], rows[firsts[j]])), None)
+        if number is None:
+            number = len(firsts)
+            firsts.append(i)
+            candidates.append(number)
+        lane_memory[i, 0] = number
+    table = memory[firsts, 1:].reshape(len(firsts), n_samples, columns)
+    return np.ascontiguousarray(table), lane_memory
 
 
 def lane_groups(setup: BatchSetup, runs: RunArrays) -> np.ndarray | None:
@@ -265,6 +299,11 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
     float32 (engine/precision.py), the results returned as float64."""
     comp = setup.comp
     real_t = np.float32 if float32 else np.float64
+    columns = setup.controller.schedule_columns
+    table = np.zeros((1, 1, 1))  # no schedule
+    if columns:  # each distinct schedule once, the lanes' memory small (before any copy)
+        table, lane_memory = schedules(columns, runs.memory, comp.reference.shape[0])
+        runs = replace(runs, memory=lane_memory)
     group = lane_groups(setup, runs)
     order = _grouped_order(group)
     flown = runs if order is None else runs.take(order)  # a copy only where groups mix
@@ -284,10 +323,10 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
     logs = np.zeros((n_lanes, rows, len(setup.columns) if rows else 0), real_t)
     tilt_limit = np.inf if setup.plant.all_attitudes else 0.5 * np.pi
     kernel, step, advance = _kernels(setup, float32)
-    ref, dstages, dsamples, wind, tab = (
+    ref, dstages, dsamples, wind, tab, table = (
         a.astype(real_t, copy=False) for a in (comp.reference, comp.disturbance_stages,
                                                comp.disturbance_samples, comp.weather.wind,
-                                               tableau))
+                                               tableau, table))
     sensed = setup.sensing.name == "sensors"
     # the reading ring's length, one for the batch (engine/simulate.py: sensing_state)
     cap = (flown.sensing_state.shape[1] - SENSOR_STATE.size) // L.N_STATE if sensed else 1
@@ -298,9 +337,9 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
     try:
         spans = span_bounds(comp.reference.shape[0])
         for i, (k_from, k_to) in enumerate(spans):
-            kernel(step, advance, flight.blocks, flight.rings, ref, dstages, dsamples, wind,
-                   int(comp.weather.wind_on), comp.control_period, comp.substeps, tab,
-                   comp.max_position, comp.max_speed, tilt_limit, logs, flight.lane_runs,
+            kernel(step, advance, flight.blocks, flight.rings, table, columns, ref, dstages,
+                   dsamples, wind, int(comp.weather.wind_on), comp.control_period,
+                   comp.substeps, tab, comp.max_position, comp.max_speed, tilt_limit, logs, flight.lane_runs,
                    max(setup.log_every, 1), lane_log_index(setup.plant), int(sensed), cap,
                    turbulent, k_from, k_to)
             if i + 1 < len(spans):
