@@ -650,25 +650,63 @@ def test_open_loop_schedules_fly_in_lanes_each_kept_once_with_the_per_vehicle_bi
         assert np.array_equal(alone.logs.view(np.uint64), lanes.logs[i : i + 1].view(np.uint64))
 
 
-def test_a_schedule_that_does_not_span_the_run_is_refused_by_the_lanes_and_says_why():
-    """A memory built by hand (a BatchSetup's RunArrays) that is one sample short."""
-    from quadrobust.engine.lanes import lane_refusal
-    from quadrobust.engine.simulate import tableau_array
+@pytest.mark.parametrize("lanes", [True, False])
+def test_a_schedule_built_by_hand_that_either_engine_would_misread_is_refused(lanes):
+    """A RunArrays memory built by hand, one sample short or with a count that does not start
+    at 0: a single run's step reads the row its count points at, unchecked, so both engines
+    refuse it, naming the key, before anything flies."""
+    from quadrobust.errors import ConfigError
 
     setup, runs = prepare_batch("scenario1", "openloop", n_runs=3, duration=0.5)
+    n = setup.comp.reference.shape[0]
     short = replace(runs, memory=np.ascontiguousarray(runs.memory[:, :-4]))
-    why = lane_refusal(setup, short, tableau_array(setup.comp))
-    assert why == (f"controller 'openloop': a memory of {short.memory.shape[1]} entries is not its "
-                   f"count and a schedule of 4 entries per sample over the run's "
-                   f"{setup.comp.reference.shape[0]} samples")
+    late = replace(runs, memory=runs.memory.copy())
+    late.memory[1, 0] = 100.0
+    for bad, why in ((short, f"a memory of {1 + 4 * (n - 1)} entries is not its count and a "
+                             f"schedule of 4 entries per sample over the run's {n} samples "
+                             f"({1 + 4 * n} entries)"),
+                     (late, "a schedule's count (memory[0]) must start at 0, run 1 starts at "
+                            "100.0")):
+        with pytest.raises(ConfigError) as err:
+            run_prepared(setup, bad, lanes=lanes)
+        assert err.value.source == "memory"
+        assert str(err.value).endswith(f"controller 'openloop': {why}")
+
+
+def test_many_schedules_that_agree_almost_everywhere_are_told_apart_in_one_pass(tmp_path):
+    """A doublet at 0.5 s whose amplitude differs per run: schedules equal but for 100
+    samples, in an order where equal ones are not neighbours; each run's lanes replay its own
+    (the per-vehicle bits), and equal schedules share one number."""
+    from quadrobust.engine.lanes import schedules
+
+    loaded = load_scenario("scenario1", duration=1.0)
+    kinds = []
+    for j in range(7):
+        path = tmp_path / f"d{j}.toml"
+        path.write_text('[controller]\nname = "openloop"\n[inputs]\nu_m = "4.77"\nu_phi = [ '
+                        f'{{ until = 0.5, expr = "0" }}, {{ until = 0.6, expr = "{1e-4 * (j + 1)}"'
+                        ' }, { expr = "0" } ]\nu_theta = "0"\nu_psi = "0"\n')
+        kinds.append(get_controller("openloop").load_gains(str(path)))
+    n = 3 * W
+    gains = [kinds[(5 * i) % 7] for i in range(n)]
+    setup, runs = prepare_batch(loaded, "openloop", gains=gains)
+    _, lane_memory = schedules(4, runs.memory, setup.comp.reference.shape[0])
+    first_seen = {k: j for j, k in reversed(list(enumerate((5 * i) % 7 for i in range(n))))}
+    order = sorted(first_seen, key=first_seen.get)
+    assert np.array_equal(lane_memory[:, 0], [order.index((5 * i) % 7) for i in range(n)])
+    _flown_alike(setup, runs)
 
 
 @pytest.mark.parametrize("columns, why", [
-    (-1, "schedule_columns must be a whole number from 0 to 127"),
-    (True, "schedule_columns must be a whole number from 0 to 127"),
-    (2.0, "schedule_columns must be a whole number from 0 to 127"),
-    (128, "schedule_columns must be a whole number from 0 to 127"),
-    (3, "a scheduled controller's init_memory over 3 samples must hold 1 + 3 x 3 entries"),
+    (-1, "schedule_columns must be a Python int from 0 to 127"),
+    (True, "schedule_columns must be a Python int from 0 to 127"),
+    (2.0, "schedule_columns must be a Python int from 0 to 127"),
+    (np.int64(4), "schedule_columns must be a Python int from 0 to 127"),
+    (128, "schedule_columns must be a Python int from 0 to 127"),
+    (3, "a scheduled controller's init_memory over 3 samples must hold 1 + 3 x 3 entries, a "
+        "count of 0 and then a row per sample; got 13 entries, the first 0.0"),
+    (0, "its init_memory grows with the run's samples (13 entries over 3, 21 over 5), which a "
+        "lane's memory cannot hold: declare schedule_columns, or give it no step_lanes"),
 ])
 def test_a_controller_with_a_schedule_that_the_engine_cannot_hold_is_refused(columns, why):
     from quadrobust.control.contract import check_controller

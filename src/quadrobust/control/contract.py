@@ -126,14 +126,22 @@ def check_controller(c: Controller) -> None:
     for what, v in checks:
         check_vector(c.name, what, v)
     if not (type(c.schedule_columns) is int and 0 <= c.schedule_columns <= MAX_MEMORY - 1):
-        raise ValueError(f"controller '{c.name}': schedule_columns must be a whole number from 0 "
+        raise ValueError(f"controller '{c.name}': schedule_columns must be a Python int from 0 "
                          f"to {MAX_MEMORY - 1} (a lane's memory holds the sample's row), got "
                          f"{c.schedule_columns!r}")
-    size = checks[0][1].size
-    if c.schedule_columns and size != 1 + 3 * c.schedule_columns:
+    mem = checks[0][1]
+    if c.schedule_columns and (mem.size != 1 + 3 * c.schedule_columns or mem[0] != 0.0):
         raise ValueError(f"controller '{c.name}': a scheduled controller's init_memory over 3 "
-                         f"samples must hold 1 + 3 x {c.schedule_columns} entries (the count, "
-                         f"then a row per sample), got {size}")
+                         f"samples must hold 1 + 3 x {c.schedule_columns} entries, a count of 0 "
+                         f"and then a row per sample; got {mem.size} entries, the first "
+                         f"{float(mem[0])!r}")
+    if c.step_lanes is not None and not c.schedule_columns:
+        longer = c.init_memory(c.default_gains, np.arange(5) * 1e-3)
+        if longer.size != mem.size:
+            raise ValueError(f"controller '{c.name}': its init_memory grows with the run's "
+                             f"samples ({mem.size} entries over 3, {longer.size} over 5), which "
+                             "a lane's memory cannot hold: declare schedule_columns, or give "
+                             "it no step_lanes")
 
 
 def check_vector(name: str, what: str, v: Any) -> None:

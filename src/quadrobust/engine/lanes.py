@@ -19,6 +19,7 @@ flies the per-vehicle batch and the result says which engine flew it and why
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import replace
 from typing import Any
 
@@ -70,11 +71,7 @@ def lane_refusal(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray) -> str
         return f"plant '{plant.name}': {why}"
     if setup.sensing.name not in ("perfect", "sensors"):
         return f"measurement model '{setup.sensing.name}' has no lane form"
-    columns = ctrl.schedule_columns
-    if columns and runs.memory.shape[1] != 1 + columns * comp.reference.shape[0]:
-        return (f"controller '{ctrl.name}': a memory of {runs.memory.shape[1]} entries is not "
-                f"its count and a schedule of {columns} entries per sample over the run's "
-                f"{comp.reference.shape[0]} samples")
+    columns = ctrl.schedule_columns  # its memory checked by run_prepared (schedule_problem)
     lane_memory = 1 + columns if columns else runs.memory.shape[1]
     if runs.gains.shape[1] > MAX_GAINS or lane_memory > MAX_MEMORY:
         return f"controller '{ctrl.name}': gains or memory beyond a lane block's rows"
@@ -173,26 +170,47 @@ def pack_blocks(plant: Plant, runs: RunArrays) -> tuple[np.ndarray, np.ndarray]:
     return blocks.reshape(n_blocks, K.ROWS * W), rings
 
 
+def schedule_problem(ctrl_name: str, columns: int, memory: np.ndarray, n_samples: int
+                     ) -> str | None:
+    """What is wrong with a scheduled controller's memory (control/contract.py:
+    schedule_columns) for a run of n_samples samples, or None: each run's count must be 0 and
+    its schedule a row of `columns` entries per sample. A memory built by hand could be
+    neither, and a single run's step reads the row its count points at, unchecked."""
+    if memory.shape[1] != 1 + columns * n_samples:
+        return (f"controller '{ctrl_name}': a memory of {memory.shape[1]} entries is not its "
+                f"count and a schedule of {columns} entries per sample over the run's "
+                f"{n_samples} samples ({1 + columns * n_samples} entries)")
+    late = np.flatnonzero(memory[:, 0] != 0.0)
+    if late.size:
+        return (f"controller '{ctrl_name}': a schedule's count (memory[0]) must start at 0, "
+                f"run {int(late[0])} starts at {float(memory[late[0], 0])!r}")
+    return None
+
+
 def schedules(columns: int, memory: np.ndarray, n_samples: int
               ) -> tuple[np.ndarray, np.ndarray]:
     """A scheduled controller's runs (control/contract.py: schedule_columns; memory (n, 1 +
-    columns x n_samples)) as the lane batch holds them: the batch's distinct schedules (S,
-    n_samples, columns), each once, and each run's lane memory (n, 1 + columns): the number of
-    its schedule, then the rows the engine fills with the sample's inputs. Schedules are the
-    same where their bits are (a -0.0 stays apart from a 0.0), found by a fingerprint of a
-    few entries and then compared whole, so a batch of one schedule costs one pass over it."""
+    columns x n_samples), schedule_problem None) as the lane batch holds them: the batch's
+    distinct schedules (S, n_samples, columns), each once, and each run's lane memory (n, 1 +
+    columns): the number of its schedule, then the rows the engine fills with the sample's
+    inputs. Schedules are the same where their bits are (a -0.0 stays apart from a 0.0). A run
+    is compared whole with the previous run's schedule first (a study's runs share one: one
+    pass over them), else looked up by a hash of its whole row and compared whole with the
+    schedule of that hash: linear in the runs however many schedules there are."""
     rows = memory[:, 1:].view(np.uint64)  # the bits (each row contiguous)
-    probe = np.linspace(0, rows.shape[1] - 1, min(rows.shape[1], 64)).astype(np.int64)
-    found: dict[bytes, list[int]] = {}
+    by_hash: dict[bytes, list[int]] = {}
     firsts: list[int] = []
     lane_memory = np.zeros((memory.shape[0], 1 + columns))
+    number = -1
     for i in range(memory.shape[0]):
-        candidates = found.setdefault(rows[i, probe].tobytes(), [])
-        number = next((j for j in candidates if np.array_equal(rows[i], rows[firsts[j]])), None)
-        if number is None:
-            number = len(firsts)
-            firsts.append(i)
-            candidates.append(number)
+        if number < 0 or not np.array_equal(rows[i], rows[firsts[number]]):
+            key = hashlib.blake2b(np.ascontiguousarray(rows[i]).data, digest_size=16).digest()
+            same = by_hash.setdefault(key, [])
+            number = next((j for j in same if np.array_equal(rows[i], rows[firsts[j]])), -1)
+            if number < 0:
+                number = len(firsts)
+                firsts.append(i)
+                same.append(number)
         lane_memory[i, 0] = number
     table = memory[firsts, 1:].reshape(len(firsts), n_samples, columns)
     return np.ascontiguousarray(table), lane_memory

@@ -369,13 +369,24 @@ def run_prepared(setup: BatchSetup, runs: RunArrays, threads: int | None = None,
     """Fly a prepared batch in one parallel kernel call (Numba `threads`, default all): in the
     lane batch where it covers the batch (engine/lanes.py), else, or with lanes=False, in the
     per-vehicle batch; the same bits either way, and the result's `engine` says which."""
-    from quadrobust.engine.lanes import LANE_ENGINE, float32_refusal, fly_lanes, lane_refusal
+    from quadrobust.engine.lanes import (
+        LANE_ENGINE,
+        float32_refusal,
+        fly_lanes,
+        lane_refusal,
+        schedule_problem,
+    )
 
     comp, part, cw, n = setup.comp, setup.plant, setup.comp.weather, runs.n
     tableau = tableau_array(comp)
     rows = _n_rows(comp.n_steps, setup.log_every)
     check_log_size(n, rows, len(setup.columns))
     check_precision("precision", setup.precision)  # a BatchSetup built by hand, too
+    columns = setup.controller.schedule_columns
+    why = schedule_problem(setup.controller.name, columns, runs.memory,
+                           comp.reference.shape[0]) if columns else None
+    if why is not None:  # either engine would read the schedule where the count points
+        raise ConfigError("memory", why)
     if setup.precision == "float32":
         why = float32_refusal(setup, runs, tableau) if lanes else \
             "float32 flies in the lane batch only, and the per-vehicle batch was asked for"
