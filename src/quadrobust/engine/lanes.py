@@ -357,9 +357,9 @@ def fly_lanes(setup: BatchSetup, runs: RunArrays, tableau: np.ndarray, rows: int
         for i, (k_from, k_to) in enumerate(spans):
             kernel(step, advance, flight.blocks, flight.rings, table, columns, ref, dstages,
                    dsamples, wind, int(comp.weather.wind_on), comp.control_period,
-                   comp.substeps, tab, comp.max_position, comp.max_speed, tilt_limit, logs, flight.lane_runs,
-                   max(setup.log_every, 1), lane_log_index(setup.plant), int(sensed), cap,
-                   turbulent, k_from, k_to)
+                   comp.substeps, tab, comp.max_position, comp.max_speed, tilt_limit, logs,
+                   flight.lane_runs, max(setup.log_every, 1), lane_log_index(setup.plant),
+                   int(sensed), cap, turbulent, k_from, k_to)
             if i + 1 < len(spans):
                 flight.repack_if_worth_it()
             if flight.blocks.shape[0] == 0:  # every lane has stopped

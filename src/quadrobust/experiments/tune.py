@@ -91,11 +91,12 @@ def check_tune_precision(controller: str, cases: list[tuple[Any, ...]], precisio
 
 class Evaluator:
     """J(gains) averaged over scenarios x sampled plants, one batch per scenario and call.
-    precision: the arithmetic of the batches (engine/precision.py)."""
+    precision: the arithmetic of the batches (engine/precision.py); cases: tune_cases of these
+    arguments where the caller has them already (sampled and compiled once)."""
 
     def __init__(self, controller: str, scenarios: list[LoadedScenario], objective: Objective,
                  study: Study, plants: int, seed: int, executor: Any = None,
-                 precision: str = "float64"):
+                 precision: str = "float64", cases: list[tuple[Any, ...]] | None = None):
         from quadrobust.cluster.executor import InProcess
 
         self.executor = executor if executor is not None else InProcess()
@@ -103,7 +104,7 @@ class Evaluator:
         self.default = self.ctrl.default_gains
         self.objective = objective
         self.precision = precision
-        self.cases = tune_cases(scenarios, study, plants, seed)
+        self.cases = cases if cases is not None else tune_cases(scenarios, study, plants, seed)
         check_tune_precision(controller, self.cases, precision, "precision")
         bound = dict.fromkeys(L.CHANNELS, 0.0)
         for _, _, _, scales, _, comp in self.cases:
@@ -223,13 +224,14 @@ def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Object
     evaluated in float64 either way."""
     from quadrobust.config import validate
 
+    cases = None  # sampled and compiled once for every evaluator that needs them
     if resume:
         job = ResumableJob(out_dir, None, resume=True, kind="tune", schema=TuneJob)
     else:
         check_tune_options(controller, budget, popsize, plants)
         if precision != "float64":  # before the job's folder exists (the Evaluator checks too)
-            check_tune_precision(controller, tune_cases(scenarios, study, plants, seed),
-                                 precision)
+            cases = tune_cases(scenarios, study, plants, seed)
+            check_tune_precision(controller, cases, precision)
         spec = {"kind": "tune", "controller": controller, "budget": budget, "seed": seed,
                 "plants": plants, "popsize": popsize, "command": command,
                 "objective": objective.model_dump(), "study": study.model_dump(),
@@ -254,7 +256,7 @@ def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Object
             job.record_inputs([f"case{k}_{f}" for k in range(len(scenarios))
                                for f in ("scenario.toml", "vehicle.toml")])
         summary = _tune(job, controller, scenarios, objective, budget, seed, study, plants,
-                        progress, command, popsize, executor, precision)
+                        progress, command, popsize, executor, precision, cases)
         job.finish()
     return summary
 
@@ -262,14 +264,16 @@ def run_tune(controller: str, scenarios: list[LoadedScenario], objective: Object
 def _tune(job: ResumableJob, controller: str, scenarios: list[LoadedScenario],
           objective: Objective, budget: int, seed: int, study: Study, plants: int,
           progress: Any, command: str, popsize: int | None, executor: Any = None,
-          precision: str = "float64") -> dict[str, Any]:
-    ev = Evaluator(controller, scenarios, objective, study, plants, seed, executor, precision)
+          precision: str = "float64", cases: list[tuple[Any, ...]] | None = None
+          ) -> dict[str, Any]:
+    ev = Evaluator(controller, scenarios, objective, study, plants, seed, executor, precision,
+                   cases)
     space = ev.space
     result = cmaes(ev, space.x0, space.lower, space.upper, budget, seed, popsize=popsize,
                    progress=progress, checkpoint=job.chunks / "cma_state.pkl")
     # the reported objectives, and whether the tuned gains beat the defaults, in float64
-    exact = ev if precision == "float64" else Evaluator(controller, scenarios, objective, study,
-                                                        plants, seed, executor)
+    exact = ev if precision == "float64" else Evaluator(
+        controller, scenarios, objective, study, plants, seed, executor, cases=ev.cases)
     j0, parts0 = exact.breakdown(exact.default)
     try:
         tuned = gains_at(space, ev.default, result.best_x)
